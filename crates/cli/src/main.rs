@@ -20,6 +20,7 @@ mod modelset_cmd;
 mod output;
 mod robust_cmd;
 mod steptest_cmd;
+mod tito_cmd;
 mod uncertainty_cmd;
 
 use clap::{Parser, Subcommand};
@@ -74,7 +75,7 @@ enum Command {
     /// ranges): margins, Ms, settling time and peak per member and in the worst case.
     Robust(Box<robust_cmd::RobustArgs>),
     /// Two-input models of paper 001: `tito step`, optionally with the pump loop closed.
-    Tito(Box<design_loop_cmd::TitoArgs>),
+    Tito(Box<tito_cmd::TitoArgs>),
     /// Run the embedded example: the 7-hour PRBS experiment of paper 000 on its eq. (17),
     /// the paper's search, the ranking and the figures.
     Demo(demo::DemoArgs),
@@ -115,7 +116,7 @@ fn main() -> ExitCode {
         Command::Step(a) => design_loop_cmd::run_step(*a),
         Command::Tune(a) => design_loop_cmd::run_tune(*a),
         Command::Robust(a) => robust_cmd::run(*a),
-        Command::Tito(a) => design_loop_cmd::run_tito(*a),
+        Command::Tito(a) => tito_cmd::run_tito(*a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
