@@ -14,6 +14,9 @@
 //!   peak `M_s` from the exact frequency response.
 //! * [`tune`]: PI tuning by the phase-margin condition at a crossover `w_c` (paper 001,
 //!   eqs. 15–16) and the sweep of `w_c` for the least settling time (Fig. 10).
+//! * [`interconnect`]: block diagrams (series, parallel, feedback) of delayed blocks, with
+//!   their exact transfer function (a ratio of quasi-polynomials), frequency response,
+//!   internal stability and step response.
 //! * [`tito`]: paper 001's two-input model with the pump loop closed (eqs. 7–10), a gate
 //!   step simulated with every delay exact.
 //! * [`robust`]: a controller over a set of plants (operating points, or the centre and
@@ -34,6 +37,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_loop;
+pub mod interconnect;
 pub mod margins;
 pub mod metrics;
 pub mod pade;

@@ -23,7 +23,7 @@
 //! the result is [`DesignError::Undecided`].
 
 use crate::DesignError;
-use canalid_lti::continuous::{FracPoly, Tf};
+use canalid_lti::continuous::{FracPoly, QuasiPoly, Tf};
 use num_complex::Complex64;
 use std::f64::consts::PI;
 
@@ -160,6 +160,170 @@ pub fn check_stable(l: &Tf) -> Result<(), DesignError> {
         0 => Ok(()),
         n => Err(DesignError::Unstable { rhp_poles: n }),
     }
+}
+
+/// The number of zeros with `Re s > 0` (principal sheet, the origin not counted) of a
+/// quasi-polynomial `P(s) = sum_i c_i s^{q_i} e^{-tau_i s}`: the poles of an
+/// interconnection of delayed blocks ([`crate::interconnect`]).
+///
+/// # Method
+///
+/// `P` is divided by `s^{q_min} e^{-tau_min s}` (neither has zeros in `Re s > 0`). If the
+/// highest power `q` of `s` then appears only in the delay-free term `c_0 s^q` (*retarded*),
+/// `P(s)/(c_0 s^q) -> 1` uniformly on the right half of a large circle (every other term is
+/// bounded there by a lower power, `|e^{-tau s}| <= 1`), and the argument principle gives,
+/// as for a polynomial, `Z = q/2 - Delta/pi` with `Delta` the increase of `arg P(jw)` from
+/// `w = 0` to `w -> inf`. The same holds when the top power also appears with delays but
+/// the sum of those coefficients is below `0.9 |c_0|` (a formally stable neutral
+/// quasi-polynomial: `P/(c_0 s^q)` then stays in the disc of radius 0.9 around 1 on the
+/// large circle). Any other neutral or advanced quasi-polynomial has chains of zeros that
+/// approach or cross the axis: [`DesignError::Undecided`].
+///
+/// The phase is unwrapped on a logarithmic grid from `1e-9` to `1e9` rad/s as in
+/// [`closed_loop_rhp_poles`], with each interval bisected while the phase moves by more
+/// than 0.5 rad, and also while the delayed terms are not dominated by the principal one
+/// and the interval is longer than `1/tau_max` (so that no full turn of `e^{-jw tau}` can
+/// hide between two samples).
+pub fn quasi_rhp_zeros(p: &QuasiPoly) -> Result<i64, DesignError> {
+    let (Some(low), Some(d0)) = (p.min_power(), p.min_delay()) else {
+        return Err(DesignError::Undecided {
+            reason: "the denominator is zero".into(),
+        });
+    };
+    let r = p.shift(-low, -d0);
+    let q = r.max_power().unwrap_or(0.0);
+    let top: Vec<_> = r
+        .terms()
+        .iter()
+        .filter(|t| (t.power - q).abs() < 1e-12)
+        .copied()
+        .collect();
+    let principal = top.iter().find(|t| t.delay == 0.0).copied();
+    let Some(c0) = principal else {
+        return Err(DesignError::Undecided {
+            reason: "the highest power of s in the characteristic quasi-polynomial carries a \
+                delay (advanced type): its zeros are not confined to a left half-plane"
+                .into(),
+        });
+    };
+    let others: f64 = top
+        .iter()
+        .filter(|t| t.delay != 0.0)
+        .map(|t| t.coef.abs())
+        .sum();
+    if others >= 0.9 * c0.coef.abs() {
+        return Err(DesignError::Undecided {
+            reason: format!(
+                "the characteristic quasi-polynomial is neutral with delayed top-power terms of \
+                 total size {:.3} against {:.3} for the principal one (>= 0.9): a chain of poles \
+                 approaches the imaginary axis; make the loop strictly proper",
+                others,
+                c0.coef.abs()
+            ),
+        });
+    }
+    if q == 0.0 {
+        // Only constants: r is c0 plus delayed constants smaller than 0.9 |c0|, never zero.
+        return Ok(0);
+    }
+    let tau_max = r.terms().iter().map(|t| t.delay).fold(0.0, f64::max);
+    let f = |w: f64| r.eval_jw(w);
+    let lead = |w: f64| Complex64::from_polar(c0.coef * w.powf(q), q * PI / 2.0);
+    let dominated = |w: f64| (f(w) / lead(w) - 1.0).norm() < 0.5;
+    let start_value: f64 = r
+        .terms()
+        .iter()
+        .filter(|t| t.power == 0.0)
+        .map(|t| t.coef)
+        .sum();
+    let scale: f64 = r
+        .terms()
+        .iter()
+        .filter(|t| t.power == 0.0)
+        .map(|t| t.coef.abs())
+        .sum();
+    if start_value.abs() <= 1e-12 * scale || scale == 0.0 {
+        return Err(DesignError::Undecided {
+            reason: "the characteristic quasi-polynomial vanishes at s = 0 beyond the factored \
+                power of s (terms with different delays cancel there)"
+                .into(),
+        });
+    }
+    let inc =
+        quasi_arg_increase(&f, &dominated, tau_max).ok_or_else(|| DesignError::Undecided {
+            reason: "a pole lies on or very near the imaginary axis".into(),
+        })?;
+    let start = f(W_LO).arg();
+    let exact_start = if start_value < 0.0 { PI } else { 0.0 };
+    let exact_start = exact_start + 2.0 * PI * ((start - exact_start) / (2.0 * PI)).round();
+    let end = start + inc;
+    let asym = if c0.coef < 0.0 { PI } else { 0.0 } + q * PI / 2.0;
+    let exact_end = asym + 2.0 * PI * ((end - asym) / (2.0 * PI)).round();
+    let z = q / 2.0 - (exact_end - exact_start) / PI;
+    let rz = z.round();
+    if (z - rz).abs() > 0.2 {
+        return Err(DesignError::Undecided {
+            reason: format!("the count of right-half-plane poles came out as {z:.3}"),
+        });
+    }
+    Ok(rz as i64)
+}
+
+fn quasi_arg_increase(
+    f: &dyn Fn(f64) -> Complex64,
+    dominated: &dyn Fn(f64) -> bool,
+    tau_max: f64,
+) -> Option<f64> {
+    let decades = (W_HI / W_LO).log10();
+    let n = (decades * PER_DECADE as f64).ceil() as usize;
+    let grid: Vec<f64> = (0..=n)
+        .map(|k| W_LO * (W_HI / W_LO).powf(k as f64 / n as f64))
+        .collect();
+    let mut total = 0.0;
+    let mut budget = 2_000_000usize;
+    for p in grid.windows(2) {
+        total += quasi_segment(
+            f,
+            dominated,
+            tau_max,
+            p[0],
+            p[1],
+            f(p[0]),
+            f(p[1]),
+            0,
+            &mut budget,
+        )?;
+    }
+    Some(total)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn quasi_segment(
+    f: &dyn Fn(f64) -> Complex64,
+    dominated: &dyn Fn(f64) -> bool,
+    tau_max: f64,
+    a: f64,
+    b: f64,
+    fa: Complex64,
+    fb: Complex64,
+    depth: u32,
+    budget: &mut usize,
+) -> Option<f64> {
+    let d = wrap(fb.arg() - fa.arg());
+    let resolved = tau_max * (b - a) <= 1.0 || (dominated(a) && dominated(b));
+    if d.abs() <= MAX_STEP && resolved {
+        return Some(d);
+    }
+    if depth >= MAX_DEPTH || fa.norm() == 0.0 || fb.norm() == 0.0 || *budget == 0 {
+        return None;
+    }
+    *budget -= 1;
+    let m = 0.5 * (a + b);
+    let fm = f(m);
+    Some(
+        quasi_segment(f, dominated, tau_max, a, m, fa, fm, depth + 1, budget)?
+            + quasi_segment(f, dominated, tau_max, m, b, fm, fb, depth + 1, budget)?,
+    )
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@
 //! `s = 0`.
 
 use crate::closed_loop::{step_and_ramp, weights};
+use crate::interconnect::System;
 use crate::stability::{check_stable, rhp_zeros};
 use crate::DesignError;
 use canalid_lti::continuous::{Method, Tf, Tito};
@@ -168,6 +169,23 @@ pub fn pump_loop_step(
         final_y1: f1,
         final_y2: f2,
     })
+}
+
+/// The gate-to-`y_dwe` transfer with the pump loop closed, as a block diagram with every
+/// delay exact ([`crate::interconnect`]): `G22 + G21 (-R) G12/(1 + G11 R)`, the corrected
+/// eq. (10). Its step response is that of [`pump_loop_step`] (the same holds), its
+/// frequency response that of [`pump_loop_freq`]; it also gives the multiplied-out model
+/// ([`System::quasi`]) and the diagram's internal stability.
+pub fn pump_loop_system(model: &Tito, controller: &Tf) -> System {
+    let [[g11, g12], [g21, g22]] = &model.g;
+    System::parallel(vec![
+        System::block(g22.clone()),
+        System::series(vec![
+            System::block(g12.clone()),
+            System::feedback(System::gain(1.0), System::block(g11.mul(controller))),
+            System::block(g21.mul(controller).neg()),
+        ]),
+    ])
 }
 
 /// The analytic final values `(y1, y2)` of the unit gate step with the loop closed.

@@ -10,18 +10,22 @@
 //!   delay exact whether or not it is a multiple of the step.
 //! * [`oustaloup`]: the Oustaloup rational approximation of `s^alpha`, as an explicit
 //!   alternative ([`Method::Oustaloup`]).
+//! * [`quasi`]: ratios of quasi-polynomials (sums of differently delayed terms, closed
+//!   loops of delayed blocks), read by [`parse_quasi`], every delay exact.
 //! * [`tito`]: 2×2 models with two inputs and the built-in models of paper 001.
 #![allow(clippy::needless_range_loop)]
 
 pub mod freq;
 pub mod oustaloup;
 pub mod parse;
+pub mod quasi;
 pub mod sim;
 pub mod tf;
 pub mod tito;
 
 pub use freq::{freq_response, log_grid, FreqResponse};
-pub use parse::parse;
+pub use parse::{parse, parse_quasi};
+pub use quasi::{QTerm, QuasiPoly, QuasiTf};
 pub use sim::{simulate, Excitation, Method, SimOptions, Simulation};
 pub use tf::{FracPoly, Term, Tf};
 pub use tito::{builtin, builtin_names, Tito};

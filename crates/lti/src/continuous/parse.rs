@@ -9,17 +9,21 @@
 //! unary  := ("-" | "+") unary | power
 //! power  := atom ("^" unary)?
 //! atom   := number | "s" | "exp" "(" expr ")" | "e" "^" atom | "(" expr ")" | "{" expr "}"
+//!         | "feedback" "(" expr "," expr ("," expr)? ")"
 //! ```
 //!
 //! * Juxtaposition multiplies, so `4 s^0.91`, `2(s+1)` and `e^{-1.05 s}` read as in a paper.
 //! * An exponent must be a constant. `c s^q` raised to any real power stays a monomial; a sum
 //!   can only be raised to a whole power (`(1+s)^2`).
 //! * `exp(arg)` and `e^arg` take `-tau*s` (a delay of `tau` seconds) or a constant.
-//! * A sum of terms with different delays is rejected: it is not one `N/D e^{-tau s}`.
+//! * A sum of terms with different delays is rejected by [`parse`]: it is not one
+//!   `N/D e^{-tau s}`. [`parse_quasi`] accepts it, and the loop `feedback(G, H)`, as a
+//!   quasi-rational [`QuasiTf`].
 //!
 //! Every error names the character where it was found ([`ModelError::Parse`] shows the text
 //! with a caret under it).
 
+use super::quasi::QuasiTf;
 use super::tf::{FracPoly, Tf};
 use super::ModelError;
 
@@ -81,7 +85,7 @@ fn lex(expr: &str) -> Result<Lexed, ModelError> {
             }
             let text: String = chars[start..i].iter().collect();
             toks.push((Tok::Ident(text), start));
-        } else if "+-*/^(){}".contains(c) {
+        } else if "+-*/^(){},".contains(c) {
             toks.push((Tok::Op(c), i));
             i += 1;
         } else if c == '·' || c == '×' {
@@ -103,13 +107,87 @@ fn lex(expr: &str) -> Result<Lexed, ModelError> {
     Ok(Lexed { toks })
 }
 
-struct Parser<'a> {
+/// What the parser computes with: [`Tf`] for [`parse`], [`QuasiTf`] for [`parse_quasi`].
+trait Value: Sized + Clone {
+    fn from_tf(g: Tf) -> Self;
+    /// The value as one `N/D e^{-tau s}`, when it is one.
+    fn as_tf(&self) -> Option<Tf>;
+    fn mul(&self, other: &Self) -> Self;
+    fn div(&self, other: &Self) -> Result<Self, ModelError>;
+    fn add(&self, other: &Self) -> Result<Self, ModelError>;
+    fn neg(&self) -> Self;
+    fn feedback(&self, h: &Self, positive: bool) -> Result<Self, ModelError>;
+}
+
+impl Value for Tf {
+    fn from_tf(g: Tf) -> Self {
+        g
+    }
+    fn as_tf(&self) -> Option<Tf> {
+        Some(self.clone())
+    }
+    fn mul(&self, other: &Self) -> Self {
+        Tf::mul(self, other)
+    }
+    fn div(&self, other: &Self) -> Result<Self, ModelError> {
+        Tf::div(self, other)
+    }
+    fn add(&self, other: &Self) -> Result<Self, ModelError> {
+        Tf::add(self, other)
+    }
+    fn neg(&self) -> Self {
+        Tf::neg(self)
+    }
+    fn feedback(&self, h: &Self, positive: bool) -> Result<Self, ModelError> {
+        QuasiTf::from_tf(self)
+            .feedback(&QuasiTf::from_tf(h), positive)?
+            .to_tf()
+            .ok_or_else(|| ModelError::InvalidModel {
+                reason: "this closed loop has delays inside it: it is not one N(s)/D(s) e^(-tau s); \
+                    give it where an interconnection is accepted (canalid simulate, freq, step --plant)"
+                    .into(),
+            })
+    }
+}
+
+impl Value for QuasiTf {
+    fn from_tf(g: Tf) -> Self {
+        QuasiTf::from_tf(&g)
+    }
+    fn as_tf(&self) -> Option<Tf> {
+        self.to_tf()
+    }
+    fn mul(&self, other: &Self) -> Self {
+        QuasiTf::mul(self, other)
+    }
+    fn div(&self, other: &Self) -> Result<Self, ModelError> {
+        let q = QuasiTf::div(self, other)?;
+        if !q.is_causal() {
+            return Err(ModelError::InvalidModel {
+                reason: "the quotient predicts its input (a negative delay remains)".into(),
+            });
+        }
+        Ok(q)
+    }
+    fn add(&self, other: &Self) -> Result<Self, ModelError> {
+        Ok(QuasiTf::add(self, other))
+    }
+    fn neg(&self) -> Self {
+        QuasiTf::neg(self)
+    }
+    fn feedback(&self, h: &Self, positive: bool) -> Result<Self, ModelError> {
+        QuasiTf::feedback(self, h, positive)
+    }
+}
+
+struct Parser<'a, V> {
     expr: &'a str,
     toks: Vec<(Tok, usize)>,
     pos: usize,
+    _value: std::marker::PhantomData<V>,
 }
 
-impl Parser<'_> {
+impl<V: Value> Parser<'_, V> {
     fn peek(&self) -> &Tok {
         &self.toks[self.pos].0
     }
@@ -141,7 +219,7 @@ impl Parser<'_> {
         }
     }
 
-    fn expr(&mut self) -> Result<Tf, ModelError> {
+    fn expr(&mut self) -> Result<V, ModelError> {
         let mut v = self.term()?;
         loop {
             match self.peek() {
@@ -163,7 +241,7 @@ impl Parser<'_> {
         )
     }
 
-    fn term(&mut self) -> Result<Tf, ModelError> {
+    fn term(&mut self) -> Result<V, ModelError> {
         let mut v = self.unary()?;
         loop {
             match self.peek() {
@@ -186,7 +264,7 @@ impl Parser<'_> {
         }
     }
 
-    fn unary(&mut self) -> Result<Tf, ModelError> {
+    fn unary(&mut self) -> Result<V, ModelError> {
         match self.peek() {
             Tok::Op('-') => {
                 self.bump();
@@ -200,25 +278,35 @@ impl Parser<'_> {
         }
     }
 
-    fn power(&mut self) -> Result<Tf, ModelError> {
+    fn power(&mut self) -> Result<V, ModelError> {
         let base_at = self.at();
         let base = self.atom()?;
         if let Tok::Op('^') = self.peek() {
             let (_, at) = self.bump();
             let exp_at = self.at();
             let e = self.unary()?;
-            let q = constant_of(&e)
-                .ok_or_else(|| err(self.expr, exp_at, "the exponent must be a constant number"))?;
+            let q =
+                e.as_tf().as_ref().and_then(constant_of).ok_or_else(|| {
+                    err(self.expr, exp_at, "the exponent must be a constant number")
+                })?;
+            let base = base.as_tf().ok_or_else(|| {
+                err(
+                    self.expr,
+                    base_at,
+                    "a sum of differently delayed terms cannot be raised to a power",
+                )
+            })?;
             return raise(&base, q)
+                .map(V::from_tf)
                 .map_err(|m| err(self.expr, if m.1 { base_at } else { at }, m.0));
         }
         Ok(base)
     }
 
-    fn atom(&mut self) -> Result<Tf, ModelError> {
+    fn atom(&mut self) -> Result<V, ModelError> {
         let (tok, at) = self.bump();
         match tok {
-            Tok::Num(v) => Ok(Tf::gain(v)),
+            Tok::Num(v) => Ok(V::from_tf(Tf::gain(v))),
             Tok::Op('(') => {
                 let v = self.expr()?;
                 self.expect(')')?;
@@ -230,17 +318,43 @@ impl Parser<'_> {
                 Ok(v)
             }
             Tok::Ident(name) => match name.as_str() {
-                "s" => Ok(Tf {
+                "s" => Ok(V::from_tf(Tf {
                     num: FracPoly::monomial(1.0, 1.0),
                     den: FracPoly::constant(1.0),
                     delay: 0.0,
-                }),
+                })),
                 "exp" => {
                     self.expect('(')?;
                     let arg_at = self.at();
                     let arg = self.expr()?;
                     self.expect(')')?;
-                    exponential(&arg).map_err(|m| err(self.expr, arg_at, m))
+                    self.exponential(&arg, arg_at)
+                }
+                "feedback" => {
+                    // feedback(G, H) = G/(1 + G H); feedback(G, H, +1) = G/(1 - G H).
+                    self.expect('(')?;
+                    let g = self.expr()?;
+                    self.expect(',')?;
+                    let h = self.expr()?;
+                    let mut positive = false;
+                    if self.peek() == &Tok::Op(',') {
+                        self.bump();
+                        let sign_at = self.at();
+                        let sg = self.expr()?;
+                        match sg.as_tf().as_ref().and_then(constant_of) {
+                            Some(1.0) => positive = true,
+                            Some(-1.0) => positive = false,
+                            _ => {
+                                return Err(err(
+                                    self.expr,
+                                    sign_at,
+                                    "the sign of feedback(G, H, sign) is +1 (positive) or -1 (negative, the default)",
+                                ))
+                            }
+                        }
+                    }
+                    self.expect(')')?;
+                    g.feedback(&h, positive).map_err(|e| err(self.expr, at, e.reason()))
                 }
                 "e" => {
                     if self.peek() != &Tok::Op('^') {
@@ -254,12 +368,12 @@ impl Parser<'_> {
                     let arg_at = self.at();
                     // e^-1.05s is read as e^(-1.05 s): the whole signed product is the exponent.
                     let arg = self.exponent_product()?;
-                    exponential(&arg).map_err(|m| err(self.expr, arg_at, m))
+                    self.exponential(&arg, arg_at)
                 }
                 other => Err(err(
                     self.expr,
                     at,
-                    format!("unknown name `{other}`: the variable is `s`, a delay is written exp(-tau*s)"),
+                    format!("unknown name `{other}`: the variable is `s`, a delay is written exp(-tau*s), a loop feedback(G, H)"),
                 )),
             },
             Tok::End => Err(err(self.expr, at, "the expression ends too early")),
@@ -269,7 +383,7 @@ impl Parser<'_> {
 
     /// The exponent of `e^...`: a parenthesised expression, or a signed product such as
     /// `-1.05s` or `-1.05*s`.
-    fn exponent_product(&mut self) -> Result<Tf, ModelError> {
+    fn exponent_product(&mut self) -> Result<V, ModelError> {
         let neg = match self.peek() {
             Tok::Op('-') => {
                 self.bump();
@@ -295,6 +409,19 @@ impl Parser<'_> {
             }
         }
         Ok(if neg { v.neg() } else { v })
+    }
+
+    fn exponential(&self, arg: &V, arg_at: usize) -> Result<V, ModelError> {
+        let arg = arg.as_tf().ok_or_else(|| {
+            err(
+                self.expr,
+                arg_at,
+                "the argument of exp must be -tau*s (a delay of tau seconds) or a constant",
+            )
+        })?;
+        exponential(&arg)
+            .map(V::from_tf)
+            .map_err(|m| err(self.expr, arg_at, m))
     }
 }
 
@@ -385,6 +512,26 @@ fn exponential(arg: &Tf) -> Result<Tf, String> {
 /// assert!(e.to_string().contains("       ^")); // the caret under the extra `)`
 /// ```
 pub fn parse(expr: &str) -> Result<Tf, ModelError> {
+    parse_as::<Tf>(expr)
+}
+
+/// Parses an interconnection of delayed blocks into a quasi-rational model: everything
+/// [`parse`] reads, plus sums of terms with different delays and the loop
+/// `feedback(G, H)` = `G/(1 + G H)` (`feedback(G, H, +1)` for positive feedback), e.g.
+/// `2/(1+3*s)*exp(-1*s) + 0.5/(1+s)*exp(-4*s)` or
+/// `feedback((1.051*s+0.3175)/s * 2.056/(1+4*s^0.91)*exp(-1.05*s), 1)`.
+///
+/// ```
+/// use canalid_lti::continuous::parse_quasi;
+/// let t = parse_quasi("feedback(0.5/s*exp(-1*s), 1)").unwrap();
+/// assert!(t.to_tf().is_none()); // the loop's delay is inside the denominator
+/// assert_eq!(t.static_gain(), 1.0);
+/// ```
+pub fn parse_quasi(expr: &str) -> Result<QuasiTf, ModelError> {
+    parse_as::<QuasiTf>(expr)
+}
+
+fn parse_as<V: Value>(expr: &str) -> Result<V, ModelError> {
     let Lexed { toks } = lex(expr)?;
     if toks.len() == 1 {
         return Err(err(
@@ -393,7 +540,12 @@ pub fn parse(expr: &str) -> Result<Tf, ModelError> {
             "the model is empty; write e.g. 2/(1+4*s^0.9)*exp(-1*s)",
         ));
     }
-    let mut p = Parser { expr, toks, pos: 0 };
+    let mut p = Parser::<V> {
+        expr,
+        toks,
+        pos: 0,
+        _value: std::marker::PhantomData,
+    };
     let g = p.expr()?;
     match p.peek() {
         Tok::End => Ok(g),
@@ -505,5 +657,42 @@ mod tests {
         let caret = lines[2].find('^').unwrap();
         let text = lines[1];
         assert_eq!(&text[caret..caret + 1], "q", "{e}");
+    }
+
+    #[test]
+    fn interconnections_read_as_quasi_rational_models() {
+        use num_complex::Complex64;
+        let a = parse("2/(1+3*s)*exp(-1*s)").unwrap();
+        let b = parse("0.5/(1+s)*exp(-4*s)").unwrap();
+        // A sum of different delays: refused by parse (pointing at the `+`), read by
+        // parse_quasi and equal to the sum of the values.
+        assert_eq!(pos("2/(1+3*s)*exp(-1*s) + 0.5/(1+s)*exp(-4*s)"), 20);
+        let q = parse_quasi("2/(1+3*s)*exp(-1*s) + 0.5/(1+s)*exp(-4*s)").unwrap();
+        for w in [0.1, 1.0, 7.0] {
+            let want = a.eval_jw(w) + b.eval_jw(w);
+            assert!((q.eval_jw(w) - want).norm() < 1e-14 * want.norm().max(1.0));
+        }
+        // feedback(G, H) = G/(1 + G H) at a point off the axis; positive feedback too.
+        let s0 = Complex64::new(0.2, 0.7);
+        let f = parse_quasi("feedback(2/(1+3*s)*exp(-1*s), 0.5/(1+s)*exp(-4*s))").unwrap();
+        let (ga, gb) = (a.eval(s0), b.eval(s0));
+        assert!((f.eval(s0) - ga / (1.0 + ga * gb)).norm() < 1e-13);
+        let f = parse_quasi("feedback(2/(1+3*s)*exp(-1*s), 0.5/(1+s)*exp(-4*s), +1)").unwrap();
+        assert!((f.eval(s0) - ga / (1.0 - ga * gb)).norm() < 1e-13);
+        // A loop without delays inside it is an ordinary Tf for parse too.
+        let t = parse("feedback(1/s, 2)").unwrap();
+        let want = parse("1/(s+2)").unwrap();
+        assert!((t.eval(s0) - want.eval(s0)).norm() < 1e-15 && t.delay == 0.0);
+        assert!(parse("feedback(1/s*exp(-s), 1)").is_err());
+        // Errors still point at the character.
+        let e = parse_quasi("feedback(1/s, 1, 2)").unwrap_err();
+        assert!(matches!(e, ModelError::Parse { position: 17, .. }), "{e}");
+        let e = parse_quasi("(exp(-s)+exp(-2*s))^2").unwrap_err();
+        assert!(matches!(e, ModelError::Parse { position: 0, .. }), "{e}");
+        let e = parse_quasi("1/(exp(-2*s)/(1+s))").unwrap_err();
+        assert!(e.to_string().contains("predicts"), "{e}");
+        // A quasi-rational model's text form reads back to the same values.
+        let back = parse_quasi(&q.to_expression()).unwrap();
+        assert!((back.eval(s0) - q.eval(s0)).norm() < 1e-13);
     }
 }

@@ -1,0 +1,548 @@
+//! Interconnections of continuous blocks with every delay kept exact: series, parallel,
+//! feedback, and the models they make (a quasi-rational [`QuasiTf`]).
+//!
+//! A [`System`] is a block diagram: [`Tf`] blocks (fractional powers, exact delays)
+//! connected in series, in parallel and in feedback loops. Nothing is approximated when a
+//! diagram is built; each question is answered on the exact model:
+//!
+//! * **Transfer function**: [`System::quasi`] multiplies the diagram out into
+//!   `N(s)/D(s)` with quasi-polynomials `N`, `D` (sums of `c s^q e^{-tau s}`). Series
+//!   multiplies, parallel adds, and the loop `F` with `H` in its return path is
+//!   `N_F D_H / (D_F D_H + N_F N_H)`. Denominators are multiplied, never divided, so a mode
+//!   that cancels between blocks (an unstable pole under a zero) stays in `D`: the count
+//!   below is the **internal** stability of the diagram.
+//! * **Frequency response**: [`System::eval_jw`], by the diagram directly (no algebra):
+//!   `F/(1 + F H)` from the values of `F` and `H`.
+//! * **Stability**: [`System::rhp_poles`] counts the zeros of `D` in `Re s > 0` by the
+//!   argument principle along the imaginary axis ([`quasi_rhp_zeros`]); this needs `D`
+//!   *retarded* (its highest power of `s` in one term, with the smallest delay), or neutral
+//!   with the delayed top-power terms smaller in sum than 0.9 of the principal one
+//!   (formally stable: the asymptotic chains of roots then stay left of the axis).
+//! * **Step response**: [`System::step`]. Every block is applied by convolution with its
+//!   exact step and ramp responses (`canalid_lti::continuous::simulate`: exact for integer
+//!   orders, contour inverse Laplace for fractional ones) to the first-order hold of its
+//!   input on the grid `t_k = k h`, as in [`crate::closed_loop`]. A block fed by the step
+//!   itself is exact (the hold of a step is the step); blocks in series are multiplied into
+//!   one [`Tf`] first (exact); only signals inside a loop are held, an `O(h^2)` error. Each
+//!   step `k` is solved in closed form: every block's output is affine in its present input
+//!   (`y_k = a_k + w_0 x_k`, `w_0 = R(h)/h`, zero behind a delay longer than `h`), so a loop
+//!   is one scalar equation. The result is computed at `h` and `h/2`; the `h/2` result is
+//!   returned with `max |y_h - y_{h/2}|` as the error estimate (about 3× the true error of
+//!   an `O(h^2)` scheme).
+//!
+//! A model that comes as text (`2/(1+3*s)*exp(-1*s) + 0.5/(1+s)*exp(-4*s)`, or
+//! `feedback(G, H)`) is read by [`canalid_lti::continuous::parse_quasi`] and turned into a
+//! diagram by [`System::from_quasi`]:
+//!
+//! ```text
+//! N/D = [ sum_j N_j e^{-tau_j s} / D_0 ] * 1/(1 + sum_i D_i e^{-tau_i s} / D_0),
+//! ```
+//!
+//! with `D_0` the delay-free part of `D` (the principal term is in it) and `D_i` the parts
+//! with delay `tau_i`: every block is proper when `N/D` is, and the only hold is on the
+//! signal of the inner loop.
+//!
+//! ```
+//! use canalid_design::interconnect::System;
+//! use canalid_lti::continuous::parse;
+//! // Two paths with different delays, and a loop closed around them.
+//! let g = System::parallel(vec![
+//!     System::block(parse("2/(1+3*s)*exp(-1*s)").unwrap()),
+//!     System::block(parse("-0.5/(1+s)*exp(-4*s)").unwrap()),
+//! ]);
+//! let c = System::block(parse("(0.4*s+0.1)/s").unwrap());
+//! let loop_ = System::feedback(System::series(vec![c, g]), System::gain(1.0));
+//! assert_eq!(loop_.rhp_poles().unwrap(), 0);
+//! let r = loop_.step(60.0, 0.05).unwrap();
+//! assert!((r.final_value - 1.0).abs() < 1e-12 && r.error_estimate < 1e-3);
+//! ```
+
+use crate::closed_loop::{step_and_ramp, weights};
+use crate::stability::quasi_rhp_zeros;
+use crate::DesignError;
+use canalid_lti::continuous::{Method, QuasiTf, Tf};
+use num_complex::Complex64;
+use serde::Serialize;
+
+/// A block diagram of continuous blocks (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub enum System {
+    /// One transfer function.
+    Block(Tf),
+    /// Blocks applied one after the other (the product).
+    Series(Vec<System>),
+    /// Blocks fed by the same input, outputs added (the sum).
+    Parallel(Vec<System>),
+    /// The loop `y = F (x - H y)` (`positive`: `y = F (x + H y)`).
+    Feedback {
+        /// The forward path `F`.
+        forward: Box<System>,
+        /// The return path `H`.
+        back: Box<System>,
+        /// Positive feedback.
+        positive: bool,
+    },
+}
+
+/// The step response of a [`System`].
+#[derive(Clone, Debug, Serialize)]
+pub struct SystemStep {
+    /// Times `k h` (s).
+    pub t: Vec<f64>,
+    /// The output for a unit step at `t = 0`.
+    pub y: Vec<f64>,
+    /// The step `h` of the result (s).
+    pub dt: f64,
+    /// `max_k |y_{2h}(t_k) - y_h(t_k)|`, the step-halving error estimate (0 when the diagram
+    /// has no loop: the response is then exact).
+    pub error_estimate: f64,
+    /// The analytic final value `G(0)` (infinite with an integrator, NaN when undefined).
+    pub final_value: f64,
+}
+
+impl System {
+    /// One block.
+    pub fn block(g: Tf) -> System {
+        System::Block(g)
+    }
+
+    /// The constant gain `k`.
+    pub fn gain(k: f64) -> System {
+        System::Block(Tf::gain(k))
+    }
+
+    /// Blocks in series (applied in the order given).
+    pub fn series(blocks: Vec<System>) -> System {
+        System::Series(blocks)
+    }
+
+    /// Blocks in parallel (outputs added).
+    pub fn parallel(blocks: Vec<System>) -> System {
+        System::Parallel(blocks)
+    }
+
+    /// The negative-feedback loop `F/(1 + F H)`.
+    pub fn feedback(forward: System, back: System) -> System {
+        System::Feedback {
+            forward: Box::new(forward),
+            back: Box::new(back),
+            positive: false,
+        }
+    }
+
+    /// The positive-feedback loop `F/(1 - F H)`.
+    pub fn positive_feedback(forward: System, back: System) -> System {
+        System::Feedback {
+            forward: Box::new(forward),
+            back: Box::new(back),
+            positive: true,
+        }
+    }
+
+    /// `-self`.
+    pub fn negated(self) -> System {
+        System::Series(vec![System::gain(-1.0), self])
+    }
+
+    /// The transfer function of the diagram, multiplied out (module docs).
+    pub fn quasi(&self) -> Result<QuasiTf, DesignError> {
+        Ok(match self {
+            System::Block(g) => QuasiTf::from_tf(g),
+            System::Series(v) => {
+                let mut acc = QuasiTf::gain(1.0);
+                for b in v {
+                    acc = acc.mul(&b.quasi()?);
+                }
+                acc
+            }
+            System::Parallel(v) => {
+                let mut acc = QuasiTf::gain(0.0);
+                for b in v {
+                    acc = acc.add(&b.quasi()?);
+                }
+                acc
+            }
+            System::Feedback {
+                forward,
+                back,
+                positive,
+            } => forward.quasi()?.feedback(&back.quasi()?, *positive)?,
+        })
+    }
+
+    /// `G(jw)` by the diagram, every delay exact.
+    pub fn eval_jw(&self, w: f64) -> Complex64 {
+        match self {
+            System::Block(g) => g.eval_jw(w),
+            System::Series(v) => v.iter().map(|b| b.eval_jw(w)).product(),
+            System::Parallel(v) => v.iter().map(|b| b.eval_jw(w)).sum(),
+            System::Feedback {
+                forward,
+                back,
+                positive,
+            } => {
+                let (f, h) = (forward.eval_jw(w), back.eval_jw(w));
+                let sign = if *positive { -1.0 } else { 1.0 };
+                f / (1.0 + sign * f * h)
+            }
+        }
+    }
+
+    /// The static gain `G(0)` (module docs of [`QuasiTf::static_gain`]).
+    pub fn static_gain(&self) -> Result<f64, DesignError> {
+        Ok(self.quasi()?.static_gain())
+    }
+
+    /// The number of poles of the diagram with `Re s > 0` (internal stability: every block's
+    /// poles and every loop's closed-loop poles).
+    pub fn rhp_poles(&self) -> Result<i64, DesignError> {
+        quasi_rhp_zeros(&self.quasi()?.den)
+    }
+
+    /// `Ok(())` when [`System::rhp_poles`] is zero, [`DesignError::Unstable`] otherwise.
+    pub fn check_stable(&self) -> Result<(), DesignError> {
+        match self.rhp_poles()? {
+            0 => Ok(()),
+            n => Err(DesignError::Unstable { rhp_poles: n }),
+        }
+    }
+
+    /// True when the diagram has a loop (its step response then carries a hold error).
+    pub fn has_loop(&self) -> bool {
+        match self {
+            System::Block(_) => false,
+            System::Series(v) | System::Parallel(v) => v.iter().any(System::has_loop),
+            System::Feedback { .. } => true,
+        }
+    }
+
+    /// The diagram of a quasi-rational model (module docs): the numerator's delayed parts in
+    /// parallel over the delay-free part `D_0` of the denominator, in series with the loop
+    /// `1/(1 + sum_i D_i e^{-tau_i s}/D_0)`.
+    pub fn from_quasi(q: &QuasiTf) -> Result<System, DesignError> {
+        if !q.is_causal() {
+            return Err(DesignError::InvalidArgument {
+                name: "model",
+                value: f64::NAN,
+                reason: "the model predicts its input (a negative delay)".into(),
+            });
+        }
+        if let Some(g) = q.to_tf() {
+            return Ok(System::Block(g));
+        }
+        let delays = q.den.delays();
+        let d0 = q.den.at_delay(delays[0]);
+        let top = q.den.max_power().unwrap_or(0.0);
+        if d0.leading().map(|t| t.power) != Some(top) {
+            return Err(DesignError::Undecided {
+                reason: "the denominator's highest power of s carries a delay (an advanced \
+                    quasi-polynomial): the model cannot be simulated causally"
+                    .into(),
+            });
+        }
+        let block =
+            |n: canalid_lti::continuous::FracPoly, tau: f64| -> Result<System, DesignError> {
+                Ok(System::Block(Tf::new(n, d0.clone(), tau - delays[0])?))
+            };
+        let mut forward = Vec::new();
+        for tau in q.num.delays() {
+            forward.push(block(q.num.at_delay(tau), tau)?);
+        }
+        let forward = if forward.len() == 1 {
+            forward.pop().expect("one block")
+        } else {
+            System::Parallel(forward)
+        };
+        if delays.len() == 1 {
+            return Ok(forward);
+        }
+        let mut back = Vec::new();
+        for &tau in &delays[1..] {
+            back.push(block(q.den.at_delay(tau), tau)?);
+        }
+        let back = if back.len() == 1 {
+            back.pop().expect("one block")
+        } else {
+            System::Parallel(back)
+        };
+        Ok(System::Series(vec![
+            forward,
+            System::feedback(System::gain(1.0), back),
+        ]))
+    }
+
+    /// The unit step response over `[0, t_end]` at the step `dt` (computed at `dt/2` too,
+    /// whose result is returned; module docs). The diagram is checked for stability first:
+    /// an unstable one is [`DesignError::Unstable`], never a response.
+    pub fn step(&self, t_end: f64, dt: f64) -> Result<SystemStep, DesignError> {
+        if !(t_end.is_finite() && t_end > 0.0) {
+            return Err(DesignError::InvalidArgument {
+                name: "t_end",
+                value: t_end,
+                reason: "the horizon must be a positive number of seconds".into(),
+            });
+        }
+        if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+            return Err(DesignError::InvalidArgument {
+                name: "dt",
+                value: dt,
+                reason: format!("the time step must be positive and at most t_end = {t_end} s"),
+            });
+        }
+        let n = ((t_end / dt + 1e-9).floor() as usize).max(1);
+        if n > 100_000 {
+            return Err(DesignError::InvalidArgument {
+                name: "t_end/dt",
+                value: n as f64,
+                reason: "at most 100000 steps (the scheme costs n^2); increase dt".into(),
+            });
+        }
+        self.check_stable()?;
+        let final_value = self.static_gain()?;
+        let h = dt / 2.0;
+        let fine = self.run(h, 2 * n)?;
+        let error_estimate = if self.has_loop() {
+            let coarse = self.run(dt, n)?;
+            (0..=n).fold(0.0f64, |m, k| m.max((coarse[k] - fine[2 * k]).abs()))
+        } else {
+            0.0
+        };
+        Ok(SystemStep {
+            t: (0..=2 * n).map(|k| k as f64 * h).collect(),
+            y: fine,
+            dt: h,
+            error_estimate,
+            final_value,
+        })
+    }
+
+    /// One run of the scheme (no stability check, no halving): the unit step response at
+    /// `k h`, `k = 0..=n`.
+    pub(crate) fn run(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
+        let mut op = compile(&merge(self), h, n)?;
+        let mut y = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            op.prepare(k)?;
+            y.push(op.commit(1.0));
+        }
+        Ok(y)
+    }
+}
+
+/// Consecutive blocks of a series multiplied into one (exact), nested series flattened.
+fn merge(s: &System) -> System {
+    match s {
+        System::Block(g) => System::Block(g.clone()),
+        System::Series(v) => {
+            let mut out: Vec<System> = Vec::new();
+            let mut flat: Vec<System> = Vec::new();
+            for b in v {
+                match merge(b) {
+                    System::Series(inner) => flat.extend(inner),
+                    other => flat.push(other),
+                }
+            }
+            for b in flat {
+                match (out.last_mut(), b) {
+                    (Some(System::Block(a)), System::Block(g)) => *a = a.mul(&g),
+                    (_, b) => out.push(b),
+                }
+            }
+            if out.len() == 1 {
+                out.pop().expect("one block")
+            } else {
+                System::Series(out)
+            }
+        }
+        System::Parallel(v) => System::Parallel(v.iter().map(merge).collect()),
+        System::Feedback {
+            forward,
+            back,
+            positive,
+        } => System::Feedback {
+            forward: Box::new(merge(forward)),
+            back: Box::new(merge(back)),
+            positive: *positive,
+        },
+    }
+}
+
+/// A diagram ready to step: each block's output at step `k` is `a_k + g x_k` in its
+/// present input `x_k` ([`Op::prepare`] computes `(a_k, g)` from the past inputs,
+/// [`Op::commit`] records `x_k` and returns the output).
+enum Op {
+    Gain(f64),
+    Conv {
+        w0: Vec<f64>,
+        w: Vec<f64>,
+        x: Vec<f64>,
+        a: f64,
+        g: f64,
+    },
+    Series(Vec<Op>, f64, f64),
+    Parallel(Vec<Op>, f64, f64),
+    Feedback {
+        f: Box<Op>,
+        h: Box<Op>,
+        sign: f64,
+        a: f64,
+        g: f64,
+        ah: f64,
+        gh: f64,
+    },
+}
+
+fn compile(s: &System, h: f64, n: usize) -> Result<Op, DesignError> {
+    Ok(match s {
+        System::Block(g) => {
+            let constant = g.delay == 0.0
+                && g.num.terms().iter().all(|t| t.power == 0.0)
+                && g.den.terms().iter().all(|t| t.power == 0.0);
+            if constant {
+                Op::Gain(g.static_gain())
+            } else {
+                let (sr, rr) = step_and_ramp(g, h, n, Method::Exact)?;
+                let (w0, w) = weights(&sr, &rr, h, n);
+                Op::Conv {
+                    w0,
+                    w,
+                    x: Vec::with_capacity(n + 1),
+                    a: 0.0,
+                    g: 0.0,
+                }
+            }
+        }
+        System::Series(v) => Op::Series(
+            v.iter()
+                .map(|b| compile(b, h, n))
+                .collect::<Result<_, _>>()?,
+            0.0,
+            1.0,
+        ),
+        System::Parallel(v) => Op::Parallel(
+            v.iter()
+                .map(|b| compile(b, h, n))
+                .collect::<Result<_, _>>()?,
+            0.0,
+            0.0,
+        ),
+        System::Feedback {
+            forward,
+            back,
+            positive,
+        } => Op::Feedback {
+            f: Box::new(compile(forward, h, n)?),
+            h: Box::new(compile(back, h, n)?),
+            sign: if *positive { 1.0 } else { -1.0 },
+            a: 0.0,
+            g: 0.0,
+            ah: 0.0,
+            gh: 0.0,
+        },
+    })
+}
+
+impl Op {
+    /// `(a_k, g)` of the output `a_k + g x_k` at step `k` (the past inputs recorded).
+    fn prepare(&mut self, k: usize) -> Result<(f64, f64), DesignError> {
+        Ok(match self {
+            Op::Gain(c) => (0.0, *c),
+            Op::Conv { w0, w, x, a, g } => {
+                if k == 0 {
+                    *a = 0.0;
+                    *g = w0[0];
+                } else {
+                    let mut s = x[0] * w0[k];
+                    for j in 1..k {
+                        s += x[j] * w[k - j];
+                    }
+                    *a = s;
+                    *g = w[0];
+                }
+                (*a, *g)
+            }
+            Op::Series(v, a, g) => {
+                let (mut aa, mut gg) = (0.0, 1.0);
+                for b in v.iter_mut() {
+                    let (ab, gb) = b.prepare(k)?;
+                    aa = ab + gb * aa;
+                    gg *= gb;
+                }
+                *a = aa;
+                *g = gg;
+                (aa, gg)
+            }
+            Op::Parallel(v, a, g) => {
+                let (mut aa, mut gg) = (0.0, 0.0);
+                for b in v.iter_mut() {
+                    let (ab, gb) = b.prepare(k)?;
+                    aa += ab;
+                    gg += gb;
+                }
+                *a = aa;
+                *g = gg;
+                (aa, gg)
+            }
+            Op::Feedback {
+                f,
+                h,
+                sign,
+                a,
+                g,
+                ah,
+                gh,
+            } => {
+                // y = aF + gF (x + sign (aH + gH y)), solved for y.
+                let (af, gf) = f.prepare(k)?;
+                let (bh, ch) = h.prepare(k)?;
+                let den = 1.0 - *sign * gf * ch;
+                if den.abs() < 1e-12 {
+                    return Err(DesignError::Undecided {
+                        reason: "the loop has an instantaneous gain of -1 (an algebraic loop \
+                            with no solution); the interconnection is ill-posed"
+                            .into(),
+                    });
+                }
+                *a = (af + *sign * gf * bh) / den;
+                *g = gf / den;
+                *ah = bh;
+                *gh = ch;
+                (*a, *g)
+            }
+        })
+    }
+
+    /// Records the present input `x_k` and returns the output (after [`Op::prepare`]).
+    fn commit(&mut self, xk: f64) -> f64 {
+        match self {
+            Op::Gain(c) => *c * xk,
+            Op::Conv { x, a, g, .. } => {
+                x.push(xk);
+                *a + *g * xk
+            }
+            Op::Series(v, _, _) => {
+                let mut s = xk;
+                for b in v.iter_mut() {
+                    s = b.commit(s);
+                }
+                s
+            }
+            Op::Parallel(v, _, _) => v.iter_mut().map(|b| b.commit(xk)).sum(),
+            Op::Feedback {
+                f,
+                h,
+                sign,
+                a,
+                g,
+                ah,
+                gh,
+            } => {
+                let y = *a + *g * xk;
+                let e = xk + *sign * (*ah + *gh * y);
+                f.commit(e);
+                h.commit(y);
+                y
+            }
+        }
+    }
+}

@@ -1,0 +1,249 @@
+//! Interconnections of delayed blocks: step responses against closed forms and against the
+//! loop and pump-loop solvers, stability counts against known boundaries and the Nyquist
+//! count of `stability`, frequency response by the diagram against the algebra.
+
+use canalid_design::closed_loop::closed_loop_step;
+use canalid_design::interconnect::System;
+use canalid_design::stability::{closed_loop_rhp_poles, quasi_rhp_zeros};
+use canalid_design::tito::{paper_pid, pump_loop_step, pump_loop_system};
+use canalid_design::DesignError;
+use canalid_lti::continuous::{builtin, parse, parse_quasi, QuasiTf};
+
+fn b(e: &str) -> System {
+    System::block(parse(e).unwrap())
+}
+
+/// The step of `K e^{-tau s}/(1 + T s)`.
+fn fopdt_step(k: f64, t: f64, tau: f64, x: f64) -> f64 {
+    if x <= tau {
+        0.0
+    } else {
+        k * (1.0 - (-(x - tau) / t).exp())
+    }
+}
+
+#[test]
+fn parallel_paths_are_exact() {
+    // Two first-order paths with different delays: no loop, so no hold error at all; the
+    // only error is the exact simulation's (1e-12 on these integer-order blocks).
+    let g = System::parallel(vec![b("2/(1+3*s)*exp(-1*s)"), b("-0.5/(1+s)*exp(-4*s)")]);
+    let r = g.step(20.0, 0.01).unwrap();
+    assert_eq!(r.error_estimate, 0.0);
+    assert!((r.final_value - 1.5).abs() < 1e-15);
+    for (t, y) in r.t.iter().zip(&r.y) {
+        let want = fopdt_step(2.0, 3.0, 1.0, *t) + fopdt_step(-0.5, 1.0, 4.0, *t);
+        assert!((y - want).abs() < 1e-12, "t {t}: {y} vs {want}");
+    }
+    // The same model from text goes through the canonical diagram and is exact too.
+    let q = parse_quasi("2/(1+3*s)*exp(-1*s) - 0.5/(1+s)*exp(-4*s)").unwrap();
+    let s = System::from_quasi(&q).unwrap();
+    assert!(!s.has_loop());
+    let r2 = s.step(20.0, 0.01).unwrap();
+    let worst =
+        r.y.iter()
+            .zip(&r2.y)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(worst < 1e-12, "{worst}");
+}
+
+/// The step response of `1/(s + k e^{-s})` (the delay-differential equation
+/// `y' = 1 - k y(t - 1)`) by the method of steps: `sum_n (-k)^n (t - n)^{n+1}/(n+1)!`.
+fn dde_step(k: f64, t: f64) -> f64 {
+    let mut y = 0.0;
+    let mut n = 0;
+    while (n as f64) < t {
+        let x = t - n as f64;
+        let mut term = (-k).powi(n) * x.powi(n as i32 + 1);
+        for i in 1..=(n + 1) {
+            term /= i as f64;
+        }
+        y += term;
+        n += 1;
+    }
+    y
+}
+
+#[test]
+fn delayed_return_path_against_the_method_of_steps() {
+    // y = 1/s (u - e^{-s} y): two constructions (the diagram, and the text 1/(s+exp(-s))
+    // through the canonical diagram) against the series. The hold of the loop signal is
+    // O(h^2): at h = 0.01 the error must be below the step-halving estimate and 1e-4.
+    let k = 1.0;
+    let diagram = System::feedback(b("1/s"), b("1*exp(-1*s)"));
+    let text = System::from_quasi(&parse_quasi("1/(s+exp(-1*s))").unwrap()).unwrap();
+    for sys in [diagram, text] {
+        assert_eq!(sys.rhp_poles().unwrap(), 0);
+        let r = sys.step(10.0, 0.02).unwrap();
+        assert!((r.final_value - 1.0 / k).abs() < 1e-15);
+        let err =
+            r.t.iter()
+                .zip(&r.y)
+                .fold(0.0f64, |m, (t, y)| m.max((y - dde_step(k, *t)).abs()));
+        assert!(
+            err < 1e-4 && err <= r.error_estimate,
+            "{err} vs {}",
+            r.error_estimate
+        );
+    }
+}
+
+#[test]
+fn standard_loop_is_the_closed_loop_solver() {
+    // The unity loop of C G as a diagram is the same scheme as closed_loop_step (same holds,
+    // same weights), so the two agree to rounding; the text form feedback(C*G, 1) goes
+    // through the canonical diagram, whose held signal is the same error e = r - y.
+    let g = parse("2.056/(1+4*s^0.91)*exp(-1.05*s)").unwrap();
+    let c = parse("(1.051*s+0.3175)/s").unwrap();
+    let want = closed_loop_step(&g, &c, 40.0, 0.04).unwrap();
+    let diagram = System::feedback(
+        System::series(vec![System::block(c.clone()), System::block(g.clone())]),
+        System::gain(1.0),
+    );
+    let text = System::from_quasi(
+        &parse_quasi("feedback((1.051*s+0.3175)/s * 2.056/(1+4*s^0.91)*exp(-1.05*s), 1)").unwrap(),
+    )
+    .unwrap();
+    for sys in [diagram, text] {
+        let r = sys.step(40.0, 0.04).unwrap();
+        assert_eq!(r.y.len(), want.y.len());
+        let d =
+            r.y.iter()
+                .zip(&want.y)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(d < 1e-10, "{d}");
+        assert!((r.error_estimate - want.error_estimate).abs() < 1e-10);
+        assert_eq!(r.final_value, 1.0);
+    }
+}
+
+#[test]
+fn pump_loop_as_a_diagram_is_the_tito_solver() {
+    // The gate-to-y_dwe transfer of paper 001 (corrected eq. 10) as a diagram agrees with
+    // the dedicated solver of `tito` (same holds: on y1 inside the loop and on its output
+    // into G21 R), and its frequency response with eq. (12) evaluated directly.
+    for name in ["paper001-table1", "paper001-table2"] {
+        let m = builtin(name).unwrap();
+        let r = paper_pid();
+        let sys = pump_loop_system(&m, &r);
+        let a = sys.step(60.0, 0.06).unwrap();
+        let want = pump_loop_step(&m, &r, 60.0, 0.06).unwrap();
+        let d =
+            a.y.iter()
+                .zip(&want.y2)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(d < 1e-10, "{name}: {d}");
+        assert!((a.final_value - want.final_y2).abs() < 1e-12, "{name}");
+        let (mag, ph) =
+            canalid_design::tito::pump_loop_freq(&m, &r, &[0.05, 0.3, 1.0, 3.0]).unwrap();
+        for (i, w) in [0.05, 0.3, 1.0, 3.0].iter().enumerate() {
+            let h = sys.eval_jw(*w);
+            assert!((h.norm() - mag[i]).abs() < 1e-12 * mag[i].max(1.0));
+            let dp = (h.arg().to_degrees() - ph[i]).rem_euclid(360.0);
+            assert!(dp < 1e-9 || 360.0 - dp < 1e-9, "{name} w {w}: {dp}");
+        }
+        // The multiplied-out model evaluates to the same values.
+        let q = sys.quasi().unwrap();
+        for w in [0.05, 0.3, 1.0, 3.0] {
+            let (x, y) = (q.eval_jw(w), sys.eval_jw(w));
+            assert!((x - y).norm() < 1e-10 * y.norm().max(1.0), "{name} w {w}");
+        }
+        assert_eq!(sys.rhp_poles().unwrap(), 0, "{name}");
+    }
+}
+
+#[test]
+fn stability_boundaries_of_delayed_loops() {
+    // s + k e^{-s}: stable iff k < pi/2 (the roots cross at s = +-j pi/2).
+    for (k, want) in [(1.5, 0), (1.6, 2)] {
+        let q = parse_quasi(&format!("1/(s+{k}*exp(-1*s))")).unwrap();
+        assert_eq!(quasi_rhp_zeros(&q.den).unwrap(), want, "k {k}");
+    }
+    // The characteristic quasi-polynomial of a unity loop D + N e^{-tau s} against the
+    // Nyquist count of 1 + L on the same loops (fractional, integer, unstable open loop).
+    for (l, k) in [
+        ("2.056/(1+4*s^0.91)*exp(-1.05*s)*(1.051*s+0.3175)/s", 1.0),
+        ("2.056/(1+4*s^0.91)*exp(-1.05*s)*(1.051*s+0.3175)/s", 2.5),
+        ("1/(s^3+2*s^2+3*s+4)*exp(-0.3*s)", 1.5),
+        ("1/(s^3+2*s^2+3*s+4)*exp(-0.3*s)", 3.0),
+        ("2/(s-1)*exp(-0.1*s)", 1.0),
+        ("2/(s-1)*exp(-0.1*s)", 0.4),
+        (
+            "0.8/((600*s+1)*(120*s+1))*exp(-300*s)*1.2*(1+1/(600*s))",
+            1.0,
+        ),
+        (
+            "0.8/((600*s+1)*(120*s+1))*exp(-300*s)*1.2*(1+1/(600*s))",
+            3.0,
+        ),
+    ] {
+        let lt = parse(&format!("{k}*{l}")).unwrap();
+        let want = closed_loop_rhp_poles(&lt).unwrap();
+        let q = QuasiTf::from_tf(&lt)
+            .feedback(&QuasiTf::gain(1.0), false)
+            .unwrap();
+        assert_eq!(quasi_rhp_zeros(&q.den).unwrap(), want, "{k} * {l}");
+    }
+}
+
+#[test]
+fn internal_stability_sees_cancelled_modes() {
+    // An unstable pole cancelled by a zero of the next block is still a mode of the diagram.
+    let hidden = System::series(vec![b("(s-1)/(s+1)"), b("1/(s-1)")]);
+    assert_eq!(hidden.rhp_poles().unwrap(), 1);
+    assert!(matches!(
+        hidden.step(5.0, 0.01),
+        Err(DesignError::Unstable { rhp_poles: 1 })
+    ));
+    // A loop that stabilises its unstable block: 2/(s-1) closes to 2/(s+1).
+    let fb = System::feedback(b("2/(s-1)"), System::gain(1.0));
+    assert_eq!(fb.rhp_poles().unwrap(), 0);
+    let r = fb.step(10.0, 0.01).unwrap();
+    let want = |t: f64| 2.0 * (1.0 - (-t).exp());
+    // O(h^2) hold error of a loop with unstable open-loop kernel: still below the estimate.
+    let err =
+        r.t.iter()
+            .zip(&r.y)
+            .fold(0.0f64, |m, (t, y)| m.max((y - want(*t)).abs()));
+    assert!(err <= r.error_estimate && err < 1e-4, "{err}");
+    // Parallel with an unstable block is unstable.
+    let par = System::parallel(vec![b("1/(s+1)"), b("1/(s-0.5)")]);
+    assert_eq!(par.rhp_poles().unwrap(), 1);
+}
+
+#[test]
+fn neutral_loops() {
+    // y = 0.5 e^{-s} (u - y): formally stable (0.5 < 0.9), the response is piecewise
+    // constant, sum_{n=1}^{floor t} 0.5^n (-1)^{n+1}. The hold smears each jump over one
+    // step, so the check is at the midpoints between jumps, where it is exact.
+    let fb = System::feedback(b("0.5*exp(-1*s)"), System::gain(1.0));
+    assert_eq!(fb.rhp_poles().unwrap(), 0);
+    let r = fb.step(6.0, 0.05).unwrap();
+    for m in 0..6 {
+        let t = m as f64 + 0.5;
+        let k = (t / r.dt).round() as usize;
+        let want: f64 = (1..=m)
+            .map(|n| 0.5f64.powi(n) * if n % 2 == 1 { 1.0 } else { -1.0 })
+            .sum();
+        assert!((r.y[k] - want).abs() < 1e-12, "t {t}: {} vs {want}", r.y[k]);
+    }
+    assert!((r.final_value - 1.0 / 3.0).abs() < 1e-15);
+    // A unit loop gain at infinite frequency: poles accumulate at the axis, no count.
+    let critical = System::feedback(b("1*exp(-1*s)"), System::gain(1.0));
+    assert!(matches!(
+        critical.rhp_poles(),
+        Err(DesignError::Undecided { .. })
+    ));
+}
+
+#[test]
+fn frequency_response_by_the_diagram_matches_the_algebra() {
+    let g = System::parallel(vec![
+        b("2.056/(1+4*s^0.91)*exp(-1.05*s)"),
+        System::feedback(b("0.3/(1+2.7*s^1.03)*exp(-0.45*s)"), b("0.5*exp(-2*s)")),
+    ]);
+    let q = g.quasi().unwrap();
+    for w in [1e-3, 0.1, 0.7, 5.0, 40.0] {
+        let (x, y) = (q.eval_jw(w), g.eval_jw(w));
+        assert!((x - y).norm() < 1e-12 * y.norm().max(1e-3), "w {w}");
+    }
+}
