@@ -316,9 +316,21 @@ impl System {
         })
     }
 
-    /// One run of the scheme (no stability check, no halving): the unit step response at
-    /// `k h`, `k = 0..=n`.
-    pub(crate) fn run(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
+    /// One run of the scheme at the step `h` (no stability check, no step halving, no error
+    /// estimate): the unit step response at `k h`, `k = 0..=n`. For repeated simulations
+    /// (fits) whose accuracy was checked once with [`System::step`].
+    pub fn step_once(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
+        if !(h.is_finite() && h > 0.0) || n > 200_000 {
+            return Err(DesignError::InvalidArgument {
+                name: "dt",
+                value: h,
+                reason: "a positive step and at most 200000 steps".into(),
+            });
+        }
+        self.run(h, n)
+    }
+
+    fn run(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
         let mut op = compile(&merge(self), h, n)?;
         let mut y = Vec::with_capacity(n + 1);
         for k in 0..=n {

@@ -5,7 +5,7 @@
 use canalid_design::closed_loop::closed_loop_step;
 use canalid_design::interconnect::System;
 use canalid_design::stability::{closed_loop_rhp_poles, quasi_rhp_zeros};
-use canalid_design::tito::{paper_pid, pump_loop_step, pump_loop_system};
+use canalid_design::tito::{paper_pid, pump_loop_response, pump_loop_step, pump_loop_system};
 use canalid_design::DesignError;
 use canalid_lti::continuous::{builtin, parse, parse_quasi, QuasiTf};
 
@@ -245,5 +245,39 @@ fn frequency_response_by_the_diagram_matches_the_algebra() {
     for w in [1e-3, 0.1, 0.7, 5.0, 40.0] {
         let (x, y) = (q.eval_jw(w), g.eval_jw(w));
         assert!((x - y).norm() < 1e-12 * y.norm().max(1e-3), "w {w}");
+    }
+}
+
+#[test]
+fn pump_loop_response_to_a_sampled_gate_input() {
+    // A gate step of 3 mm at sample 50 and back down by 1 mm at sample 400: superposition of
+    // the diagram's unit step, which pump_loop_step gives independently (its own solver).
+    let m = builtin("paper001-table2").unwrap();
+    let r = paper_pid();
+    let dt = 0.1;
+    let n = 800;
+    let du: Vec<f64> = (0..=n)
+        .map(|k| {
+            if k >= 400 {
+                2.0
+            } else if k >= 50 {
+                3.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let y = pump_loop_response(&m, &r, &du, dt).unwrap();
+    let s = pump_loop_step(&m, &r, n as f64 * dt, dt).unwrap();
+    // s is at dt/2 = 0.05: sample 2k is t = k dt.
+    for k in 0..=n {
+        let mut want = 0.0;
+        if k >= 50 {
+            want += 3.0 * s.y2[2 * (k - 50)];
+        }
+        if k >= 400 {
+            want -= s.y2[2 * (k - 400)];
+        }
+        assert!((y[k] - want).abs() < 1e-10, "k {k}: {} vs {want}", y[k]);
     }
 }

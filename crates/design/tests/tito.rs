@@ -38,6 +38,7 @@ fn pump_loop_against_the_method_of_steps() {
         g: [[g.clone(), g.clone()], [g.clone(), zero]],
         inputs: ["u1".into(), "u2".into()],
         outputs: ["y1".into(), "y2".into()],
+        params: [[None, None], [None, None]],
     };
     let r = pump_loop_step(&m, &parse("1").unwrap(), 20.0, 0.01).unwrap();
     let mut e1: f64 = 0.0;

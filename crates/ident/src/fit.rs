@@ -314,6 +314,73 @@ pub fn fit(
     structure: FitStructure,
     opts: &FitOptions,
 ) -> Result<FitReport, FitError> {
+    let Prepared {
+        prob,
+        first_move,
+        steady,
+        input_change,
+        u0,
+        y0,
+        t_f,
+        n,
+    } = prepare(u, y, dt, opts.criterion)?;
+    let fitted = fit_structure(
+        &prob,
+        structure,
+        opts.criterion,
+        first_move,
+        steady,
+        input_change,
+    )?;
+    let reference = match opts.reference {
+        Some(r) if r != structure => Some(fit_structure(
+            &prob,
+            r,
+            opts.criterion,
+            first_move,
+            steady,
+            input_change,
+        )?),
+        _ => None,
+    };
+    let improvement_percent = reference.as_ref().map(|r| 100.0 * (r.e - fitted.e) / r.e);
+    let mut notes = Vec::new();
+    for p in &fitted.parameters {
+        if p.at_bound {
+            notes.push(format!(
+                "{} = {} is on its bound [{}, {}]; the structure may not suit the data",
+                p.name, p.value, p.lower, p.upper
+            ));
+        }
+    }
+    Ok(FitReport {
+        fitted,
+        criterion: opts.criterion,
+        reference,
+        improvement_percent,
+        steady_state: steady,
+        input_change,
+        operating_point: BTreeMap::from([("u0", u0), ("y0", y0)]),
+        t_f,
+        sample_time_s: dt,
+        n_samples: n,
+        notes,
+    })
+}
+
+/// A record made ready for fitting: deviations, weights, normalisation.
+struct Prepared {
+    prob: Problem,
+    first_move: usize,
+    steady: f64,
+    input_change: f64,
+    u0: f64,
+    y0: f64,
+    t_f: f64,
+    n: usize,
+}
+
+fn prepare(u: &[f64], y: &[f64], dt: f64, criterion: Criterion) -> Result<Prepared, FitError> {
     let bad = |reason: String| FitError::BadData { reason };
     if u.len() != y.len() {
         return Err(bad(format!(
@@ -356,7 +423,7 @@ pub fn fit(
     let steady = dy[n - tail..].iter().sum::<f64>() / tail as f64;
     let input_change = du[n - tail..].iter().sum::<f64>() / tail as f64;
     let ymax = dy.iter().map(|v| v.abs()).fold(0.0, f64::max);
-    if opts.criterion == Criterion::IndexE && steady.abs() < 1e-3 * ymax {
+    if criterion == Criterion::IndexE && steady.abs() < 1e-3 * ymax {
         return Err(bad(format!(
             "the output has no steady state to normalise E (mean of the last 10 % = {steady:.3e}, peak {ymax:.3e}); use the output-error criterion"
         )));
@@ -380,47 +447,15 @@ pub fn fit(
         weights_e,
         weights_rms: 1.0 / (n as f64).sqrt(),
     };
-    let fitted = fit_structure(
-        &prob,
-        structure,
-        opts.criterion,
+    Ok(Prepared {
+        prob,
         first_move,
         steady,
         input_change,
-    )?;
-    let reference = match opts.reference {
-        Some(r) if r != structure => Some(fit_structure(
-            &prob,
-            r,
-            opts.criterion,
-            first_move,
-            steady,
-            input_change,
-        )?),
-        _ => None,
-    };
-    let improvement_percent = reference.as_ref().map(|r| 100.0 * (r.e - fitted.e) / r.e);
-    let mut notes = Vec::new();
-    for p in &fitted.parameters {
-        if p.at_bound {
-            notes.push(format!(
-                "{} = {} is on its bound [{}, {}]; the structure may not suit the data",
-                p.name, p.value, p.lower, p.upper
-            ));
-        }
-    }
-    Ok(FitReport {
-        fitted,
-        criterion: opts.criterion,
-        reference,
-        improvement_percent,
-        steady_state: steady,
-        input_change,
-        operating_point: BTreeMap::from([("u0", u0), ("y0", y0)]),
+        u0,
+        y0,
         t_f,
-        sample_time_s: dt,
-        n_samples: n,
-        notes,
+        n,
     })
 }
 
@@ -567,19 +602,8 @@ fn fit_structure(
         structure: s.name(),
         reason: e.to_string(),
     })?;
-    // Covariance of the output error: the Jacobian of the weighted residuals is
-    // -diag(w) dy_m/dp, so dy_m/dp = -J / w row by row.
     let p = r.x.len();
-    let mut jy = nalgebra::DMatrix::<f64>::zeros(n, p);
-    for i in 0..n {
-        for k in 0..p {
-            jy[(i, k)] = -r.jacobian[(i, k)] / weights[i];
-        }
-    }
-    let sse: f64 = prob.y.iter().zip(&ym).map(|(a, b)| (a - b).powi(2)).sum();
-    let sigma2 = sse / (n.saturating_sub(p).max(1)) as f64;
-    let info = jy.transpose() * &jy;
-    let cov = info.try_inverse();
+    let sds = output_error_std(&r, &weights, &prob.y, &ym);
     let names = s.parameter_names();
     let mut parameters = Vec::new();
     let mut model = BTreeMap::new();
@@ -589,10 +613,7 @@ fn fit_structure(
     std.insert("alpha", None);
     std.insert("beta", None);
     for k in 0..p {
-        let sd = cov
-            .as_ref()
-            .map(|c| (c[(k, k)] * sigma2).sqrt())
-            .filter(|v| v.is_finite());
+        let sd = sds[k];
         let span = hi[k] - lo[k];
         let at_bound = (r.x[k] - lo[k]).abs() < 1e-9 * span || (hi[k] - r.x[k]).abs() < 1e-9 * span;
         parameters.push(FittedParameter {
@@ -621,6 +642,253 @@ fn fit_structure(
         starts: nstarts,
         iterations,
         converged: r.converged,
+    })
+}
+
+/// Standard deviations of the parameters for white output error: the Jacobian of the
+/// weighted residuals is `-diag(w) dy_m/dp`, so `dy_m/dp = -J/w` row by row, and
+/// `cov = sigma^2 (J_y^T J_y)^{-1}` with `sigma^2 = SSE/(N - p)`.
+fn output_error_std(
+    r: &crate::lm::LmResult,
+    weights: &[f64],
+    y: &[f64],
+    ym: &[f64],
+) -> Vec<Option<f64>> {
+    let (n, p) = (y.len(), r.x.len());
+    let mut jy = nalgebra::DMatrix::<f64>::zeros(n, p);
+    for i in 0..n {
+        for k in 0..p {
+            jy[(i, k)] = -r.jacobian[(i, k)] / weights[i];
+        }
+    }
+    let sse: f64 = y.iter().zip(ym).map(|(a, b)| (a - b).powi(2)).sum();
+    let sigma2 = sse / (n.saturating_sub(p).max(1)) as f64;
+    let cov = (jy.transpose() * &jy).try_inverse();
+    (0..p)
+        .map(|k| {
+            cov.as_ref()
+                .map(|c| (c[(k, k)] * sigma2).sqrt())
+                .filter(|v| v.is_finite())
+        })
+        .collect()
+}
+
+/// A free parameter of [`fit_custom`]: its name, start and bounds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreeParameter {
+    /// Name (reported back).
+    pub name: String,
+    /// Starting value.
+    pub start: f64,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+}
+
+/// A fitted free parameter of [`fit_custom`].
+#[derive(Clone, Debug, Serialize)]
+pub struct CustomParameter {
+    /// Name.
+    pub name: String,
+    /// Starting value.
+    pub start: f64,
+    /// Estimate.
+    pub value: f64,
+    /// Standard deviation from the Jacobian (white output error; `null` when singular).
+    pub std: Option<f64>,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+    /// True when the estimate sits on a bound.
+    pub at_bound: bool,
+}
+
+/// The result of [`fit_custom`].
+#[derive(Clone, Debug, Serialize)]
+pub struct CustomFit {
+    /// The free parameters.
+    pub parameters: Vec<CustomParameter>,
+    /// Index `E` of eq. (3) at the estimate.
+    #[serde(rename = "E")]
+    pub e: f64,
+    /// Index `E` at the starting values (what the fit improved on).
+    pub e_start: f64,
+    /// Root-mean-square output error at the estimate.
+    pub rms_output_error: f64,
+    /// What was minimised.
+    pub criterion: Criterion,
+    /// Starts tried (the given one and two scaled ones).
+    pub starts: usize,
+    /// Levenberg–Marquardt iterations of the best start.
+    pub iterations: usize,
+    /// Whether the best start met a convergence rule.
+    pub converged: bool,
+    /// `dy_s`, the steady-state deviation of the output (mean of the last 10 %).
+    pub steady_state: f64,
+    /// The input's final deviation.
+    pub input_change: f64,
+    /// Initial levels subtracted: `{u0, y0}`.
+    pub operating_point: BTreeMap<&'static str, f64>,
+    /// Record length `t_f` (s).
+    pub t_f: f64,
+    /// Sample time (s).
+    pub sample_time_s: f64,
+    /// Number of samples.
+    pub n_samples: usize,
+    /// Remarks (bounds reached, ...).
+    pub notes: Vec<String>,
+}
+
+/// The simulator of [`fit_custom`]: `simulate(p, du, dt)` is the model's response, in
+/// deviation from rest, to the input deviations `du` sampled every `dt` (as many samples);
+/// an `Err` marks a parameter vector the model cannot take.
+pub type Simulator<'a> = dyn Fn(&[f64], &[f64], f64) -> Result<Vec<f64>, String> + 'a;
+
+/// Fits the free parameters of any model given by its simulator to the record `(u, y)`,
+/// by the same criterion, preparation and uncertainty as [`fit`] (module docs): how paper
+/// 001 tunes three parameters of the closed-loop TITO model (sec. 4) with the other 17 fixed.
+/// Three starts: the given one and the free parameters scaled by 0.8 and 1.25 (clamped).
+pub fn fit_custom(
+    u: &[f64],
+    y: &[f64],
+    dt: f64,
+    free: &[FreeParameter],
+    simulate: &Simulator<'_>,
+    criterion: Criterion,
+) -> Result<CustomFit, FitError> {
+    if free.is_empty() {
+        return Err(FitError::BadData {
+            reason: "no free parameters to fit".into(),
+        });
+    }
+    for f in free {
+        if !(f.lower.is_finite() && f.upper.is_finite() && f.lower < f.upper) {
+            return Err(FitError::BadData {
+                reason: format!(
+                    "the bounds of {} are [{}, {}]; give finite bounds with lower < upper",
+                    f.name, f.lower, f.upper
+                ),
+            });
+        }
+        if !(f.start >= f.lower && f.start <= f.upper) {
+            return Err(FitError::BadData {
+                reason: format!(
+                    "the start {} of {} is outside its bounds [{}, {}]",
+                    f.start, f.name, f.lower, f.upper
+                ),
+            });
+        }
+    }
+    let pr = prepare(u, y, dt, criterion)?;
+    let prob = &pr.prob;
+    let n = pr.n;
+    let weights: Vec<f64> = match criterion {
+        Criterion::IndexE => prob.weights_e.clone(),
+        Criterion::OutputError => vec![prob.weights_rms; n],
+    };
+    let penalty = 1e3 * weights.iter().map(|w| w * w).sum::<f64>().sqrt().max(1.0);
+    let sim = |p: &[f64]| -> Result<Vec<f64>, String> {
+        let ym = simulate(p, &prob.u, dt)?;
+        if ym.len() != n || ym.iter().any(|v| !v.is_finite()) {
+            return Err(format!(
+                "the simulation gave {} samples (expected {n}) or a value that is not finite",
+                ym.len()
+            ));
+        }
+        Ok(ym)
+    };
+    let residual = |p: &[f64]| -> Vec<f64> {
+        match sim(p) {
+            Ok(ym) => prob
+                .y
+                .iter()
+                .zip(&ym)
+                .zip(&weights)
+                .map(|((a, b), w)| (a - b) * w)
+                .collect(),
+            Err(_) => vec![penalty; n],
+        }
+    };
+    let lo: Vec<f64> = free.iter().map(|f| f.lower).collect();
+    let hi: Vec<f64> = free.iter().map(|f| f.upper).collect();
+    let x0: Vec<f64> = free.iter().map(|f| f.start).collect();
+    let start_model = sim(&x0).map_err(|reason| FitError::Failed {
+        structure: "custom",
+        reason: format!("the model cannot be simulated at the starting values: {reason}"),
+    })?;
+    let mut best: Option<crate::lm::LmResult> = None;
+    let starts: Vec<Vec<f64>> = [1.0, 0.8, 1.25]
+        .iter()
+        .map(|f| {
+            x0.iter()
+                .zip(lo.iter().zip(&hi))
+                .map(|(v, (l, h))| (v * f).clamp(*l, *h))
+                .collect()
+        })
+        .collect();
+    for s0 in &starts {
+        if sim(s0).is_err() {
+            continue;
+        }
+        let r = levenberg_marquardt(&residual, s0, &lo, &hi);
+        if best.as_ref().is_none_or(|b| r.cost < b.cost) {
+            best = Some(r);
+        }
+    }
+    let r = best.expect("the given start simulates");
+    let ym = sim(&r.x).map_err(|reason| FitError::Failed {
+        structure: "custom",
+        reason,
+    })?;
+    let sds = output_error_std(&r, &weights, &prob.y, &ym);
+    let mut notes = Vec::new();
+    let parameters: Vec<CustomParameter> = free
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let span = hi[k] - lo[k];
+            let at_bound =
+                (r.x[k] - lo[k]).abs() < 1e-9 * span || (hi[k] - r.x[k]).abs() < 1e-9 * span;
+            if at_bound {
+                notes.push(format!(
+                    "{} = {} is on its bound [{}, {}]; widen the bounds or free another parameter",
+                    f.name, r.x[k], lo[k], hi[k]
+                ));
+            }
+            CustomParameter {
+                name: f.name.clone(),
+                start: f.start,
+                value: r.x[k],
+                std: sds[k],
+                lower: lo[k],
+                upper: hi[k],
+                at_bound,
+            }
+        })
+        .collect();
+    if !r.converged {
+        notes.push(
+            "the best start stopped at the iteration limit, not at a convergence rule".into(),
+        );
+    }
+    Ok(CustomFit {
+        parameters,
+        e: prob.e_of(&ym),
+        e_start: prob.e_of(&start_model),
+        rms_output_error: prob.rms_of(&ym),
+        criterion,
+        starts: starts.len(),
+        iterations: r.iterations,
+        converged: r.converged,
+        steady_state: pr.steady,
+        input_change: pr.input_change,
+        operating_point: BTreeMap::from([("u0", pr.u0), ("y0", pr.y0)]),
+        t_f: pr.t_f,
+        sample_time_s: dt,
+        n_samples: n,
+        notes,
     })
 }
 
@@ -777,5 +1045,58 @@ mod tests {
         assert!(fit(&u2, &y, 0.1, FitStructure::Fopdt, &FitOptions::default()).is_err());
         assert!("fractional-fopdt".parse::<FitStructure>().is_ok());
         assert!("foo".parse::<FitStructure>().is_err());
+    }
+
+    #[test]
+    fn custom_fit_recovers_free_parameters_with_the_others_fixed() {
+        // A FOPDT with the delay fixed at its true value and K, T free, from a wrong start:
+        // the estimates land within 4 std of the truth (white noise: the std is honest) and
+        // E falls well below its value at the start.
+        let truth = Tf::fopdt(2.0, 3.0, 1.0).unwrap();
+        let (u, y) = experiment(&truth, 300, 0.1, 0.02, 11);
+        let sim = |p: &[f64], du: &[f64], dt: f64| -> Result<Vec<f64>, String> {
+            let g = Tf::fopdt(p[0], p[1], 1.0).map_err(|e| e.to_string())?;
+            let opts = SimOptions {
+                dt,
+                method: Method::Exact,
+            };
+            simulate(&g, Excitation::Input(du), (du.len() - 1) as f64 * dt, &opts)
+                .map(|r| r.y)
+                .map_err(|e| e.to_string())
+        };
+        let free = vec![
+            FreeParameter {
+                name: "K".into(),
+                start: 1.0,
+                lower: 0.01,
+                upper: 10.0,
+            },
+            FreeParameter {
+                name: "T".into(),
+                start: 8.0,
+                lower: 0.01,
+                upper: 100.0,
+            },
+        ];
+        let r = fit_custom(&u, &y, 0.1, &free, &sim, Criterion::IndexE).unwrap();
+        for (p, want) in r.parameters.iter().zip([2.0, 3.0]) {
+            let sd = p.std.unwrap();
+            assert!(
+                (p.value - want).abs() < 4.0 * sd,
+                "{}: {} +/- {sd}",
+                p.name,
+                p.value
+            );
+            assert!(sd < 0.05 * want);
+        }
+        assert!(r.e < 0.2 * r.e_start, "{} vs {}", r.e, r.e_start);
+        // Bad bounds and a start outside them are refused before any work.
+        let mut bad = free.clone();
+        bad[0].lower = 5.0;
+        assert!(matches!(
+            fit_custom(&u, &y, 0.1, &bad, &sim, Criterion::IndexE),
+            Err(FitError::BadData { .. })
+        ));
+        assert!(fit_custom(&u, &y, 0.1, &[], &sim, Criterion::IndexE).is_err());
     }
 }

@@ -28,7 +28,7 @@ pub use parse::{parse, parse_quasi};
 pub use quasi::{QTerm, QuasiPoly, QuasiTf};
 pub use sim::{simulate, Excitation, Method, SimOptions, Simulation};
 pub use tf::{FracPoly, Term, Tf};
-pub use tito::{builtin, builtin_names, Tito};
+pub use tito::{builtin, builtin_names, Tito, TitoElement};
 
 /// Everything that can go wrong with a continuous model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

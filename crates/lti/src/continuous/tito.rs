@@ -27,7 +27,7 @@
 //!   eq. (11), which multiplies `K12 K21`) gives `G11 G22 - G21 G12`.
 
 use super::sim::{simulate, Excitation, SimOptions};
-use super::tf::Tf;
+use super::tf::{FracPoly, Tf};
 use super::ModelError;
 
 /// A 2×2 transfer-function matrix.
@@ -41,6 +41,106 @@ pub struct Tito {
     pub inputs: [String; 2],
     /// Names of the outputs.
     pub outputs: [String; 2],
+    /// The parameters of each element when it has the parametric form of [`TitoElement`]
+    /// (the built-in models, and file elements given by parameters); `None` for an element
+    /// given as an expression. Needed to change or fit named parameters (`K22`, `tau11`, ...).
+    pub params: [[Option<TitoElement>; 2]; 2],
+}
+
+/// The element form of paper 001's eqs. (1) and (2), which covers both tables:
+///
+/// ```text
+/// G_ij(s) = K s^beta e^{-tau s} / ((1 + T_A s^alpha)(1 + T_B s)),
+/// ```
+///
+/// Table 1 (`alpha = 1`, `beta = 0`; `T_B = 0` for first order), Table 2 and 3 (`T_B = 0`;
+/// `beta` only in `G22`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TitoElement {
+    /// Gain `K`.
+    pub k: f64,
+    /// Time constant `T_A` (s^alpha).
+    pub t_a: f64,
+    /// Second time constant `T_B` (s), 0 for a first-order element.
+    pub t_b: f64,
+    /// Fractional order `alpha` of the `T_A` factor.
+    pub alpha: f64,
+    /// Order `beta` of the numerator's `s^beta` (0: none).
+    pub beta: f64,
+    /// Delay `tau` (s).
+    pub tau: f64,
+}
+
+/// The parameter names of an element, as used in `K22`, `TA11`, `tau21`, ...: the name
+/// followed by the two indices. `T` is accepted for `TA`.
+pub const ELEMENT_PARAMETERS: [&str; 6] = ["K", "TA", "TB", "alpha", "beta", "tau"];
+
+impl TitoElement {
+    /// The transfer function.
+    pub fn tf(&self) -> Result<Tf, ModelError> {
+        let num = FracPoly::monomial(self.k, self.beta);
+        let a = FracPoly::new(&[(1.0, 0.0), (self.t_a, self.alpha)]);
+        let den = if self.t_b != 0.0 {
+            a.mul(&FracPoly::new(&[(1.0, 0.0), (self.t_b, 1.0)]))
+        } else {
+            a
+        };
+        Tf::new(num, den, self.tau)
+    }
+
+    /// The value of a parameter by its name (`K`, `TA` or `T`, `TB`, `alpha`, `beta`, `tau`).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "K" | "k" => self.k,
+            "TA" | "T" | "t_a" | "t" => self.t_a,
+            "TB" | "t_b" => self.t_b,
+            "alpha" => self.alpha,
+            "beta" => self.beta,
+            "tau" => self.tau,
+            _ => return None,
+        })
+    }
+
+    /// Sets a parameter by its name; false for an unknown name.
+    pub fn set(&mut self, name: &str, v: f64) -> bool {
+        let slot = match name {
+            "K" | "k" => &mut self.k,
+            "TA" | "T" | "t_a" | "t" => &mut self.t_a,
+            "TB" | "t_b" => &mut self.t_b,
+            "alpha" => &mut self.alpha,
+            "beta" => &mut self.beta,
+            "tau" => &mut self.tau,
+            _ => return false,
+        };
+        *slot = v;
+        true
+    }
+}
+
+/// A parameter of a TITO model by its full name (`K22`, `TA11`, `T11`, `alpha21`, `tau12`):
+/// `(row, column, element parameter)`, indices from 0.
+pub fn split_parameter(full: &str) -> Option<(usize, usize, &str)> {
+    let f = full.trim();
+    if f.len() < 3 || !f.is_char_boundary(f.len() - 2) {
+        return None;
+    }
+    let (name, idx) = f.split_at(f.len() - 2);
+    let mut c = idx.chars();
+    let i = c.next()?.to_digit(10)? as usize;
+    let j = c.next()?.to_digit(10)? as usize;
+    if !(1..=2).contains(&i) || !(1..=2).contains(&j) {
+        return None;
+    }
+    let p = TitoElement {
+        k: 0.0,
+        t_a: 0.0,
+        t_b: 0.0,
+        alpha: 0.0,
+        beta: 0.0,
+        tau: 0.0,
+    };
+    p.get(name)?;
+    Some((i - 1, j - 1, name))
 }
 
 /// The outputs of a two-input simulation.
@@ -57,6 +157,63 @@ pub struct TitoSimulation {
 }
 
 impl Tito {
+    /// A model whose four elements are given by their parameters.
+    pub fn from_params(name: &str, p: [[TitoElement; 2]; 2]) -> Result<Tito, ModelError> {
+        let g = [
+            [p[0][0].tf()?, p[0][1].tf()?],
+            [p[1][0].tf()?, p[1][1].tf()?],
+        ];
+        Ok(Tito {
+            name: name.to_string(),
+            g,
+            inputs: ["u1 (pump, Hz)".into(), "u2 (gate opening, mm)".into()],
+            outputs: ["y1 = y_up (mm)".into(), "y2 = y_dwe (mm)".into()],
+            params: [
+                [Some(p[0][0]), Some(p[0][1])],
+                [Some(p[1][0]), Some(p[1][1])],
+            ],
+        })
+    }
+
+    /// The value of a named parameter (`K22`, `tau11`, ...; see [`split_parameter`]).
+    pub fn parameter(&self, full: &str) -> Result<f64, ModelError> {
+        let (i, j, name) = self.locate(full)?;
+        Ok(self.params[i][j]
+            .as_ref()
+            .and_then(|p| p.get(name))
+            .expect("located"))
+    }
+
+    /// The model with a named parameter changed (the element is rebuilt).
+    pub fn with_parameter(&self, full: &str, value: f64) -> Result<Tito, ModelError> {
+        let (i, j, name) = self.locate(full)?;
+        let mut m = self.clone();
+        let p = m.params[i][j].as_mut().expect("located");
+        p.set(name, value);
+        m.g[i][j] = p.tf()?;
+        Ok(m)
+    }
+
+    fn locate<'a>(&self, full: &'a str) -> Result<(usize, usize, &'a str), ModelError> {
+        let (i, j, name) = split_parameter(full).ok_or_else(|| ModelError::InvalidModel {
+            reason: format!(
+                "`{full}` is not a parameter name: write the parameter ({}) followed by the element's two indices, e.g. K22, TA11, tau21",
+                ELEMENT_PARAMETERS.join(", ")
+            ),
+        })?;
+        if self.params[i][j].is_none() {
+            return Err(ModelError::InvalidModel {
+                reason: format!(
+                    "G{}{} of `{}` is given as an expression, so it has no parameter `{full}`; give it by its parameters (k, t, t_b, alpha, beta, tau)",
+                    i + 1,
+                    j + 1,
+                    self.name
+                ),
+            });
+        }
+        Ok((i, j, name))
+    }
+
     /// Simulates `y = G u` from rest for two sampled inputs (zero-order hold) over
     /// `[0, t_end]`.
     pub fn simulate(
@@ -110,40 +267,45 @@ pub fn builtin_names() -> &'static [&'static str] {
     ]
 }
 
-fn fo(k: f64, t: f64, alpha: f64, tau: f64) -> Tf {
-    Tf::fractional_fopdt(k, t, alpha, tau).expect("built-in parameters are valid")
+fn el(k: f64, t_a: f64, t_b: f64, alpha: f64, beta: f64, tau: f64) -> TitoElement {
+    TitoElement {
+        k,
+        t_a,
+        t_b,
+        alpha,
+        beta,
+        tau,
+    }
+}
+
+fn fo(k: f64, t: f64, alpha: f64, tau: f64) -> TitoElement {
+    el(k, t, 0.0, alpha, 0.0, tau)
 }
 
 /// A built-in TITO model by name (see the module documentation).
 pub fn builtin(name: &str) -> Result<Tito, ModelError> {
-    let g: [[Tf; 2]; 2] = match name {
+    let p: [[TitoElement; 2]; 2] = match name {
         "paper001-table1" => [
             [fo(2.056, 5.041, 1.0, 1.05), fo(-0.3563, 2.572, 1.0, 0.45)],
             [
                 fo(0.8653, 4.798, 1.0, 5.4),
-                Tf::sopdt(0.5, 1.86, 1.86, 4.05).expect("valid"),
+                el(0.5, 1.86, 1.86, 1.0, 0.0, 4.05),
             ],
         ],
         "paper001-table2" => [
             [fo(2.056, 4.0, 0.91, 1.05), fo(-0.3563, 2.7, 1.03, 0.45)],
             [
                 fo(0.8653, 3.7, 0.89, 5.4),
-                Tf::fractional_zero(0.291, 1.5, 1.1, 0.88, 4.05).expect("valid"),
+                el(0.291, 1.5, 0.0, 1.1, 0.88, 4.05),
             ],
         ],
         "paper001-table3-step5" => [
             [fo(1.9, 14.0, 1.1, 1.05), fo(-0.1, 0.1, 1.7, 0.45)],
-            [
-                fo(5.8, 22.0, 1.1, 5.4),
-                Tf::fractional_zero(3.0, 10.0, 1.2, 1.2, 4.05).expect("valid"),
-            ],
+            [fo(5.8, 22.0, 1.1, 5.4), el(3.0, 10.0, 0.0, 1.2, 1.2, 4.05)],
         ],
         "paper001-table3-step6" => [
             [fo(4.1, 6.0, 0.9, 1.05), fo(-0.3, 8.0, 0.9, 0.45)],
-            [
-                fo(2.0, 2.0, 0.9, 5.4),
-                Tf::fractional_zero(1.2, 10.0, 0.9, 1.0, 4.05).expect("valid"),
-            ],
+            [fo(2.0, 2.0, 0.9, 5.4), el(1.2, 10.0, 0.0, 0.9, 1.0, 4.05)],
         ],
         _ => {
             return Err(ModelError::UnknownModel {
@@ -152,12 +314,184 @@ pub fn builtin(name: &str) -> Result<Tito, ModelError> {
             })
         }
     };
+    Tito::from_params(name, p)
+}
+
+/// Keys of an element table in a model file.
+const ELEMENT_KEYS: [&str; 7] = ["expression", "k", "t", "t_b", "alpha", "beta", "tau"];
+
+/// A TITO model from the text of a TOML model file; `origin` names the file in errors.
+///
+/// ```toml
+/// name = "lab canal, step 7"         # optional
+/// inputs = ["pump (Hz)", "gate (mm)"] # optional
+/// outputs = ["y_up (mm)", "y_dwe (mm)"]
+/// [g11]                              # by parameters (TitoElement):
+/// k = 2.056                          #   K s^beta e^(-tau s)/((1 + t s^alpha)(1 + t_b s))
+/// t = 4.0
+/// alpha = 0.91                       # default 1; beta, t_b, tau default 0
+/// tau = 1.05
+/// [g12]
+/// expression = "-0.3563/(1+2.7*s^1.03)*exp(-0.45*s)"   # or any model expression
+/// [g21]
+/// k = 0.8653
+/// t = 3.7
+/// alpha = 0.89
+/// tau = 5.4
+/// [g22]
+/// k = 0.291
+/// t = 1.5
+/// alpha = 1.1
+/// beta = 0.88
+/// tau = 4.05
+/// ```
+///
+/// Every key is checked: an unknown or missing one, a value that is not a number, an element
+/// that mixes `expression` with parameters, is an error naming the file and the key.
+pub fn from_toml_str(text: &str, origin: &str) -> Result<Tito, ModelError> {
+    let bad = |reason: String| ModelError::InvalidModel {
+        reason: format!("{origin}: {reason}"),
+    };
+    let doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| bad(format!("not valid TOML: {}", e.message())))?;
+    for key in doc.keys() {
+        if !["name", "inputs", "outputs", "g11", "g12", "g21", "g22"].contains(&key.as_str()) {
+            return Err(bad(format!(
+                "unknown key `{key}`; the keys are name, inputs, outputs and the tables g11, g12, g21, g22"
+            )));
+        }
+    }
+    let name = match doc.get("name") {
+        None => origin.to_string(),
+        Some(toml::Value::String(s)) => s.clone(),
+        Some(_) => return Err(bad("`name` must be a string".into())),
+    };
+    let pair = |key: &str, default: [&str; 2]| -> Result<[String; 2], ModelError> {
+        match doc.get(key) {
+            None => Ok([default[0].to_string(), default[1].to_string()]),
+            Some(toml::Value::Array(a)) if a.len() == 2 && a.iter().all(|v| v.is_str()) => Ok([
+                a[0].as_str().expect("string").to_string(),
+                a[1].as_str().expect("string").to_string(),
+            ]),
+            Some(_) => Err(bad(format!("`{key}` must be an array of two strings"))),
+        }
+    };
+    let inputs = pair("inputs", ["u1 (pump)", "u2 (gate)"])?;
+    let outputs = pair("outputs", ["y1 = y_up", "y2 = y_dwe"])?;
+    let mut g: Vec<Tf> = Vec::new();
+    let mut params: Vec<Option<TitoElement>> = Vec::new();
+    for key in ["g11", "g12", "g21", "g22"] {
+        let Some(v) = doc.get(key) else {
+            return Err(bad(format!(
+                "missing table [{key}]; give all four elements g11, g12, g21, g22"
+            )));
+        };
+        let Some(t) = v.as_table() else {
+            return Err(bad(format!(
+                "`{key}` must be a table ([{key}] with k, t, alpha, beta, tau, t_b, or expression)"
+            )));
+        };
+        for k in t.keys() {
+            if !ELEMENT_KEYS.contains(&k.as_str()) {
+                return Err(bad(format!(
+                    "unknown key `{key}.{k}`; an element has {}",
+                    ELEMENT_KEYS.join(", ")
+                )));
+            }
+        }
+        if let Some(e) = t.get("expression") {
+            if t.len() > 1 {
+                return Err(bad(format!(
+                    "[{key}] gives both `expression` and parameters; give one or the other"
+                )));
+            }
+            let text = e
+                .as_str()
+                .ok_or_else(|| bad(format!("`{key}.expression` must be a string")))?;
+            let m =
+                super::parse::parse(text).map_err(|e| bad(format!("`{key}.expression`: {e}")))?;
+            g.push(m);
+            params.push(None);
+            continue;
+        }
+        let num = |k: &str, default: Option<f64>| -> Result<f64, ModelError> {
+            match t.get(k) {
+                None => default.ok_or_else(|| bad(format!("missing key `{key}.{k}`"))),
+                Some(toml::Value::Float(x)) => Ok(*x),
+                Some(toml::Value::Integer(x)) => Ok(*x as f64),
+                Some(_) => Err(bad(format!("`{key}.{k}` must be a number"))),
+            }
+        };
+        let p = TitoElement {
+            k: num("k", None)?,
+            t_a: num("t", None)?,
+            t_b: num("t_b", Some(0.0))?,
+            alpha: num("alpha", Some(1.0))?,
+            beta: num("beta", Some(0.0))?,
+            tau: num("tau", Some(0.0))?,
+        };
+        let m = p.tf().map_err(|e| bad(format!("[{key}]: {e}")))?;
+        g.push(m);
+        params.push(Some(p));
+    }
+    let g: [Tf; 4] = g.try_into().expect("four elements");
+    let [g11, g12, g21, g22] = g;
     Ok(Tito {
-        name: name.to_string(),
-        g,
-        inputs: ["u1 (pump, Hz)".into(), "u2 (gate opening, mm)".into()],
-        outputs: ["y1 = y_up (mm)".into(), "y2 = y_dwe (mm)".into()],
+        name,
+        g: [[g11, g12], [g21, g22]],
+        inputs,
+        outputs,
+        params: [[params[0], params[1]], [params[2], params[3]]],
     })
+}
+
+/// A model by built-in name or TOML file path ([`from_toml_str`]).
+pub fn load(name_or_path: &str) -> Result<Tito, ModelError> {
+    let t = name_or_path.trim();
+    if builtin_names().contains(&t) {
+        return builtin(t);
+    }
+    let path = std::path::Path::new(t);
+    if path.exists() {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::InvalidModel {
+            reason: format!("{t}: cannot read the model file: {e}"),
+        })?;
+        return from_toml_str(&text, t);
+    }
+    Err(ModelError::UnknownModel {
+        name: t.to_string(),
+        available: format!(
+            "{} (or the path of a TOML model file with tables g11, g12, g21, g22)",
+            builtin_names().join(", ")
+        ),
+    })
+}
+
+/// The model as a TOML model file ([`from_toml_str`] reads it back).
+pub fn to_toml_string(m: &Tito) -> String {
+    let q = |s: &str| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""));
+    let mut out = format!(
+        "name = {}\ninputs = [{}, {}]\noutputs = [{}, {}]\n",
+        q(&m.name),
+        q(&m.inputs[0]),
+        q(&m.inputs[1]),
+        q(&m.outputs[0]),
+        q(&m.outputs[1])
+    );
+    for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+        out.push_str(&format!("\n[g{}{}]\n", i + 1, j + 1));
+        match &m.params[i][j] {
+            Some(p) => {
+                out.push_str(&format!(
+                    "k = {:?}\nt = {:?}\nt_b = {:?}\nalpha = {:?}\nbeta = {:?}\ntau = {:?}\n",
+                    p.k, p.t_a, p.t_b, p.alpha, p.beta, p.tau
+                ));
+            }
+            None => out.push_str(&format!("expression = {}\n", q(&m.g[i][j].to_expression()))),
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -220,5 +554,51 @@ mod tests {
             let r = m.simulate(&u1, &u2, 40.0, &opts).unwrap();
             assert!(r.y1.iter().chain(&r.y2).all(|v| v.is_finite()), "{name}");
         }
+    }
+
+    #[test]
+    fn model_files_round_trip_and_name_their_errors() {
+        let m = builtin("paper001-table2").unwrap();
+        let text = to_toml_string(&m);
+        let back = from_toml_str(&text, "m.toml").unwrap();
+        assert_eq!(back.g, m.g);
+        assert_eq!(back.params, m.params);
+        // Parameters by name: K22 changes G22 only.
+        assert_eq!(m.parameter("K22").unwrap(), 0.291);
+        assert_eq!(m.parameter("T11").unwrap(), 4.0);
+        let c = m.with_parameter("K22", 0.5).unwrap();
+        assert_eq!(c.g[1][1].num.terms()[0].coef, 0.5);
+        assert_eq!(c.g[0][0], m.g[0][0]);
+        assert!(m.parameter("Q22").is_err() && m.parameter("K33").is_err());
+        // An expression element; defaults.
+        let text = "[g11]\nk = 2\nt = 5\ntau = 1\n[g12]\nexpression = \"-0.3/(1+2*s)*exp(-0.4*s)\"\n[g21]\nk = 1\nt = 1\n[g22]\nk = 0.5\nt = 2\nt_b = 1\n";
+        let f = from_toml_str(text, "f.toml").unwrap();
+        assert_eq!(f.g[0][0], Tf::fopdt(2.0, 5.0, 1.0).unwrap());
+        assert!(f.params[0][1].is_none());
+        assert!(f
+            .parameter("K12")
+            .unwrap_err()
+            .to_string()
+            .contains("expression"));
+        assert_eq!(f.g[1][1], Tf::sopdt(0.5, 2.0, 1.0, 0.0).unwrap());
+        for (bad, key) in [
+            ("[g11]\nk = 2\n", "g11.t"),
+            ("colour = 1\n", "colour"),
+            ("[g11]\nk = 2\nt = 1\ngain = 3\n", "g11.gain"),
+            ("[g11]\nk = \"x\"\nt = 1\n", "g11.k"),
+            (
+                "[g11]\nk = 2\nt = 1\n[g12]\nk = 2\nt = 1\n[g21]\nk = 2\nt = 1\n",
+                "g22",
+            ),
+            ("[g11]\nexpression = \"2/(1+s\"\n", "g11.expression"),
+        ] {
+            let e = from_toml_str(bad, "bad.toml").unwrap_err().to_string();
+            assert!(e.contains("bad.toml") && e.contains(key), "{bad}: {e}");
+        }
+        assert!(matches!(
+            load("nonesuch"),
+            Err(ModelError::UnknownModel { .. })
+        ));
+        assert_eq!(load("paper001-table1").unwrap().name, "paper001-table1");
     }
 }
