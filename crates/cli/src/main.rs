@@ -21,6 +21,7 @@ mod output;
 mod robust_cmd;
 mod steptest_cmd;
 mod tito_cmd;
+mod tito_fit_cmd;
 mod uncertainty_cmd;
 
 use clap::{Parser, Subcommand};

@@ -2,15 +2,18 @@
 //! models with delay (paper 001).
 
 use crate::bad_input;
+use crate::design_loop_cmd::design_error;
 use crate::output::{check_plot_path, check_writable, emit_json, sibling};
 use anyhow::{Context, Result};
 use canalid_data::{read_csv, CsvOptions};
+use canalid_design::interconnect::System;
 use canalid_ident::fit::{fit, Criterion, FitError, FitOptions, FitReport, FitStructure};
 use canalid_lti::continuous::oustaloup::OustaloupSpec;
 use canalid_lti::continuous::{
     builtin, freq_response, log_grid, parse, simulate, Excitation, Method, ModelError, SimOptions,
     Tf, Tito,
 };
+use canalid_lti::continuous::{parse_quasi, quasi_freq_response, QuasiTf};
 use canalid_report::{line_plot, LinePlot, Series};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -154,9 +157,11 @@ pub struct FitArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// A model from the command line: one transfer function or a built-in two-input model.
+/// A model from the command line: one transfer function, an interconnection of delayed
+/// blocks (a sum of differently delayed terms, `feedback(G, H)`), or a two-input model.
 enum Model {
     Siso(Box<Tf>),
+    Quasi(Box<QuasiTf>),
     Tito(Box<Tito>),
 }
 
@@ -185,9 +190,14 @@ fn resolve_model(text: &str) -> Result<Model> {
                 }),
         };
     }
-    parse(text)
-        .map(|g| Model::Siso(Box::new(g)))
-        .map_err(|e| model_error("--model", e))
+    match parse(text) {
+        Ok(g) => Ok(Model::Siso(Box::new(g))),
+        // Not one N/D e^{-tau s}: an interconnection when the wider grammar reads it (its
+        // error is then the relevant one, it knows feedback(...) and delayed sums).
+        Err(_) => parse_quasi(text)
+            .map(|q| Model::Quasi(Box::new(q)))
+            .map_err(|e| model_error("--model", e)),
+    }
 }
 
 fn check_outputs(json: &Option<String>, plot: &Option<PathBuf>) -> Result<()> {
@@ -299,9 +309,21 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
     }
     let method = method_of(&a)?;
     let n_inputs = match &model {
-        Model::Siso(_) => 1,
+        Model::Siso(_) | Model::Quasi(_) => 1,
         Model::Tito(_) => 2,
     };
+    if matches!(model, Model::Quasi(_)) {
+        if a.impulse {
+            return Err(bad_input(
+                "--impulse: the impulse response of an interconnection of delayed blocks is not computed; use --step or --input",
+            ));
+        }
+        if !matches!(method, Method::Exact) {
+            return Err(bad_input(
+                "--method oustaloup applies to one transfer function; an interconnection is simulated with its blocks exact",
+            ));
+        }
+    }
     let (inputs, dt) = if a.input.is_some() {
         read_inputs(&a, n_inputs)?
     } else {
@@ -344,6 +366,40 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
             let v = json!({
                 "t": r.t, "y": r.y, "model": g.to_expression(), "excitation": what,
                 "dt": dt, "method": r.method, "notes": r.notes,
+            });
+            (v, series)
+        }
+        Model::Quasi(q) => {
+            let sys = System::from_quasi(q).map_err(|e| design_error("--model", e))?;
+            let (t, y, error_estimate) = if a.step {
+                if a.t_end <= 0.0 {
+                    return Err(bad_input(
+                        "--t-end: must be positive for an interconnection",
+                    ));
+                }
+                let r = sys
+                    .step(a.t_end, dt)
+                    .map_err(|e| design_error("--model", e))?;
+                // Returned at dt/2 with its error estimate; reported at dt like a block.
+                let t: Vec<f64> = r.t.iter().step_by(2).copied().collect();
+                let y: Vec<f64> = r.y.iter().step_by(2).copied().collect();
+                (t, y, Some(r.error_estimate))
+            } else {
+                let y = sys
+                    .input_response(&inputs[0], dt, None)
+                    .map_err(|e| design_error("--input", e))?;
+                let t = (0..y.len()).map(|k| k as f64 * dt).collect();
+                (t, y, None)
+            };
+            let series = vec![Series {
+                label: "y".into(),
+                x: t.clone(),
+                y: y.clone(),
+            }];
+            let v = json!({
+                "t": t, "y": y, "model": q.to_expression(), "excitation": what,
+                "dt": dt, "method": "interconnection (blocks exact, loop signals held linearly)",
+                "error_estimate": error_estimate, "notes": [],
             });
             (v, series)
         }
@@ -434,6 +490,10 @@ pub fn run_freq(a: FreqArgs) -> Result<()> {
         .map_err(|e| model_error("--w-min/--w-max/--points", e))?;
     let elements: Vec<(String, Tf)> = match &model {
         Model::Siso(g) => vec![("G".into(), (**g).clone())],
+        Model::Quasi(q) => {
+            let f = quasi_freq_response(q, &w).map_err(|e| model_error("freq", e))?;
+            return emit_freq(&a, vec![("G".into(), q.to_expression(), f)], &w);
+        }
         Model::Tito(m) => {
             let mut v = Vec::new();
             for i in 0..2 {
@@ -449,6 +509,15 @@ pub fn run_freq(a: FreqArgs) -> Result<()> {
         let f = freq_response(g, &w).map_err(|e| model_error("freq", e))?;
         responses.push((name.clone(), g.to_expression(), f));
     }
+    emit_freq(&a, responses, &w)
+}
+
+/// The JSON or table, and the Bode figures, of `canalid freq`.
+fn emit_freq(
+    a: &FreqArgs,
+    responses: Vec<(String, String, canalid_lti::continuous::FreqResponse)>,
+    w: &[f64],
+) -> Result<()> {
     let value = if responses.len() == 1 {
         let (_, expr, f) = &responses[0];
         json!({"w": f.w, "magnitude": f.magnitude, "magnitude_db": f.magnitude_db,

@@ -24,6 +24,9 @@ pub enum TitoWhat {
     /// Frequency response of the gate-to-y_dwe transfer with the pump loop closed
     /// (eq. 12 corrected, delays exact; Fig. 14).
     Freq(TitoFreqArgs),
+    /// Fit a few parameters of the model (e.g. K22, TA22, tau22) to a measured gate step with
+    /// the pump loop closed, the others fixed (paper 001, sec. 4).
+    Fit(Box<crate::tito_fit_cmd::TitoFitArgs>),
 }
 
 /// Arguments of `canalid tito freq`.
@@ -98,6 +101,7 @@ pub fn run_tito(a: TitoArgs) -> Result<()> {
     match a.what {
         TitoWhat::Step(s) => run_tito_step(s),
         TitoWhat::Freq(f) => run_tito_freq(f),
+        TitoWhat::Fit(f) => crate::tito_fit_cmd::run(*f),
     }
 }
 

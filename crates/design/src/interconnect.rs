@@ -63,6 +63,8 @@ use crate::DesignError;
 use canalid_lti::continuous::{Method, QuasiTf, Tf};
 use num_complex::Complex64;
 use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// A block diagram of continuous blocks (module docs).
 #[derive(Clone, Debug, PartialEq)]
@@ -318,8 +320,15 @@ impl System {
 
     /// One run of the scheme at the step `h` (no stability check, no step halving, no error
     /// estimate): the unit step response at `k h`, `k = 0..=n`. For repeated simulations
-    /// (fits) whose accuracy was checked once with [`System::step`].
-    pub fn step_once(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
+    /// (fits) whose accuracy was checked once with [`System::step`]; `cache` keeps the
+    /// blocks' step and ramp responses between calls, so that only the blocks whose
+    /// parameters change are simulated again.
+    pub fn step_once(
+        &self,
+        h: f64,
+        n: usize,
+        cache: Option<&BlockCache>,
+    ) -> Result<Vec<f64>, DesignError> {
         if !(h.is_finite() && h > 0.0) || n > 200_000 {
             return Err(DesignError::InvalidArgument {
                 name: "dt",
@@ -327,11 +336,63 @@ impl System {
                 reason: "a positive step and at most 200000 steps".into(),
             });
         }
-        self.run(h, n)
+        self.run_cached(h, n, cache)
     }
 
     fn run(&self, h: f64, n: usize) -> Result<Vec<f64>, DesignError> {
-        let mut op = compile(&merge(self), h, n)?;
+        self.run_cached(h, n, None)
+    }
+
+    /// The response (from rest) to a sampled input `u` held between samples `dt` apart: the
+    /// superposition `y_k = sum_j (u_j - u_{j-1}) s_{k-j}` of the unit step `s`, computed at
+    /// `dt/2` and taken at the samples (exact for the held input; the only error is the
+    /// hold inside loops, `O(dt^2)`). The diagram is checked for stability first; `cache` as
+    /// in [`System::step_once`].
+    pub fn input_response(
+        &self,
+        u: &[f64],
+        dt: f64,
+        cache: Option<&BlockCache>,
+    ) -> Result<Vec<f64>, DesignError> {
+        if u.is_empty() || !(dt.is_finite() && dt > 0.0) {
+            return Err(DesignError::InvalidArgument {
+                name: "dt",
+                value: dt,
+                reason: "a positive sample time and at least one input sample".into(),
+            });
+        }
+        if let Some(k) = u.iter().position(|v| !v.is_finite()) {
+            return Err(DesignError::InvalidArgument {
+                name: "input",
+                value: u[k],
+                reason: format!("input sample {} is not a finite number", k + 1),
+            });
+        }
+        let n = u.len() - 1;
+        self.check_stable()?;
+        let fine = self.step_once(dt / 2.0, 2 * n.max(1), cache)?;
+        let step: Vec<f64> = (0..=n).map(|k| fine[2 * k]).collect();
+        let mut y = vec![0.0; n + 1];
+        let mut prev = 0.0;
+        for (j, &x) in u.iter().enumerate() {
+            let d = x - prev;
+            prev = x;
+            if d != 0.0 {
+                for k in j..=n {
+                    y[k] += d * step[k - j];
+                }
+            }
+        }
+        Ok(y)
+    }
+
+    fn run_cached(
+        &self,
+        h: f64,
+        n: usize,
+        cache: Option<&BlockCache>,
+    ) -> Result<Vec<f64>, DesignError> {
+        let mut op = compile(&merge(self), h, n, cache)?;
         let mut y = Vec::with_capacity(n + 1);
         for k in 0..=n {
             op.prepare(k)?;
@@ -404,7 +465,51 @@ enum Op {
     },
 }
 
-fn compile(s: &System, h: f64, n: usize) -> Result<Op, DesignError> {
+/// The hold weights of blocks already simulated, by block, step and length: a fit that
+/// changes a few parameters simulates only the blocks they enter. Bounded (cleared past
+/// [`BlockCache::CAPACITY`] entries); safe to share between threads.
+#[derive(Debug, Default)]
+pub struct BlockCache {
+    map: std::sync::Mutex<HashMap<String, Arc<(Vec<f64>, Vec<f64>)>>>,
+}
+
+impl BlockCache {
+    /// Entries kept before the cache is cleared.
+    pub const CAPACITY: usize = 64;
+
+    /// An empty cache.
+    pub fn new() -> BlockCache {
+        BlockCache::default()
+    }
+
+    fn weights(&self, g: &Tf, h: f64, n: usize) -> Result<Arc<(Vec<f64>, Vec<f64>)>, DesignError> {
+        // The exact bits of every number: equal keys are the same simulation.
+        let key = format!("{:?}|{:x}|{n}", g, h.to_bits());
+        if let Some(w) = self.map.lock().map_err(|_| poisoned())?.get(&key) {
+            return Ok(w.clone());
+        }
+        let w = Arc::new(block_weights(g, h, n)?);
+        let mut m = self.map.lock().map_err(|_| poisoned())?;
+        if m.len() >= Self::CAPACITY {
+            m.clear();
+        }
+        m.insert(key, w.clone());
+        Ok(w)
+    }
+}
+
+fn poisoned() -> DesignError {
+    DesignError::Undecided {
+        reason: "a simulation thread panicked while holding the block cache".into(),
+    }
+}
+
+fn block_weights(g: &Tf, h: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), DesignError> {
+    let (sr, rr) = step_and_ramp(g, h, n, Method::Exact)?;
+    Ok(weights(&sr, &rr, h, n))
+}
+
+fn compile(s: &System, h: f64, n: usize, cache: Option<&BlockCache>) -> Result<Op, DesignError> {
     Ok(match s {
         System::Block(g) => {
             let constant = g.delay == 0.0
@@ -413,8 +518,13 @@ fn compile(s: &System, h: f64, n: usize) -> Result<Op, DesignError> {
             if constant {
                 Op::Gain(g.static_gain())
             } else {
-                let (sr, rr) = step_and_ramp(g, h, n, Method::Exact)?;
-                let (w0, w) = weights(&sr, &rr, h, n);
+                let (w0, w) = match cache {
+                    Some(c) => {
+                        let a = c.weights(g, h, n)?;
+                        (a.0.clone(), a.1.clone())
+                    }
+                    None => block_weights(g, h, n)?,
+                };
                 Op::Conv {
                     w0,
                     w,
@@ -426,14 +536,14 @@ fn compile(s: &System, h: f64, n: usize) -> Result<Op, DesignError> {
         }
         System::Series(v) => Op::Series(
             v.iter()
-                .map(|b| compile(b, h, n))
+                .map(|b| compile(b, h, n, cache))
                 .collect::<Result<_, _>>()?,
             0.0,
             1.0,
         ),
         System::Parallel(v) => Op::Parallel(
             v.iter()
-                .map(|b| compile(b, h, n))
+                .map(|b| compile(b, h, n, cache))
                 .collect::<Result<_, _>>()?,
             0.0,
             0.0,
@@ -443,8 +553,8 @@ fn compile(s: &System, h: f64, n: usize) -> Result<Op, DesignError> {
             back,
             positive,
         } => Op::Feedback {
-            f: Box::new(compile(forward, h, n)?),
-            h: Box::new(compile(back, h, n)?),
+            f: Box::new(compile(forward, h, n, cache)?),
+            h: Box::new(compile(back, h, n, cache)?),
             sign: if *positive { 1.0 } else { -1.0 },
             a: 0.0,
             g: 0.0,

@@ -28,7 +28,7 @@
 //! `s = 0`.
 
 use crate::closed_loop::{step_and_ramp, weights};
-use crate::interconnect::System;
+use crate::interconnect::{BlockCache, System};
 use crate::stability::{check_stable, rhp_zeros};
 use crate::DesignError;
 use canalid_lti::continuous::{Method, Tf, Tito};
@@ -193,36 +193,16 @@ pub fn pump_loop_system(model: &Tito, controller: &Tf) -> System {
 /// `y_k = sum_j (du_j - du_{j-1}) s_{k-j}` of the diagram's unit step `s` ([`pump_loop_system`]),
 /// computed at `dt/2` and taken at the samples (exact for the held input; the only error is
 /// the hold inside the loop, `O(dt^2)`). The diagram is checked for stability first.
+/// `cache` keeps the elements' responses between calls (fits: see
+/// [`crate::interconnect::BlockCache`]).
 pub fn pump_loop_response(
     model: &Tito,
     controller: &Tf,
     du: &[f64],
     dt: f64,
+    cache: Option<&BlockCache>,
 ) -> Result<Vec<f64>, DesignError> {
-    if du.is_empty() || !(dt.is_finite() && dt > 0.0) {
-        return Err(DesignError::InvalidArgument {
-            name: "dt",
-            value: dt,
-            reason: "a positive sample time and at least one input sample".into(),
-        });
-    }
-    let n = du.len() - 1;
-    let sys = pump_loop_system(model, controller);
-    sys.check_stable()?;
-    let fine = sys.step_once(dt / 2.0, 2 * n.max(1))?;
-    let step: Vec<f64> = (0..=n).map(|k| fine[2 * k]).collect();
-    let mut y = vec![0.0; n + 1];
-    let mut prev = 0.0;
-    for (j, &u) in du.iter().enumerate() {
-        let d = u - prev;
-        prev = u;
-        if d != 0.0 {
-            for k in j..=n {
-                y[k] += d * step[k - j];
-            }
-        }
-    }
-    Ok(y)
+    pump_loop_system(model, controller).input_response(du, dt, cache)
 }
 
 /// The analytic final values `(y1, y2)` of the unit gate step with the loop closed.

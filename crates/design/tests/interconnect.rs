@@ -267,7 +267,15 @@ fn pump_loop_response_to_a_sampled_gate_input() {
             }
         })
         .collect();
-    let y = pump_loop_response(&m, &r, &du, dt).unwrap();
+    let y = pump_loop_response(&m, &r, &du, dt, None).unwrap();
+    // The block cache changes nothing but the time: twice through it, bit for bit.
+    let cache = canalid_design::interconnect::BlockCache::new();
+    for _ in 0..2 {
+        assert_eq!(
+            pump_loop_response(&m, &r, &du, dt, Some(&cache)).unwrap(),
+            y
+        );
+    }
     let s = pump_loop_step(&m, &r, n as f64 * dt, dt).unwrap();
     // s is at dt/2 = 0.05: sample 2k is t = k dt.
     for k in 0..=n {

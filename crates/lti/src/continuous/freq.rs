@@ -1,5 +1,6 @@
 //! Frequency response: magnitude, and phase with the delay, unwrapped.
 
+use super::quasi::QuasiTf;
 use super::tf::Tf;
 use super::ModelError;
 use serde::Serialize;
@@ -100,6 +101,83 @@ fn low_frequency_phase(g: &Tf) -> f64 {
     }
 }
 
+/// The frequency response of a quasi-rational model (an interconnection of delayed blocks).
+///
+/// The delays cannot be taken out as one `-w tau`, so the phase is unwrapped along `w` by
+/// continuity: between two grid points it is followed on sub-steps short enough that no
+/// delay turns by more than 0.5 rad (`tau_max dw <= 0.5`), and anchored at the first point
+/// on the low-frequency asymptote of the lowest terms (every `e^{-tau s}` is 1 at `s = 0`).
+/// At most 100000 sub-steps per interval (a coarser grid is an error).
+pub fn quasi_freq_response(g: &QuasiTf, w: &[f64]) -> Result<FreqResponse, ModelError> {
+    if w.is_empty()
+        || w.iter().any(|x| !(x.is_finite() && *x > 0.0))
+        || w.windows(2).any(|p| p[1] <= p[0])
+    {
+        return Err(ModelError::InvalidArgument {
+            name: "frequencies",
+            value: f64::NAN,
+            reason: "frequencies must be positive, finite and increasing".into(),
+        });
+    }
+    let tau_max = g
+        .num
+        .terms()
+        .iter()
+        .chain(g.den.terms())
+        .map(|t| t.delay.abs())
+        .fold(0.0, f64::max);
+    let low = |p: &super::quasi::QuasiPoly| -> Option<(f64, f64)> {
+        let q = p.min_power()?;
+        let c: f64 = p
+            .terms()
+            .iter()
+            .filter(|t| (t.power - q).abs() < 1e-12)
+            .map(|t| t.coef)
+            .sum();
+        Some((c, q))
+    };
+    let anchor = match (low(&g.num), low(&g.den)) {
+        (Some((cn, qn)), Some((cd, qd))) => {
+            (if cn / cd < 0.0 { -180.0 } else { 0.0 }) + 90.0 * (qn - qd)
+        }
+        _ => 0.0,
+    };
+    let mut magnitude = Vec::with_capacity(w.len());
+    let mut phase_deg = Vec::with_capacity(w.len());
+    let unwrap = |raw: f64, prev: f64| raw + 360.0 * ((prev - raw) / 360.0).round();
+    let mut prev = 0.0;
+    for (k, &x) in w.iter().enumerate() {
+        if k == 0 {
+            prev = unwrap(g.eval_jw(x).arg().to_degrees(), anchor);
+        } else {
+            let a = w[k - 1];
+            let sub = ((tau_max * (x - a) / 0.5).ceil() as usize).max(1);
+            if sub > 100_000 {
+                return Err(ModelError::InvalidArgument {
+                    name: "frequencies",
+                    value: x - a,
+                    reason: format!(
+                        "the grid is too coarse to follow the phase of delays up to {tau_max} s; use more points"
+                    ),
+                });
+            }
+            for j in 1..=sub {
+                let wj = a + (x - a) * j as f64 / sub as f64;
+                prev = unwrap(g.eval_jw(wj).arg().to_degrees(), prev);
+            }
+        }
+        magnitude.push(g.eval_jw(x).norm());
+        phase_deg.push(prev);
+    }
+    let magnitude_db = magnitude.iter().map(|m| 20.0 * m.log10()).collect();
+    Ok(FreqResponse {
+        w: w.to_vec(),
+        magnitude,
+        magnitude_db,
+        phase_deg,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,5 +234,25 @@ mod tests {
         );
         assert!((f.phase_deg[199] + 180.0 + 92.7).abs() < 1e-2);
         assert!(log_grid(1.0, 1.0, 3).is_err());
+    }
+
+    #[test]
+    fn quasi_response_of_a_single_block_equals_the_tf_one() {
+        // A Tf read as a quasi-rational model: same magnitude and the same unwrapped phase
+        // (here the delay is followed by continuity instead of added analytically).
+        let g = parse("-0.3563/(1+2.7s^1.03)*exp(-5.4*s)").unwrap();
+        let w = log_grid(1e-3, 30.0, 300).unwrap();
+        let a = freq_response(&g, &w).unwrap();
+        let b = quasi_freq_response(&QuasiTf::from_tf(&g), &w).unwrap();
+        for k in 0..w.len() {
+            assert!((a.magnitude[k] - b.magnitude[k]).abs() < 1e-13 * a.magnitude[k]);
+            assert!((a.phase_deg[k] - b.phase_deg[k]).abs() < 1e-9, "w {}", w[k]);
+        }
+        // Two delayed paths: the phase is continuous (no jump above 180° between samples).
+        let q =
+            crate::continuous::parse_quasi("2/(1+3*s)*exp(-1*s) + 0.5/(1+s)*exp(-4*s)").unwrap();
+        let f = quasi_freq_response(&q, &w).unwrap();
+        assert!(f.phase_deg[0].abs() < 1.0);
+        assert!(f.phase_deg.windows(2).all(|p| (p[1] - p[0]).abs() < 180.0));
     }
 }

@@ -23,7 +23,7 @@ pub mod sim;
 pub mod tf;
 pub mod tito;
 
-pub use freq::{freq_response, log_grid, FreqResponse};
+pub use freq::{freq_response, log_grid, quasi_freq_response, FreqResponse};
 pub use parse::{parse, parse_quasi};
 pub use quasi::{QTerm, QuasiPoly, QuasiTf};
 pub use sim::{simulate, Excitation, Method, SimOptions, Simulation};

@@ -110,6 +110,10 @@ impl QuasiPoly {
             if (t.power - t.power.round()).abs() < POWER_TOLERANCE {
                 t.power = t.power.round();
             }
+            // Sums of printed exponents and delays (0.91 + 1) carry binary rounding; the
+            // nearest multiple of 1e-12 is the value meant, and prints as written.
+            t.power = (t.power * 1e12).round() / 1e12;
+            t.delay = (t.delay * 1e12).round() / 1e12;
         }
         out.retain(|t| t.coef != 0.0);
         self.terms = out;
