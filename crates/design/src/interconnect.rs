@@ -60,6 +60,7 @@
 use crate::closed_loop::{step_and_ramp, weights};
 use crate::stability::quasi_rhp_zeros;
 use crate::DesignError;
+use canalid_lti::continuous::sim::{commensurate_degree, MAX_COMMENSURATE_DEGREE};
 use canalid_lti::continuous::{Method, QuasiTf, Tf};
 use num_complex::Complex64;
 use serde::Serialize;
@@ -402,12 +403,14 @@ impl System {
     }
 }
 
-/// Consecutive blocks of a series multiplied into one (exact), nested series flattened.
+/// Consecutive blocks of a series multiplied into one (exact), nested series flattened, and
+/// constant gains and pure delays moved onto a block (they commute with everything in a
+/// series): their output, a delayed jump, would otherwise be held and smeared over one
+/// step (an `O(h)` error), where inside a block's kernel the delay is exact.
 fn merge(s: &System) -> System {
     match s {
         System::Block(g) => System::Block(g.clone()),
         System::Series(v) => {
-            let mut out: Vec<System> = Vec::new();
             let mut flat: Vec<System> = Vec::new();
             for b in v {
                 match merge(b) {
@@ -415,10 +418,49 @@ fn merge(s: &System) -> System {
                     other => flat.push(other),
                 }
             }
+            let mut factor: Option<Tf> = None;
+            let mut rest: Vec<System> = Vec::new();
             for b in flat {
+                match b {
+                    System::Block(g) if is_gain_delay(&g) => {
+                        factor = Some(match factor {
+                            Some(f) => f.mul(&g),
+                            None => g,
+                        })
+                    }
+                    other => rest.push(other),
+                }
+            }
+            let mut out: Vec<System> = Vec::new();
+            for b in rest {
                 match (out.last_mut(), b) {
-                    (Some(System::Block(a)), System::Block(g)) => *a = a.mul(&g),
+                    // Multiplied only while the product can still be simulated exactly: a
+                    // product of fractional blocks can exceed the commensurate degree the
+                    // fractional simulation handles, and is then kept as a series (its
+                    // blocks fed one by the other, one more hold).
+                    (Some(System::Block(a)), System::Block(g)) if simulable(&a.mul(&g)) => {
+                        *a = a.mul(&g)
+                    }
                     (_, b) => out.push(b),
+                }
+            }
+            if let Some(f) = factor {
+                if let Some(System::Block(a)) =
+                    out.iter_mut().find(|b| matches!(b, System::Block(_)))
+                {
+                    *a = a.mul(&f);
+                } else if let Some(i) = out.iter().position(|b| matches!(b, System::Parallel(_))) {
+                    let System::Parallel(paths) = &out[i] else {
+                        unreachable!("found a parallel")
+                    };
+                    out[i] = merge(&System::Parallel(
+                        paths
+                            .iter()
+                            .map(|p| System::Series(vec![System::Block(f.clone()), p.clone()]))
+                            .collect(),
+                    ));
+                } else {
+                    out.insert(0, System::Block(f));
                 }
             }
             if out.len() == 1 {
@@ -438,6 +480,18 @@ fn merge(s: &System) -> System {
             positive: *positive,
         },
     }
+}
+
+/// A constant gain with or without a delay.
+fn is_gain_delay(g: &Tf) -> bool {
+    g.num.terms().iter().all(|t| t.power == 0.0) && g.den.terms().iter().all(|t| t.power == 0.0)
+}
+
+/// True when the exact simulation takes `g`'s denominator: integer orders always,
+/// fractional ones up to the commensurate degree of `canalid_lti::continuous::sim`.
+fn simulable(g: &Tf) -> bool {
+    g.den.is_integer()
+        || commensurate_degree(g.den.terms()).is_some_and(|(_, d)| d <= MAX_COMMENSURATE_DEGREE)
 }
 
 /// A diagram ready to step: each block's output at step `k` is `a_k + g x_k` in its
@@ -465,12 +519,15 @@ enum Op {
     },
 }
 
+/// The hold weights `(w0, w)` of a block (see [`crate::closed_loop`]).
+type HoldWeights = (Vec<f64>, Vec<f64>);
+
 /// The hold weights of blocks already simulated, by block, step and length: a fit that
 /// changes a few parameters simulates only the blocks they enter. Bounded (cleared past
 /// [`BlockCache::CAPACITY`] entries); safe to share between threads.
 #[derive(Debug, Default)]
 pub struct BlockCache {
-    map: std::sync::Mutex<HashMap<String, Arc<(Vec<f64>, Vec<f64>)>>>,
+    map: std::sync::Mutex<HashMap<String, Arc<HoldWeights>>>,
 }
 
 impl BlockCache {
@@ -482,7 +539,7 @@ impl BlockCache {
         BlockCache::default()
     }
 
-    fn weights(&self, g: &Tf, h: f64, n: usize) -> Result<Arc<(Vec<f64>, Vec<f64>)>, DesignError> {
+    fn weights(&self, g: &Tf, h: f64, n: usize) -> Result<Arc<HoldWeights>, DesignError> {
         // The exact bits of every number: equal keys are the same simulation.
         let key = format!("{:?}|{:x}|{n}", g, h.to_bits());
         if let Some(w) = self.map.lock().map_err(|_| poisoned())?.get(&key) {

@@ -205,6 +205,52 @@ pub fn pump_loop_response(
     pump_loop_system(model, controller).input_response(du, dt, cache)
 }
 
+/// Paper 001's eq. (14): the gate-to-`y_dwe` transfer with `tau_22` factored out and kept
+/// exact, and the two remaining delays `tau_11` and `tau_12 + tau_21 - tau_22` replaced by
+/// their `(order, order)` Padé approximants (eq. 13 is order 1):
+///
+/// ```text
+/// e^{-tau22 s} [G22' + (G11' G22' P_11 - G12' G21' P_x) R] / (1 + G11' R P_11)
+///   = e^{-tau22 s} (G22' - G12' G21' R P_x / (1 + G11' R P_11)),
+/// ```
+///
+/// primes for the elements without their delays, as a diagram (the rational parts as
+/// blocks, `e^{-tau22 s}` exact in series): one [`Tf`] of the whole would be a fractional
+/// polynomial of too high a degree to simulate for the fractional models. Compare with
+/// [`pump_loop_system`] for the error the approximation introduces. Needs
+/// `tau_12 + tau_21 >= tau_22` (the paper's models: 0.45 + 5.4 - 4.05 = 1.8 s).
+pub fn pump_loop_pade(model: &Tito, controller: &Tf, order: usize) -> Result<System, DesignError> {
+    let [[g11, g12], [g21, g22]] = &model.g;
+    let tx = g12.delay + g21.delay - g22.delay;
+    if tx < 0.0 {
+        return Err(DesignError::InvalidArgument {
+            name: "tau12 + tau21 - tau22",
+            value: tx,
+            reason: "eq. (14) factors e^(-tau22 s) out, which needs tau12 + tau21 >= tau22".into(),
+        });
+    }
+    let delay = |tau: f64| Tf::from_pairs(&[(1.0, 0.0)], &[(1.0, 0.0)], tau);
+    let p11 = crate::pade::with_pade(&delay(g11.delay)?, order)?;
+    let px = crate::pade::with_pade(&delay(tx)?, order)?;
+    // Blocks, not products: the diagram multiplies them as far as the fractional simulation
+    // takes them (a product of all would have too high a commensurate degree).
+    let b = |g: Tf| System::block(g);
+    let l = System::series(vec![b(g11.without_delay()), b(controller.clone()), b(p11)]);
+    let cross = System::series(vec![
+        b(g12.without_delay().neg()),
+        b(g21.without_delay()),
+        b(controller.clone()),
+        b(px),
+    ]);
+    Ok(System::series(vec![
+        b(delay(g22.delay)?),
+        System::parallel(vec![
+            b(g22.without_delay()),
+            System::series(vec![System::feedback(System::gain(1.0), l), cross]),
+        ]),
+    ]))
+}
+
 /// The analytic final values `(y1, y2)` of the unit gate step with the loop closed.
 pub fn final_values(model: &Tito, controller: &Tf) -> (f64, f64) {
     let [[g11, g12], [g21, g22]] = &model.g;

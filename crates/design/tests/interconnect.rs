@@ -289,3 +289,55 @@ fn pump_loop_response_to_a_sampled_gate_input() {
         assert!((y[k] - want).abs() < 1e-10, "k {k}: {} vs {want}", y[k]);
     }
 }
+
+#[test]
+fn eq14_pade_approximation_and_its_error() {
+    // Eq. (14) at s = jw against its formula evaluated directly (with the Padé factors as
+    // printed in eq. 13), and its step error against the exact diagram: large at order 1
+    // (the paper's), shrinking fast with the order.
+    let m = builtin("paper001-table2").unwrap();
+    let r = paper_pid();
+    let h1 = canalid_design::tito::pump_loop_pade(&m, &r, 1).unwrap();
+    let [[g11, g12], [g21, g22]] = &m.g;
+    for w in [0.05, 0.4, 2.0] {
+        let s = num_complex::Complex64::new(0.0, w);
+        let p = |tau: f64| (-s + 2.0 / tau) / (s + 2.0 / tau);
+        let (a, b, c, d) = (
+            g11.without_delay().eval(s),
+            g12.without_delay().eval(s),
+            g21.without_delay().eval(s),
+            g22.without_delay().eval(s),
+        );
+        let rr = r.eval(s);
+        let tx = 0.45 + 5.4 - 4.05;
+        let want = (-s * 4.05).exp() * (d + (a * d * p(1.05) - b * c * p(tx)) * rr)
+            / (1.0 + a * rr * p(1.05));
+        assert!((h1.eval_jw(w) - want).norm() < 1e-12 * want.norm(), "w {w}");
+    }
+    let exact = pump_loop_system(&m, &r).step(60.0, 0.06).unwrap();
+    let mut last = f64::INFINITY;
+    for order in [1, 2, 4] {
+        let h = canalid_design::tito::pump_loop_pade(&m, &r, order).unwrap();
+        let a = h.step(60.0, 0.06).unwrap();
+        let err =
+            a.y.iter()
+                .zip(&exact.y)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        // A real approximation error, far above both simulations' own (1e-6 to 5e-6 here).
+        if order <= 2 {
+            assert!(
+                err > 20.0 * (a.error_estimate + exact.error_estimate),
+                "order {order}"
+            );
+        }
+        assert!(err < last, "order {order}: {err}");
+        if order == 1 {
+            // The paper's eq. (14): 1.3e-3 on a response peaking at 0.157 (0.8 %).
+            assert!(err > 1e-3 && err < 2e-3, "{err}");
+        }
+        last = err;
+    }
+    // In the time domain the Padé error of a delayed jump falls slowly (about 1/order^1.3
+    // here), far slower than in frequency.
+    assert!(last < 1.5e-4, "{last}");
+}

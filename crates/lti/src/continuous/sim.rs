@@ -575,22 +575,10 @@ fn principal_poles(den: &FracPoly) -> Result<Vec<Complex64>, ModelError> {
     }
     // Commensurate orders: all exponents multiples of 1/m, D = s^{p0} P(s^{1/m}).
     let p0 = terms[0].power;
-    let span = terms.last().map(|t| t.power).unwrap_or(0.0) - p0;
-    let mut m_found = None;
-    for m in 1..=1000usize {
-        if terms.iter().all(|t| {
-            let x = (t.power - p0) * m as f64;
-            (x - x.round()).abs() < 1e-7
-        }) {
-            m_found = Some(m);
-            break;
-        }
-    }
-    let m = m_found.ok_or_else(|| ModelError::Unsupported {
+    let (m, degree) = commensurate_degree(terms).ok_or_else(|| ModelError::Unsupported {
         reason: "the exponents of the denominator have no common divisor 1/m with m <= 1000; use the Oustaloup method".into(),
     })?;
-    let degree = (span * m as f64).round() as usize;
-    if degree > 400 {
+    if degree > MAX_COMMENSURATE_DEGREE {
         return Err(ModelError::Unsupported {
             reason: format!(
                 "the denominator is a polynomial of degree {degree} in s^(1/{m}); above 400 its roots are not reliable, use the Oustaloup method"
@@ -856,6 +844,26 @@ pub(crate) fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
     }
     inv.process(&mut fa);
     fa[..n].iter().map(|z| z.re / size as f64).collect()
+}
+
+/// The largest degree of the polynomial `P` in `D = s^{p0} P(s^{1/m})` whose roots the exact
+/// fractional simulation computes (beyond it they are not reliable).
+pub const MAX_COMMENSURATE_DEGREE: usize = 400;
+
+/// For terms with exponents `p0 < p1 < ...`: the least `m <= 1000` with every `p_i - p0` a
+/// multiple of `1/m`, and the degree `(p_max - p0) m` of `P` in `D = s^{p0} P(s^{1/m})`
+/// (`None` when there is no such `m`). The exact simulation of a fractional model needs
+/// the degree of its denominator at most [`MAX_COMMENSURATE_DEGREE`].
+pub fn commensurate_degree(terms: &[super::tf::Term]) -> Option<(usize, usize)> {
+    let p0 = terms.first()?.power;
+    let span = terms.last().map(|t| t.power).unwrap_or(0.0) - p0;
+    let m = (1..=1000usize).find(|&m| {
+        terms.iter().all(|t| {
+            let x = (t.power - p0) * m as f64;
+            (x - x.round()).abs() < 1e-7
+        })
+    })?;
+    Some((m, (span * m as f64).round() as usize))
 }
 
 #[cfg(test)]
