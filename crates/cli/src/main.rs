@@ -15,6 +15,7 @@ mod demo;
 mod design_cmd;
 mod design_loop_cmd;
 mod identify_cmd;
+mod loop_cmd;
 mod model_cmd;
 mod modelset_cmd;
 mod output;
@@ -69,6 +70,9 @@ enum Command {
     /// Closed-loop unit step of C(s) G(s) under unity feedback (delays exact): step metrics,
     /// margins.
     Step(Box<design_loop_cmd::StepArgs>),
+    /// Frequency-domain analysis of the loop C(s) G(s) (delays exact): margins, crossovers,
+    /// Ms, Mt, bandwidth, L, S, T, CS, Bode and Nyquist figures.
+    Loop(Box<loop_cmd::LoopArgs>),
     /// Controller tuning: `tune pi`, the phase-margin condition swept over the crossover for
     /// the least settling time (paper 001, sec. 5).
     Tune(Box<design_loop_cmd::TuneArgs>),
@@ -115,6 +119,7 @@ fn main() -> ExitCode {
         Command::Uncertainty(a) => uncertainty_cmd::run(a),
         Command::Canal(a) => canal_cmd::run(*a),
         Command::Step(a) => design_loop_cmd::run_step(*a),
+        Command::Loop(a) => loop_cmd::run_loop(*a),
         Command::Tune(a) => design_loop_cmd::run_tune(*a),
         Command::Robust(a) => robust_cmd::run(*a),
         Command::Tito(a) => tito_cmd::run_tito(*a),

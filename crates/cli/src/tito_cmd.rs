@@ -3,9 +3,15 @@
 
 use crate::bad_input;
 use crate::design_loop_cmd::{band_arg, check_outputs, design_error, metrics_json, model};
+use crate::loop_cmd::parse_controllers;
 use crate::output::emit_json;
-use anyhow::Result;
+use anyhow::{Context, Result};
+use canalid_design::tito::PumpLoopStep;
+use canalid_design::DesignError;
+use canalid_lti::continuous::{Tf, Tito};
+use canalid_report::{stacked_line_plots, LinePlot, Series};
 use serde_json::json;
+use std::path::PathBuf;
 
 /// Arguments of `canalid tito`.
 #[derive(clap::Args, Debug)]
@@ -32,8 +38,9 @@ pub enum TitoWhat {
 /// Arguments of `canalid tito freq`.
 #[derive(clap::Args, Debug)]
 pub struct TitoFreqArgs {
-    /// Built-in model name.
-    #[arg(long, value_name = "NAME")]
+    /// Built-in model name, or a TOML model file (tables g11, g12, g21, g22; see `canalid
+    /// tito fit --help`).
+    #[arg(long, value_name = "NAME|FILE")]
     pub model: String,
     /// The pump controller R (default: the paper's PID).
     #[arg(long, value_name = "EXPR")]
@@ -47,10 +54,20 @@ pub struct TitoFreqArgs {
     /// Number of frequencies (logarithmic spacing).
     #[arg(long, default_value_t = 400)]
     pub points: usize,
-    /// Write {"w", "magnitude", "magnitude_db", "phase_deg"} to FILE, or to standard output
-    /// with `-`.
+    /// Write {"w", "magnitude", "magnitude_db", "phase_deg", "bandwidth_rad_s"} to FILE, or
+    /// to standard output with `-`.
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
+    /// Another pump controller (repeatable; Fig. 14 compares eqs. 17 and 18): the JSON gains
+    /// "compare": [{"controller", "stable", "magnitude", "magnitude_db", "phase_deg",
+    /// "bandwidth_rad_s"}]; an unstable pump loop is listed with "stable": false and no
+    /// numbers.
+    #[arg(long, value_name = "EXPR")]
+    pub compare_controller: Vec<String>,
+    /// Figure (.svg or .png), two panels: (a) |H| in dB, (b) its phase, for every controller
+    /// (Fig. 14), with the bandwidths marked.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Arguments of `canalid tito step`.
@@ -64,8 +81,9 @@ value is 0 (y1 under the loop, a zero-gain G22) is measured as a disturbance: pe
 settling into band x peak deviation."
 )]
 pub struct TitoStepArgs {
-    /// Built-in model name.
-    #[arg(long, value_name = "NAME")]
+    /// Built-in model name, or a TOML model file (tables g11, g12, g21, g22; see `canalid
+    /// tito fit --help`).
+    #[arg(long, value_name = "NAME|FILE")]
     pub model: String,
     /// The input stepped.
     #[arg(long, value_parser = ["u1", "u2"])]
@@ -94,6 +112,21 @@ pub struct TitoStepArgs {
     /// Include the response {"t", "y", "u1"} in the JSON.
     #[arg(long)]
     pub with_response: bool,
+    /// With --close-pump-loop: another pump controller (repeatable; Fig. 15 compares eqs. 17
+    /// and 18): the JSON gains "compare": [{"controller", "stable", metrics}]; an unstable
+    /// pump loop is listed with "stable": false and no numbers.
+    #[arg(long, value_name = "EXPR", requires = "close_pump_loop")]
+    pub compare_controller: Vec<String>,
+    /// Figure (.svg or .png): the output of every controller, and with --close-pump-loop a
+    /// second panel with the pump command u1 (Fig. 15).
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// With --close-pump-loop and --output y2: also simulate eq. (14), the delays tau11 and
+    /// tau12 + tau21 - tau22 replaced by their (N, N) Padé approximants (eq. 13 is N = 1),
+    /// tau22 kept exact, and show the error: the JSON gains "pade": {"order", metrics,
+    /// "error": {metric: Padé - exact}, "max_abs_difference"}.
+    #[arg(long, value_name = "N", requires = "close_pump_loop")]
+    pub pade: Option<usize>,
 }
 
 /// `canalid tito`.
@@ -105,13 +138,88 @@ pub fn run_tito(a: TitoArgs) -> Result<()> {
     }
 }
 
-fn run_tito_step(a: TitoStepArgs) -> Result<()> {
+/// The metrics of one response: step metrics, or disturbance metrics when the analytic final
+/// value is 0 (see `canalid tito step --help`). `who` prefixes the errors.
+fn response_metrics(
+    t: &[f64],
+    y: &[f64],
+    u1: Option<&[f64]>,
+    final_value: f64,
+    band: f64,
+    t_end: f64,
+    who: &str,
+) -> Result<serde_json::Value> {
     use canalid_design::metrics::{disturbance_metrics, step_metrics};
+    if !final_value.is_finite() {
+        return Err(anyhow::anyhow!(
+            "{who}the response has no finite final value (an integrator); no step metrics"
+        ));
+    }
+    let mut out = if final_value == 0.0 {
+        let d = disturbance_metrics(t, y, 0.0, band).map_err(|e| design_error("--band", e))?;
+        json!({
+            "metric_kind": "disturbance",
+            "final_value": d.final_value,
+            "peak": d.peak,
+            "peak_time_s": d.peak_time_s,
+            "overshoot_percent": null,
+            "settling_time_s": d.settling_time_s,
+            "band": band,
+            "iae": d.iae,
+            "ise": d.ise,
+        })
+    } else {
+        let s = step_metrics(t, y, 0.0, final_value, band, u1)
+            .map_err(|e| design_error("--band", e))?;
+        let mut v = metrics_json(&s);
+        v["metric_kind"] = json!("step");
+        v
+    };
+    if out["settling_time_s"].is_null() {
+        return Err(anyhow::anyhow!(
+            "{who}the response is still outside the band at --t-end {t_end} s; give a longer --t-end"
+        ));
+    }
+    if let Some(u) = u1 {
+        out["control_peak"] = json!(u.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+    }
+    Ok(out)
+}
+
+/// The chosen output of a pump-loop step and its analytic final value.
+fn pick_output(s: &PumpLoopStep, out_index: usize) -> (Vec<f64>, f64) {
+    if out_index == 0 {
+        (s.y1.clone(), s.final_y1)
+    } else {
+        (s.y2.clone(), s.final_y2)
+    }
+}
+
+/// A compared pump controller's gate step: `None` for an unstable pump loop.
+struct ComparedTito {
+    text: String,
+    step: Option<(PumpLoopStep, serde_json::Value)>,
+    rhp_poles: i64,
+}
+
+fn run_tito_step(a: TitoStepArgs) -> Result<()> {
     use canalid_design::tito::{paper_pid, pump_loop_step};
-    use canalid_lti::continuous::{builtin, simulate, Excitation, Method, SimOptions};
-    check_outputs(&a.json, &None)?;
-    let m = builtin(a.model.trim()).map_err(|e| bad_input(format!("--model: {e}")))?;
+    use canalid_lti::continuous::tito::load;
+    use canalid_lti::continuous::{simulate, Excitation, Method, SimOptions};
+    check_outputs(&a.json, &a.plot)?;
+    let m = load(&a.model).map_err(|e| bad_input(format!("--model: {e}")))?;
+    let compared = parse_controllers("--compare-controller", &a.compare_controller)?;
     let band = band_arg(a.band)?;
+    if let Some(n) = a.pade {
+        if !(1..=10).contains(&n) {
+            return Err(bad_input(format!("--pade {n}: the order is 1 to 10")));
+        }
+        if a.output != "y2" {
+            return Err(bad_input(
+                "--pade: eq. (14) is the gate-to-y_dwe transfer; give --output y2",
+            ));
+        }
+    }
     if !(a.t_end.is_finite() && a.t_end > 0.0) {
         return Err(bad_input(format!(
             "--t-end {}: must be a positive number of seconds",
@@ -136,11 +244,7 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             None => paper_pid(),
         };
         let s = pump_loop_step(&m, &r, a.t_end, dt).map_err(|e| design_error("--model", e))?;
-        let (y, f) = if out_index == 0 {
-            (s.y1, s.final_y1)
-        } else {
-            (s.y2, s.final_y2)
-        };
+        let (y, f) = pick_output(&s, out_index);
         (
             s.t,
             y,
@@ -169,39 +273,75 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             .map_err(|e| bad_input(format!("--model: {e}")))?;
         (r.t, r.y, None, g.static_gain(), dt, 0.0, None)
     };
-    if !final_value.is_finite() {
-        return Err(anyhow::anyhow!(
-            "the response has no finite final value (an integrator); no step metrics"
-        ));
+    let mut out = response_metrics(&t, &y, u1.as_deref(), final_value, band, a.t_end, "")?;
+    if let (Some(n), true) = (a.pade, a.close_pump_loop) {
+        use canalid_design::tito::pump_loop_pade;
+        let r = match &a.controller {
+            Some(text) => model("--controller", text)?,
+            None => paper_pid(),
+        };
+        let sys = pump_loop_pade(&m, &r, n).map_err(|e| design_error("--pade", e))?;
+        let p = sys
+            .step(a.t_end, dt)
+            .map_err(|e| design_error("--pade", e))?;
+        let mut v = response_metrics(&p.t, &p.y, None, p.final_value, band, a.t_end, "--pade: ")?;
+        let mut err = serde_json::Map::new();
+        for k in [
+            "final_value",
+            "peak",
+            "peak_time_s",
+            "overshoot_percent",
+            "rise_time_s",
+            "settling_time_s",
+            "iae",
+            "ise",
+        ] {
+            let d = match (v[k].as_f64(), out[k].as_f64()) {
+                (Some(x), Some(e)) => json!(x - e),
+                _ => serde_json::Value::Null,
+            };
+            err.insert(k.into(), d);
+        }
+        let max_diff =
+            p.y.iter()
+                .zip(&y)
+                .fold(0.0f64, |acc, (x, e)| acc.max((x - e).abs()));
+        v["order"] = json!(n);
+        v["error"] = serde_json::Value::Object(err);
+        v["max_abs_difference"] = json!(max_diff);
+        v["error_estimate"] = json!(p.error_estimate);
+        out["pade"] = v;
     }
-    let mut out = if final_value == 0.0 {
-        let d = disturbance_metrics(&t, &y, 0.0, band).map_err(|e| design_error("--band", e))?;
-        json!({
-            "metric_kind": "disturbance",
-            "final_value": d.final_value,
-            "peak": d.peak,
-            "peak_time_s": d.peak_time_s,
-            "overshoot_percent": null,
-            "settling_time_s": d.settling_time_s,
-            "band": band,
-            "iae": d.iae,
-            "ise": d.ise,
-        })
-    } else {
-        let s = step_metrics(&t, &y, 0.0, final_value, band, u1.as_deref())
-            .map_err(|e| design_error("--band", e))?;
-        let mut v = metrics_json(&s);
-        v["metric_kind"] = json!("step");
-        v
-    };
-    if out["settling_time_s"].is_null() {
-        return Err(anyhow::anyhow!(
-            "the response is still outside the band at --t-end {} s; give a longer --t-end",
-            a.t_end
-        ));
-    }
-    if let Some(u) = &u1 {
-        out["control_peak"] = json!(u.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+    let mut compare = Vec::new();
+    for c in &compared {
+        let who = format!("--compare-controller {}: ", c.text);
+        match pump_loop_step(&m, &c.tf, a.t_end, dt) {
+            Ok(s) => {
+                let (yc, f) = pick_output(&s, out_index);
+                let mut v = response_metrics(&s.t, &yc, Some(&s.u1), f, band, a.t_end, &who)?;
+                v["controller"] = json!(c.text);
+                v["stable"] = json!(true);
+                v["dt"] = json!(s.dt);
+                v["error_estimate"] = json!(s.error_estimate);
+                compare.push(ComparedTito {
+                    text: c.text.clone(),
+                    step: Some((s, v)),
+                    rhp_poles: 0,
+                });
+            }
+            Err(DesignError::Unstable { rhp_poles }) => {
+                eprintln!(
+                    "note: {who}the pump loop is unstable ({rhp_poles} RHP pole(s)); listed \
+                     without numbers"
+                );
+                compare.push(ComparedTito {
+                    text: c.text.clone(),
+                    step: None,
+                    rhp_poles,
+                });
+            }
+            Err(e) => return Err(design_error(&format!("--compare-controller {}", c.text), e)),
+        }
     }
     out["model"] = json!(m.name);
     out["input"] = json!(a.input);
@@ -215,61 +355,280 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
         out["y"] = json!(y);
         out["u1"] = json!(u1);
     }
+    if !compared.is_empty() {
+        out["compare"] = compare
+            .iter()
+            .map(|c| match &c.step {
+                Some((_, v)) => v.clone(),
+                None => json!({
+                    "controller": c.text,
+                    "stable": false,
+                    "closed_loop_rhp_poles": c.rhp_poles,
+                }),
+            })
+            .collect::<Vec<_>>()
+            .into();
+    }
+    const KEYS: [&str; 10] = [
+        "metric_kind",
+        "final_value",
+        "peak",
+        "peak_time_s",
+        "overshoot_percent",
+        "settling_time_s",
+        "iae",
+        "ise",
+        "control_peak",
+        "error_estimate",
+    ];
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
-            for key in [
-                "metric_kind",
-                "final_value",
-                "peak",
-                "peak_time_s",
-                "overshoot_percent",
-                "settling_time_s",
-                "iae",
-                "ise",
-                "control_peak",
-                "error_estimate",
-            ] {
+            for key in KEYS {
                 if let Some(v) = out.get(key) {
                     say!("{key:<18} {v}");
                 }
             }
+            for c in &compare {
+                match &c.step {
+                    Some((_, v)) => {
+                        let cells: Vec<String> = KEYS[1..]
+                            .iter()
+                            .filter_map(|k| v.get(*k).map(|x| format!("{k} {x}")))
+                            .collect();
+                        say!("compare {}: {}", c.text, cells.join(", "));
+                    }
+                    None => say!(
+                        "compare {}: unstable pump loop ({} RHP pole(s)), no numbers",
+                        c.text,
+                        c.rhp_poles
+                    ),
+                }
+            }
         }
+    }
+    if let Some(p) = &a.plot {
+        let main_label = a.controller.clone().unwrap_or_else(|| "paper's PID".into());
+        let out_name = m.outputs[out_index].clone();
+        let mut ys = vec![Series {
+            label: if a.close_pump_loop {
+                main_label.clone()
+            } else {
+                a.output.clone()
+            },
+            x: t.clone(),
+            y: y.clone(),
+        }];
+        let mut us = Vec::new();
+        if let Some(u) = &u1 {
+            us.push(Series {
+                label: main_label,
+                x: t.clone(),
+                y: u.clone(),
+            });
+        }
+        for c in &compare {
+            if let Some((s, _)) = &c.step {
+                ys.push(Series {
+                    label: c.text.clone(),
+                    x: s.t.clone(),
+                    y: pick_output(s, out_index).0,
+                });
+                us.push(Series {
+                    label: c.text.clone(),
+                    x: s.t.clone(),
+                    y: s.u1.clone(),
+                });
+            }
+        }
+        let mut panels = vec![LinePlot {
+            title: format!(
+                "(a) {out_name} after a unit step of {}{}, {}",
+                a.input,
+                if a.close_pump_loop {
+                    ", pump loop closed"
+                } else {
+                    ""
+                },
+                m.name
+            ),
+            x_label: "t (s)".into(),
+            y_label: a.output.clone(),
+            series: ys,
+            vlines: vec![],
+        }];
+        if !us.is_empty() {
+            panels.push(LinePlot {
+                title: "(b) pump command u1".into(),
+                x_label: "t (s)".into(),
+                y_label: "u1".into(),
+                series: us,
+                vlines: vec![],
+            });
+        }
+        stacked_line_plots(p, &panels).with_context(|| format!("cannot draw {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
     }
     Ok(())
 }
 
+/// A pump controller's response `H(jw)` and bandwidth; `None` for an unstable pump loop.
+type FreqRun = Option<(Vec<f64>, Vec<f64>, Option<f64>)>;
+
+/// `H(jw)` of the gate-to-y_dwe transfer under `r` and its bandwidth, or the RHP-pole count of
+/// an unstable pump loop.
+fn pump_freq(m: &Tito, r: &Tf, w: &[f64], flag: &str) -> Result<(FreqRun, i64)> {
+    use canalid_design::frequency::pump_loop_bandwidth;
+    use canalid_design::stability::closed_loop_rhp_poles;
+    use canalid_design::tito::pump_loop_freq;
+    let z = closed_loop_rhp_poles(&m.g[0][0].mul(r)).map_err(|e| design_error(flag, e))?;
+    if z != 0 {
+        return Ok((None, z));
+    }
+    let (mag, ph) = pump_loop_freq(m, r, w).map_err(|e| design_error("--w-min", e))?;
+    let bw = pump_loop_bandwidth(m, r, w[w.len() - 1]).map_err(|e| design_error("--w-max", e))?;
+    Ok((Some((mag, ph, bw)), 0))
+}
+
 fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
-    use canalid_design::tito::{paper_pid, pump_loop_freq};
-    use canalid_lti::continuous::{builtin, log_grid};
-    check_outputs(&a.json, &None)?;
-    let m = builtin(a.model.trim()).map_err(|e| bad_input(format!("--model: {e}")))?;
+    use canalid_design::tito::paper_pid;
+    use canalid_lti::continuous::log_grid;
+    check_outputs(&a.json, &a.plot)?;
+    let m = canalid_lti::continuous::tito::load(&a.model)
+        .map_err(|e| bad_input(format!("--model: {e}")))?;
     let r = match &a.controller {
         Some(text) => model("--controller", text)?,
         None => paper_pid(),
     };
+    let compared = parse_controllers("--compare-controller", &a.compare_controller)?;
     let w = log_grid(a.w_min, a.w_max, a.points)
         .map_err(|e| bad_input(format!("--w-min/--w-max/--points: {e}")))?;
-    let (mag, ph) = pump_loop_freq(&m, &r, &w).map_err(|e| design_error("--w-min", e))?;
-    let db: Vec<f64> = mag.iter().map(|v| 20.0 * v.log10()).collect();
+    let (main, z) = pump_freq(&m, &r, &w, "--controller")?;
+    let Some((mag, ph, bw)) = main else {
+        return Err(anyhow::anyhow!(
+            "the pump loop G11 R is unstable: {z} closed-loop pole(s) in the right half-plane \
+             (Nyquist count); the gate-to-y_dwe frequency response is not a response"
+        ));
+    };
+    let db = |m: &[f64]| -> Vec<f64> { m.iter().map(|v| 20.0 * v.log10()).collect() };
+    let mut runs = Vec::new();
+    for c in &compared {
+        let flag = format!("--compare-controller {}", c.text);
+        let (run, z) = pump_freq(&m, &c.tf, &w, &flag)?;
+        if run.is_none() {
+            eprintln!(
+                "note: {flag}: the pump loop is unstable ({z} RHP pole(s)); listed without numbers"
+            );
+        }
+        runs.push((c.text.clone(), run, z));
+    }
+    let mut out = json!({
+        "w": w,
+        "magnitude": mag,
+        "magnitude_db": db(&mag),
+        "phase_deg": ph,
+        "bandwidth_rad_s": bw,
+        "model": m.name,
+        "controller": r.to_expression(),
+    });
+    if !compared.is_empty() {
+        out["compare"] = runs
+            .iter()
+            .map(|(text, run, z)| match run {
+                Some((cm, cp, cb)) => json!({
+                    "controller": text,
+                    "stable": true,
+                    "magnitude": cm,
+                    "magnitude_db": db(cm),
+                    "phase_deg": cp,
+                    "bandwidth_rad_s": cb,
+                }),
+                None => json!({"controller": text, "stable": false, "closed_loop_rhp_poles": z}),
+            })
+            .collect::<Vec<_>>()
+            .into();
+    }
+    let stable_runs: Vec<(&str, &Vec<f64>, &Vec<f64>, Option<f64>)> = runs
+        .iter()
+        .filter_map(|(t, run, _)| run.as_ref().map(|(m, p, b)| (t.as_str(), m, p, *b)))
+        .collect();
     match a.json.as_deref() {
-        Some(target) => emit_json(
-            target,
-            &json!({
-                "w": w,
-                "magnitude": mag,
-                "magnitude_db": db,
-                "phase_deg": ph,
-                "model": m.name,
-                "controller": r.to_expression(),
-            }),
-        )?,
+        Some(target) => emit_json(target, &out)?,
         None => {
-            say!("w,magnitude,magnitude_db,phase_deg");
+            let mut head = String::from("w,magnitude,magnitude_db,phase_deg");
+            for k in 0..stable_runs.len() {
+                head.push_str(&format!(
+                    ",compare{}_magnitude_db,compare{}_phase_deg",
+                    k + 1,
+                    k + 1
+                ));
+            }
+            say!("{head}");
+            let dbm = db(&mag);
             for i in 0..w.len() {
-                say!("{},{},{},{}", w[i], mag[i], db[i], ph[i]);
+                let mut line = format!("{},{},{},{}", w[i], mag[i], dbm[i], ph[i]);
+                for (_, cm, cp, _) in &stable_runs {
+                    line.push_str(&format!(",{},{}", 20.0 * cm[i].log10(), cp[i]));
+                }
+                say!("{line}");
+            }
+            let fmt = |b: Option<f64>| b.map(|v| format!("{v:.6} rad/s")).unwrap_or("none".into());
+            eprintln!(
+                "bandwidth (first fall of |H| below |H(0)|/sqrt 2): {}",
+                fmt(bw)
+            );
+            for (t, _, _, b) in &stable_runs {
+                eprintln!("bandwidth with {t}: {}", fmt(*b));
             }
         }
+    }
+    if let Some(p) = &a.plot {
+        let lw: Vec<f64> = w.iter().map(|x| x.log10()).collect();
+        let main_label = a.controller.clone().unwrap_or_else(|| "paper's PID".into());
+        let all: Vec<(&str, &Vec<f64>, &Vec<f64>, Option<f64>)> =
+            std::iter::once((main_label.as_str(), &mag, &ph, bw))
+                .chain(stable_runs.iter().copied())
+                .collect();
+        let vlines: Vec<(f64, String)> = all
+            .iter()
+            .filter_map(|(t, _, _, b)| b.map(|b| (b.log10(), format!("w_b {t}"))))
+            .collect();
+        let vlines = crate::loop_cmd::merge_close_labels(vlines, lw[lw.len() - 1] - lw[0]);
+        let x_label = "log10 of the angular frequency (rad/s)".to_string();
+        let mag_panel = LinePlot {
+            title: format!(
+                "(a) |H| of gate u2 -> y_dwe, pump loop closed (eq. 12 corrected), {}",
+                m.name
+            ),
+            x_label: x_label.clone(),
+            y_label: "Magnitude (dB)".into(),
+            series: all
+                .iter()
+                .map(|(t, mg, _, _)| Series {
+                    label: t.to_string(),
+                    x: lw.clone(),
+                    y: db(mg),
+                })
+                .collect(),
+            vlines: vlines.clone(),
+        };
+        let phase_panel = LinePlot {
+            title: "(b) phase of H (delays included)".into(),
+            x_label,
+            y_label: "Phase (degrees)".into(),
+            series: all
+                .iter()
+                .map(|(t, _, pp, _)| Series {
+                    label: t.to_string(),
+                    x: lw.clone(),
+                    y: pp.to_vec(),
+                })
+                .collect(),
+            vlines,
+        };
+        stacked_line_plots(p, &[mag_panel, phase_panel])
+            .with_context(|| format!("cannot draw {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
     }
     Ok(())
 }

@@ -165,3 +165,97 @@ fn bad_fit_requests_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn model_files_drive_tito_step_and_freq_like_the_built_in() {
+    // Table 2 written as a model file (parameters and one expression element) gives the
+    // same step as the built-in name; eq. (14) with --pade 1 shows its error.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("t2.toml");
+    std::fs::write(
+        &file,
+        "name = \"table 2 as a file\"\n\
+         [g11]\nk = 2.056\nt = 4.0\nalpha = 0.91\ntau = 1.05\n\
+         [g12]\nexpression = \"-0.3563/(1+2.7*s^1.03)*exp(-0.45*s)\"\n\
+         [g21]\nk = 0.8653\nt = 3.7\nalpha = 0.89\ntau = 5.4\n\
+         [g22]\nk = 0.291\nt = 1.5\nalpha = 1.1\nbeta = 0.88\ntau = 4.05\n",
+    )
+    .unwrap();
+    let run = |model: &str, extra: &[&str]| -> Value {
+        let out = canalid()
+            .args([
+                "tito", "step", "--model", model, "--input", "u2", "--output", "y2",
+            ])
+            .args([
+                "--close-pump-loop",
+                "--t-end",
+                "60",
+                "--band",
+                "0.05",
+                "--json",
+                "-",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let a = run("paper001-table2", &["--pade", "1"]);
+    let b = run(file.to_str().unwrap(), &[]);
+    for k in ["settling_time_s", "peak", "iae"] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    assert_eq!(b["model"], "table 2 as a file");
+    // Eq. (14): a real but small error (1.3e-3 on a peak of 0.157), far above the
+    // simulation's own estimate.
+    let p = &a["pade"];
+    let d = p["max_abs_difference"].as_f64().unwrap();
+    assert!(d > 1e-3 && d < 2e-3, "{d}");
+    assert!(p["error_estimate"].as_f64().unwrap() < 1e-4);
+    assert_eq!(p["order"], 1);
+    // Frequency response from the file too.
+    let out = canalid()
+        .args(["tito", "freq", "--model"])
+        .arg(&file)
+        .args(["--points", "5", "--json", "-"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Bad requests.
+    for (args, needle) in [
+        (vec!["--model", "missing.toml"], "no such model file"),
+        (
+            vec!["--model", "paper001-table2", "--pade", "0"],
+            "--pade 0",
+        ),
+    ] {
+        let out = canalid()
+            .args([
+                "tito",
+                "step",
+                "--input",
+                "u2",
+                "--output",
+                "y2",
+                "--close-pump-loop",
+            ])
+            .args(["--t-end", "60", "--band", "0.05"])
+            .args(&args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{args:?}"
+        );
+    }
+}

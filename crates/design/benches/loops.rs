@@ -41,3 +41,31 @@ fn fig10_sweep_500_points_both_models() -> f64 {
     let b = tune_pi(&fractional(), 60.0, 0.05, &wcs).unwrap();
     a.best.wc + b.best.wc
 }
+
+/// The gate step of paper 001's pump loop (Table 2, the paper's PID) as a block diagram,
+/// 60 s at dt 0.06 (and dt/2), the stability count of the diagram included.
+#[divan::bench]
+fn pump_loop_diagram_step_table2_60s() -> f64 {
+    use canalid_design::tito::{paper_pid, pump_loop_system};
+    let m = canalid_lti::continuous::builtin("paper001-table2").unwrap();
+    let s = pump_loop_system(&m, &paper_pid());
+    let r = s.step(divan::black_box(60.0), 0.06).unwrap();
+    r.y[r.y.len() - 1]
+}
+
+/// One simulation inside `canalid tito fit` (600 samples at 0.2 s, G22 changed, the other
+/// blocks from the cache), stability count included.
+#[divan::bench]
+fn tito_fit_one_simulation_600_samples() -> f64 {
+    use canalid_design::interconnect::BlockCache;
+    use canalid_design::tito::{paper_pid, pump_loop_response};
+    use std::sync::OnceLock;
+    static CACHE: OnceLock<BlockCache> = OnceLock::new();
+    let cache = CACHE.get_or_init(BlockCache::new);
+    let m = canalid_lti::continuous::builtin("paper001-table2").unwrap();
+    let k = 0.3 + 0.1 * (divan::black_box(1.0f64) * std::f64::consts::PI).fract();
+    let m = m.with_parameter("K22", k).unwrap();
+    let du: Vec<f64> = (0..=600).map(|j| if j >= 50 { 5.0 } else { 0.0 }).collect();
+    let y = pump_loop_response(&m, &paper_pid(), &du, 0.2, Some(cache)).unwrap();
+    y[600]
+}

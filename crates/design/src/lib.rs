@@ -12,6 +12,9 @@
 //!   ISE, control peak) with the definitions stated there.
 //! * [`margins`]: gain, phase and delay margins, crossover frequencies and the sensitivity
 //!   peak `M_s` from the exact frequency response.
+//! * [`frequency`]: loop analysis in the frequency domain: `L`, `S`, `T`, `CS` on a grid with
+//!   unwrapped phases (delay exact), the closed-loop bandwidth, `M_t`, a default frequency
+//!   range, and the Nyquist count from the sampled curve.
 //! * [`tune`]: PI tuning by the phase-margin condition at a crossover `w_c` (paper 001,
 //!   eqs. 15–16) and the sweep of `w_c` for the least settling time (Fig. 10).
 //! * [`interconnect`]: block diagrams (series, parallel, feedback) of delayed blocks, with
@@ -37,6 +40,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_loop;
+pub mod frequency;
 pub mod interconnect;
 pub mod margins;
 pub mod metrics;

@@ -20,10 +20,14 @@
 //! broken at them instead of being bridged), while empty data and
 //! mismatched lengths are reported as errors rather than panics.
 //!
-//! Three figures are provided:
+//! The figures:
 //!
 //! * [`line_plot`]: any number of `x`/`y` series with vertical markers, for
 //!   example the split between estimation and validation data;
+//! * [`stacked_line_plots`]: several such panels stacked in one figure, each
+//!   with its own axes (Bode magnitude and phase, output and control signal);
+//! * [`line_plot_equal_axes`]: a line plot with the same scale on both axes,
+//!   for Nyquist diagrams;
 //! * [`correlation_plots`]: stacked residual-correlation panels with a
 //!   confidence band, samples outside the band drawn in red;
 //! * [`compare_plot`]: measured against simulated outputs, with the
@@ -181,6 +185,86 @@ pub fn line_plot_sized(path: &Path, plot: &LinePlot, size: (u32, u32)) -> Result
         })
         .collect();
     let figure = LineFigure::new(plot, styles)?;
+    render(path, size, &figure)
+}
+
+/// Draws `panels` stacked top to bottom in one figure at [`stacked_size`], each with its own
+/// axes, caption and legend: a Bode magnitude above its phase, a closed-loop output above its
+/// control signal.
+///
+/// # Errors
+/// [`ReportError::EmptySeries`] when there is no panel, or as [`line_plot`] for any panel;
+/// otherwise see [`ReportError`].
+pub fn stacked_line_plots(path: &Path, panels: &[LinePlot]) -> Result<(), ReportError> {
+    stacked_line_plots_sized(path, panels, stacked_size(panels.len()))
+}
+
+/// Default size of a figure with `n` stacked line panels: [`DEFAULT_SIZE`] for one panel,
+/// then 400 px of height per panel (capped at 4800 px to bound the memory a PNG needs).
+pub fn stacked_size(n: usize) -> (u32, u32) {
+    let per_panel = 400_u32.saturating_mul(u32::try_from(n).unwrap_or(u32::MAX));
+    (DEFAULT_SIZE.0, per_panel.clamp(DEFAULT_SIZE.1, 4800))
+}
+
+/// As [`stacked_line_plots`], with the figure size `(width, height)` in pixels.
+///
+/// # Errors
+/// As [`stacked_line_plots`].
+pub fn stacked_line_plots_sized(
+    path: &Path,
+    panels: &[LinePlot],
+    size: (u32, u32),
+) -> Result<(), ReportError> {
+    if panels.is_empty() {
+        return Err(ReportError::EmptySeries {
+            what: "the panel list".into(),
+        });
+    }
+    let panels = panels
+        .iter()
+        .map(|plot| {
+            let styles = (0..plot.series.len())
+                .map(|i| CurveStyle {
+                    color: palette(i),
+                    width: 2,
+                })
+                .collect();
+            LineFigure::new(plot, styles)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    render(path, size, &StackedFigure { panels })
+}
+
+/// Size of [`line_plot_equal_axes`] figures: nearly square.
+pub const EQUAL_AXES_SIZE: (u32, u32) = (900, 800);
+
+/// As [`line_plot`], with one unit spanning as many pixels on both axes (the data's ranges
+/// are widened to fit), so that a circle is drawn round: a Nyquist diagram. At
+/// [`EQUAL_AXES_SIZE`].
+///
+/// # Errors
+/// As [`line_plot`].
+pub fn line_plot_equal_axes(path: &Path, plot: &LinePlot) -> Result<(), ReportError> {
+    line_plot_equal_axes_sized(path, plot, EQUAL_AXES_SIZE)
+}
+
+/// As [`line_plot_equal_axes`], with the figure size `(width, height)` in pixels.
+///
+/// # Errors
+/// As [`line_plot`].
+pub fn line_plot_equal_axes_sized(
+    path: &Path,
+    plot: &LinePlot,
+    size: (u32, u32),
+) -> Result<(), ReportError> {
+    let styles = (0..plot.series.len())
+        .map(|i| CurveStyle {
+            color: palette(i),
+            width: 2,
+        })
+        .collect();
+    let mut figure = LineFigure::new(plot, styles)?;
+    figure.equal_axes = true;
     render(path, size, &figure)
 }
 
@@ -884,6 +968,8 @@ struct CurveStyle {
 struct LineFigure<'a> {
     plot: &'a LinePlot,
     styles: Vec<CurveStyle>,
+    /// One unit spans as many pixels on both axes (a circle stays round).
+    equal_axes: bool,
     runs: Vec<Vec<Vec<(f64, f64)>>>,
     x_range: Range<f64>,
     y_range: Range<f64>,
@@ -922,6 +1008,7 @@ impl<'a> LineFigure<'a> {
         Ok(Self {
             plot,
             styles,
+            equal_axes: false,
             runs,
             x_range: padded_range(x0, x1),
             y_range: padded_range(y0, y1),
@@ -942,16 +1029,64 @@ impl Figure for LineFigure<'_> {
         &self,
         root: &DrawingArea<DB, Shift>,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        self.draw_panel(root, TITLE_SIZE, title_font())
+    }
+}
+
+/// The x and y ranges of a chart.
+type Ranges = (Range<f64>, Range<f64>);
+
+impl LineFigure<'_> {
+    /// Ranges widened so that one unit spans as many pixels on both axes.
+    fn equal_ranges<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        caption: f64,
+    ) -> Result<Ranges, DrawingAreaErrorKind<DB::ErrorType>> {
+        let (mut xr, mut yr) = (self.x_range.clone(), self.y_range.clone());
+        let (xs, ys) = (
+            self.x_range.end - self.x_range.start,
+            self.y_range.end - self.y_range.start,
+        );
+        let (xm, ym) = (
+            self.x_range.start / 2.0 + self.x_range.end / 2.0,
+            self.y_range.start / 2.0 + self.y_range.end / 2.0,
+        );
+        // Twice: the tick labels of the widened ranges can change the plotting area a little.
+        for _ in 0..2 {
+            let layout = AxesLayout::measure(area, &xr, &yr, MAX_TICKS, caption)?;
+            let (pw, ph) = layout.plot_size(area.dim_in_pixel(), caption);
+            let per_px = (xs / pw).max(ys / ph);
+            let (hx, hy) = (per_px * pw / 2.0, per_px * ph / 2.0);
+            if hx.is_finite() && hy.is_finite() && hx > 0.0 && hy > 0.0 {
+                xr = (xm - hx)..(xm + hx);
+                yr = (ym - hy)..(ym + hy);
+            }
+        }
+        Ok((xr, yr))
+    }
+
+    /// Draws the figure in `area` with a caption of `caption` px in `font`.
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        caption: f64,
+        font: FontDesc<'_>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let plot = self.plot;
-        let layout =
-            AxesLayout::measure(root, &self.x_range, &self.y_range, MAX_TICKS, TITLE_SIZE)?;
+        let (x_range, y_range) = if self.equal_axes {
+            self.equal_ranges(root, caption)?
+        } else {
+            (self.x_range.clone(), self.y_range.clone())
+        };
+        let layout = AxesLayout::measure(root, &x_range, &y_range, MAX_TICKS, caption)?;
         let mut chart = styled_chart(
             root,
             &plot.title,
-            title_font(),
+            font,
             &layout,
-            &self.x_range,
-            &self.y_range,
+            &x_range,
+            &y_range,
             &plot.x_label,
             &plot.y_label,
         )?;
@@ -977,8 +1112,8 @@ impl Figure for LineFigure<'_> {
             }
         }
 
-        let (y_lo, y_hi) = (self.y_range.start, self.y_range.end);
-        let x_mid = self.x_range.start / 2.0 + self.x_range.end / 2.0;
+        let (y_lo, y_hi) = (y_range.start, y_range.end);
+        let x_mid = x_range.start / 2.0 + x_range.end / 2.0;
         for (x, label) in self.visible_vlines() {
             chart.draw_series(DashedLineSeries::new(
                 [(*x, y_lo), (*x, y_hi)],
@@ -1027,12 +1162,30 @@ impl Figure for LineFigure<'_> {
                 .collect();
             let position = legend_position(
                 &obstacles,
-                &self.x_range,
-                &self.y_range,
-                layout.plot_size(root.dim_in_pixel(), TITLE_SIZE),
+                &x_range,
+                &y_range,
+                layout.plot_size(root.dim_in_pixel(), caption),
                 legend_size(root, &labels)?,
             );
             draw_legend(&mut chart, position)?;
+        }
+        Ok(())
+    }
+}
+
+/// Line figures stacked top to bottom, each with its own axes.
+struct StackedFigure<'a> {
+    panels: Vec<LineFigure<'a>>,
+}
+
+impl Figure for StackedFigure<'_> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let areas = root.split_evenly((self.panels.len(), 1));
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            panel.draw_panel(area, PANEL_TITLE_SIZE, panel_title_font())?;
         }
         Ok(())
     }
@@ -1224,6 +1377,63 @@ fn draw_correlation_panel<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equal_axes_give_the_same_scale_on_both_axes() {
+        let plot = LinePlot {
+            title: "circle".into(),
+            x_label: "Re".into(),
+            y_label: "Im".into(),
+            series: vec![Series {
+                label: "wide".into(),
+                x: vec![-4.0, 4.0],
+                y: vec![-0.5, 0.5],
+            }],
+            vlines: vec![],
+        };
+        ensure_font().unwrap();
+        let mut figure = LineFigure::new(&plot, vec![]).unwrap();
+        figure.equal_axes = true;
+        let mut svg = String::new();
+        let root = SVGBackend::with_string(&mut svg, EQUAL_AXES_SIZE).into_drawing_area();
+        let (xr, yr) = figure.equal_ranges(&root, TITLE_SIZE).unwrap();
+        let layout = AxesLayout::measure(&root, &xr, &yr, MAX_TICKS, TITLE_SIZE).unwrap();
+        let (pw, ph) = layout.plot_size(root.dim_in_pixel(), TITLE_SIZE);
+        let (ux, uy) = ((xr.end - xr.start) / pw, (yr.end - yr.start) / ph);
+        // The layout is re-measured once after widening; tick labels may still shift the
+        // plotting area by a few pixels out of ~700.
+        assert!((ux / uy - 1.0).abs() < 0.02, "{ux} vs {uy}");
+        // The data stay inside.
+        assert!(xr.start <= -4.0 && xr.end >= 4.0 && yr.start <= -0.5 && yr.end >= 0.5);
+    }
+
+    #[test]
+    fn stacked_panels_are_all_drawn() {
+        let dir = tempfile::tempdir().unwrap();
+        let panel = |title: &str| LinePlot {
+            title: title.into(),
+            x_label: "t".into(),
+            y_label: "y".into(),
+            series: vec![Series {
+                label: "a".into(),
+                x: vec![0.0, 1.0, 2.0],
+                y: vec![0.0, 1.0, 0.5],
+            }],
+            vlines: vec![(1.0, "marker".into())],
+        };
+        let path = dir.path().join("two.svg");
+        stacked_line_plots(&path, &[panel("upper panel"), panel("lower panel")]).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        assert!(svg.contains("upper panel") && svg.contains("lower panel"));
+        assert_eq!(stacked_size(2), (1000, 800));
+        let png = dir.path().join("two.png");
+        stacked_line_plots(&png, &[panel("p")]).unwrap();
+        assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+        assert!(matches!(
+            stacked_line_plots(&path, &[]),
+            Err(ReportError::EmptySeries { .. })
+        ));
+    }
 
     #[test]
     fn padded_range_of_constant_is_nonzero() {

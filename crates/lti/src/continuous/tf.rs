@@ -92,6 +92,9 @@ impl FracPoly {
             if (t.power - t.power.round()).abs() < POWER_TOLERANCE {
                 t.power = t.power.round();
             }
+            // Sums of printed exponents (0.91 + 1) carry binary rounding; the nearest
+            // multiple of 1e-12 is the value meant, and prints as written.
+            t.power = (t.power * 1e12).round() / 1e12;
         }
         out.retain(|t| t.coef != 0.0);
         self.terms = out;

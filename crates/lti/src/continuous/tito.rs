@@ -459,6 +459,14 @@ pub fn load(name_or_path: &str) -> Result<Tito, ModelError> {
         })?;
         return from_toml_str(&text, t);
     }
+    if t.ends_with(".toml") || t.contains('/') || t.contains('\\') {
+        return Err(ModelError::InvalidModel {
+            reason: format!(
+                "{t}: no such model file (a model is a built-in name, {}, or a TOML file)",
+                builtin_names().join(", ")
+            ),
+        });
+    }
     Err(ModelError::UnknownModel {
         name: t.to_string(),
         available: format!(

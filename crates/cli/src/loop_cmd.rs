@@ -1,0 +1,620 @@
+//! `canalid loop`: frequency-domain analysis of a unity-feedback loop (margins, crossovers,
+//! `M_s`, `M_t`, bandwidth, `L`, `S`, `T`, `CS`, Bode and Nyquist figures; issue 5), and the
+//! controller comparisons of `canalid step --compare` (paper 001, Fig. 11).
+
+use crate::bad_input;
+use crate::design_loop_cmd::{design_error, margins_json, metrics_json, model};
+use crate::output::{check_writable, emit_json};
+use anyhow::{Context, Result};
+use canalid_design::closed_loop::{closed_loop_metrics, ClosedLoopStep};
+use canalid_design::frequency::{
+    default_range, loop_frequency, nyquist_encirclements, open_loop_response, pole_order_at_origin,
+    Channel, OpenLoop,
+};
+use canalid_design::margins::{margins, Margins};
+use canalid_design::metrics::StepMetrics;
+use canalid_design::stability::{closed_loop_rhp_poles, rhp_zeros};
+use canalid_design::DesignError;
+use canalid_lti::continuous::{log_grid, Tf};
+use canalid_report::{line_plot_equal_axes, stacked_line_plots, LinePlot, Series};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+const LOOP_HELP: &str = "Definitions: L = C G (delays exact, fractional powers on the \
+principal branch), S = 1/(1+L), T = L/(1+L), CS = C/(1+L) at s = jw. Phases unwrapped in \
+degrees: arg L = arg(N/D) - w tau with the delay in closed form; arg(1+L) followed on a grid \
+fine enough for the delay (tau dw <= 0.25 rad where |L| >= 0.5) with bisection. Bandwidth: the \
+lowest w where |T| falls below |T(0)|/sqrt(2), bisected on the exact |T| (searched from 1e-9 \
+rad/s up to --w-max; null if |T| stays above). Mt = max |T| over the range. Margins as `canalid \
+step`. Default range: [w_lo/100, w_max], w_lo and w_hi the lowest and highest of the gain \
+crossovers and the phase crossover of the gain margin, w_max = 10/tau clamped to [10 w_hi, 1000 \
+w_hi] (100 w_hi without delay). An unstable closed loop: the open-loop data and the Nyquist \
+figure are written, then the command fails (exit 1).\n\nExample (paper 001, eq. 18 on the \
+fractional G11):\n  canalid loop --plant '2.056/(1+4.0*s^0.91)*exp(-1.05*s)' --controller \
+'(1.051*s+0.3175)/s' --json - --bode bode.svg --nyquist nyquist.svg";
+
+/// Most frequencies `canalid loop` accepts.
+const MAX_POINTS: usize = 100_000;
+
+/// The Nyquist figure shows `|L| <= NYQUIST_RADIUS` (at least), so that `-1` stays readable
+/// when an integrator sends `L` to infinity at low frequency.
+const NYQUIST_RADIUS: f64 = 3.0;
+
+/// Arguments of `canalid loop`.
+#[derive(clap::Args, Debug)]
+#[command(after_help = LOOP_HELP)]
+pub struct LoopArgs {
+    /// The plant G, e.g. '2.056/(1+4.0*s^0.91)*exp(-1.05*s)'.
+    #[arg(long, value_name = "EXPR")]
+    pub plant: String,
+    /// The controller C, e.g. '(1.051*s+0.3175)/s'.
+    #[arg(long, value_name = "EXPR")]
+    pub controller: String,
+    /// Lowest angular frequency (rad/s); default from the crossovers (see below).
+    #[arg(long, value_name = "RAD_S", allow_hyphen_values = true)]
+    pub w_min: Option<f64>,
+    /// Highest angular frequency (rad/s); default from the crossovers and the delay.
+    #[arg(long, value_name = "RAD_S", allow_hyphen_values = true)]
+    pub w_max: Option<f64>,
+    /// Number of frequencies (logarithmic spacing, 2 to 100000).
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    pub points: usize,
+    /// Write the analysis as JSON to FILE, or to standard output with `-`.
+    #[arg(long, value_name = "FILE|-")]
+    pub json: Option<String>,
+    /// Bode figure (.svg or .png), two panels: |L|, |S|, |T| in dB, and the phase of L, with
+    /// the crossovers and the bandwidth marked.
+    #[arg(long, value_name = "FILE")]
+    pub bode: Option<PathBuf>,
+    /// Nyquist figure (.svg or .png): L(jw) for w > 0 and its mirror, -1, and the circle
+    /// |1 + L| = 1/Ms.
+    #[arg(long, value_name = "FILE")]
+    pub nyquist: Option<PathBuf>,
+}
+
+/// A figure path: `.svg` or `.png` in a writable folder, errors naming `flag`.
+pub(crate) fn check_figure(path: &Path, flag: &str) -> Result<()> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("svg") | Some("png") => check_writable(path, flag),
+        _ => Err(bad_input(format!(
+            "{flag} {}: the figure format is taken from the extension; use .svg or .png",
+            path.display()
+        ))),
+    }
+}
+
+fn channel_json(c: &Channel) -> serde_json::Value {
+    json!({"magnitude": c.magnitude, "magnitude_db": c.magnitude_db, "phase_deg": c.phase_deg})
+}
+
+fn open_loop_json(o: &OpenLoop) -> serde_json::Value {
+    json!({
+        "magnitude": o.magnitude,
+        "magnitude_db": o.magnitude_db,
+        "phase_deg": o.phase_deg,
+        "re": o.re,
+        "im": o.im,
+    })
+}
+
+fn crossovers_json(m: &Margins) -> serde_json::Value {
+    json!({
+        "gain": m.gain_crossovers.iter()
+            .map(|c| json!({"w_rad_s": c.0, "phase_margin_deg": c.1}))
+            .collect::<Vec<_>>(),
+        "phase": m.phase_crossovers.iter()
+            .map(|c| json!({"w_rad_s": c.0, "gain_margin": c.1}))
+            .collect::<Vec<_>>(),
+    })
+}
+
+/// The frequency grid of `canalid loop`: the flags, or the default range of the loop.
+fn grid(a: &LoopArgs, l: &Tf) -> Result<(Vec<f64>, bool)> {
+    if !(2..=MAX_POINTS).contains(&a.points) {
+        return Err(bad_input(format!(
+            "--points {}: between 2 and {MAX_POINTS}",
+            a.points
+        )));
+    }
+    for (flag, v) in [("--w-min", a.w_min), ("--w-max", a.w_max)] {
+        if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(bad_input(format!(
+                "{flag} {v}: must be a positive, finite number of rad/s"
+            )));
+        }
+    }
+    let default = a.w_min.is_none() || a.w_max.is_none();
+    let (lo, hi) = if default {
+        let (lo, hi) = default_range(l).map_err(|e| {
+            bad_input(format!(
+                "cannot choose a default frequency range ({e}); give --w-min and --w-max"
+            ))
+        })?;
+        (a.w_min.unwrap_or(lo), a.w_max.unwrap_or(hi))
+    } else {
+        (a.w_min.unwrap_or_default(), a.w_max.unwrap_or_default())
+    };
+    if lo >= hi {
+        return Err(bad_input(format!(
+            "--w-min {lo} >= --w-max {hi}: the range must increase{}",
+            if default {
+                " (one end is the default, from the crossovers; give both)"
+            } else {
+                ""
+            }
+        )));
+    }
+    let mut w = log_grid(lo, hi, a.points)
+        .map_err(|e| bad_input(format!("--w-min/--w-max/--points: {e}")))?;
+    // exp(ln w) is off by an ulp or so: the ends are the flags' values exactly.
+    let n = w.len();
+    (w[0], w[n - 1]) = (lo, hi);
+    Ok((w, default))
+}
+
+/// `canalid loop`.
+pub fn run_loop(a: LoopArgs) -> Result<()> {
+    if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {
+        check_writable(Path::new(j), "--json")?;
+    }
+    if let Some(p) = &a.bode {
+        check_figure(p, "--bode")?;
+    }
+    if let Some(p) = &a.nyquist {
+        check_figure(p, "--nyquist")?;
+    }
+    let g = model("--plant", &a.plant)?;
+    let c = model("--controller", &a.controller)?;
+    let l = c.mul(&g);
+    if l.num.is_zero() {
+        return Err(bad_input(
+            "--controller or --plant is zero: there is no loop to analyse",
+        ));
+    }
+    let (w, default) = grid(&a, &l)?;
+    let z = closed_loop_rhp_poles(&l).map_err(|e| design_error("--plant/--controller", e))?;
+    let p = rhp_zeros(&l.den).map_err(|e| design_error("--plant/--controller", e))?;
+    let ol = open_loop_response(&l, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
+    let n_samples = nyquist_encirclements(&ol.re, &ol.im, pole_order_at_origin(&l));
+    let stable = z == 0;
+    let (mg, freq) = if stable {
+        let f = loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
+        (margins(&l).ok(), Some(f))
+    } else {
+        (None, None)
+    };
+    let mut notes = Vec::new();
+    match &n_samples {
+        Ok(n) if p + n != z => notes.push(format!(
+            "the sampled curve gives {} closed-loop RHP pole(s) (P = {p}, N = {n}) where the \
+             exact count gives {z}: the grid does not resolve the Nyquist curve; widen the range \
+             or raise --points",
+            p + n
+        )),
+        Ok(_) => {}
+        Err(e) => notes.push(format!("{e}")),
+    }
+    if let Some(f) = &freq {
+        if f.max_delay_step_rad > 0.5 {
+            notes.push(format!(
+                "where |L| >= 0.5 the grid steps by up to {:.2} rad of delay phase: the Nyquist \
+                 figure cuts corners (the phases are exact); raise --points",
+                f.max_delay_step_rad
+            ));
+        }
+    }
+    let mut out = json!({
+        "plant": g.to_expression(),
+        "controller": c.to_expression(),
+        "loop": l.to_expression(),
+        "stable": stable,
+        "closed_loop_rhp_poles": z,
+        "open_loop_rhp_poles": p,
+        "nyquist_encirclements": n_samples.as_ref().ok(),
+        "margins": mg.as_ref().map(margins_json),
+        "crossovers": mg.as_ref().map(crossovers_json),
+        "bandwidth_rad_s": freq.as_ref().and_then(|f| f.bandwidth_rad_s),
+        "mt": freq.as_ref().map(|f| f.mt),
+        "w_mt": freq.as_ref().map(|f| f.w_mt),
+        "range": {
+            "w_min": w[0],
+            "w_max": w[w.len() - 1],
+            "points": w.len(),
+            "default": default,
+        },
+        "w": w,
+        "open_loop": open_loop_json(&ol),
+        "sensitivity": freq.as_ref().map(|f| channel_json(&f.sensitivity)),
+        "complementary_sensitivity":
+            freq.as_ref().map(|f| channel_json(&f.complementary_sensitivity)),
+        "control_sensitivity": freq.as_ref().map(|f| channel_json(&f.control_sensitivity)),
+        "notes": notes,
+        "definitions": LOOP_HELP.split("\n\n").next().unwrap_or_default(),
+    });
+    if let Some(f) = &freq {
+        out["range"]["max_delay_step_rad"] = json!(f.max_delay_step_rad);
+    }
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => print_summary(&l, z, p, mg.as_ref(), freq.as_ref(), &w),
+    }
+    if let Some(path) = &a.nyquist {
+        nyquist_figure(path, &a.controller, &ol, mg.as_ref().map(|m| m.ms))?;
+    }
+    if !stable {
+        let skipped = if a.bode.is_some() {
+            " (--bode not written: |S| and |T| of an unstable loop are not responses)"
+        } else {
+            ""
+        };
+        return Err(anyhow::anyhow!(
+            "the closed loop is unstable: {z} closed-loop pole(s) in the right half-plane \
+             (Nyquist count, {p} open-loop); margins, sensitivities and bandwidth are \
+             meaningless, only the open-loop data{} were written{skipped}",
+            if a.nyquist.is_some() {
+                " and the Nyquist figure"
+            } else {
+                ""
+            }
+        ));
+    }
+    if let (Some(path), Some(f)) = (&a.bode, &freq) {
+        bode_figure(path, &a.controller, f, mg.as_ref())?;
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, unit: &str) -> String {
+    v.map(|x| format!("{x:.6}{unit}"))
+        .unwrap_or_else(|| "none".into())
+}
+
+fn print_summary(
+    l: &Tf,
+    z: i64,
+    p: i64,
+    mg: Option<&Margins>,
+    f: Option<&canalid_design::frequency::LoopFrequency>,
+    w: &[f64],
+) {
+    say!("loop L = {}", l.to_expression());
+    say!(
+        "closed loop        {} ({z} RHP pole(s); {p} open-loop)",
+        if z == 0 { "stable" } else { "UNSTABLE" }
+    );
+    say!(
+        "range              {:.4e} .. {:.4e} rad/s, {} points",
+        w[0],
+        w[w.len() - 1],
+        w.len()
+    );
+    if let Some(m) = mg {
+        say!(
+            "gain margin        {} at {}",
+            opt(m.gain_margin, ""),
+            opt(m.w_pc, " rad/s")
+        );
+        say!(
+            "phase margin       {} at {}",
+            opt(m.phase_margin_deg, " deg"),
+            opt(m.w_gc, " rad/s")
+        );
+        say!("delay margin       {}", opt(m.delay_margin_s, " s"));
+        say!("Ms                 {:.6} at {:.6} rad/s", m.ms, m.w_ms);
+    }
+    if let Some(f) = f {
+        say!("Mt                 {:.6} at {:.6} rad/s", f.mt, f.w_mt);
+        say!("bandwidth          {}", opt(f.bandwidth_rad_s, " rad/s"));
+    }
+}
+
+fn log10s(w: &[f64]) -> Vec<f64> {
+    w.iter().map(|x| x.log10()).collect()
+}
+
+fn series(label: &str, x: &[f64], y: &[f64]) -> Series {
+    Series {
+        label: label.into(),
+        x: x.to_vec(),
+        y: y.to_vec(),
+    }
+}
+
+/// Markers closer than 4 % of the axis span share one label (the first's), so that the
+/// labels do not print over each other.
+pub(crate) fn merge_close_labels(mut v: Vec<(f64, String)>, span: f64) -> Vec<(f64, String)> {
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut last: Option<usize> = None;
+    for k in 0..v.len() {
+        if v[k].1.is_empty() {
+            continue;
+        }
+        match last {
+            Some(j) if v[k].0 - v[j].0 < 0.04 * span => {
+                let name = std::mem::take(&mut v[k].1);
+                v[j].1 = format!("{}, {name}", v[j].1);
+            }
+            _ => last = Some(k),
+        }
+    }
+    v
+}
+
+fn bode_figure(
+    path: &Path,
+    controller: &str,
+    f: &canalid_design::frequency::LoopFrequency,
+    mg: Option<&Margins>,
+) -> Result<()> {
+    let lw = log10s(&f.w);
+    let mut vlines = Vec::new();
+    if let Some(m) = mg {
+        for (k, c) in m.gain_crossovers.iter().enumerate() {
+            let label = if k == 0 { "w_gc" } else { "" };
+            vlines.push((c.0.log10(), label.to_string()));
+        }
+        if let Some(w) = m.w_pc.filter(|w| *w > 0.0) {
+            vlines.push((w.log10(), "w_pc".into()));
+        }
+    }
+    if let Some(b) = f.bandwidth_rad_s {
+        vlines.push((b.log10(), "w_b".into()));
+    }
+    let vlines = merge_close_labels(vlines, lw[lw.len() - 1] - lw[0]);
+    let x_label = "log10 of the angular frequency (rad/s)".to_string();
+    let mag = LinePlot {
+        title: format!("(a) |L|, |S|, |T| (dB), C = {controller}"),
+        x_label: x_label.clone(),
+        y_label: "Magnitude (dB)".into(),
+        series: vec![
+            series("|L|", &lw, &f.open_loop.magnitude_db),
+            series("|S|", &lw, &f.sensitivity.magnitude_db),
+            series("|T|", &lw, &f.complementary_sensitivity.magnitude_db),
+        ],
+        vlines: vlines.clone(),
+    };
+    let phase = LinePlot {
+        title: "(b) phase of L (delay included)".into(),
+        x_label,
+        y_label: "Phase (degrees)".into(),
+        series: vec![
+            series("arg L", &lw, &f.open_loop.phase_deg),
+            series("-180°", &[lw[0], lw[lw.len() - 1]], &[-180.0, -180.0]),
+        ],
+        vlines,
+    };
+    stacked_line_plots(path, &[mag, phase])
+        .with_context(|| format!("cannot draw {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+fn nyquist_figure(path: &Path, controller: &str, ol: &OpenLoop, ms: Option<f64>) -> Result<()> {
+    let radius = ms
+        .map(|m| NYQUIST_RADIUS.max(1.0 + 1.5 / m))
+        .unwrap_or(NYQUIST_RADIUS);
+    let clip = |k: usize, mirror: bool| {
+        let (x, y) = (ol.re[k], if mirror { -ol.im[k] } else { ol.im[k] });
+        if x.hypot(y) <= radius {
+            (x, y)
+        } else {
+            (f64::NAN, f64::NAN)
+        }
+    };
+    let n = ol.re.len();
+    let (px, py): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, false)).unzip();
+    let (mx, my): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, true)).unzip();
+    let d = 0.06 * radius;
+    let mut s = vec![
+        series("L(jw), w > 0", &px, &py),
+        series("mirror, w < 0", &mx, &my),
+        series(
+            "-1",
+            &[-1.0 - d, -1.0 + d, f64::NAN, -1.0, -1.0],
+            &[0.0, 0.0, f64::NAN, -d, d],
+        ),
+    ];
+    if let Some(ms) = ms {
+        let r = 1.0 / ms;
+        let (cx, cy): (Vec<f64>, Vec<f64>) = (0..=200)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * k as f64 / 200.0;
+                (-1.0 + r * t.cos(), r * t.sin())
+            })
+            .unzip();
+        s.push(series(&format!("|1 + L| = 1/Ms = {r:.3}"), &cx, &cy));
+    }
+    let plot = LinePlot {
+        title: format!("Nyquist diagram of L, C = {controller} (|L| <= {radius:.2} shown)"),
+        x_label: "Re L(jw)".into(),
+        y_label: "Im L(jw)".into(),
+        series: s,
+        vlines: vec![],
+    };
+    line_plot_equal_axes(path, &plot).with_context(|| format!("cannot draw {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// A controller compared by `canalid step --compare`.
+pub(crate) struct Compared {
+    /// The text as given.
+    pub text: String,
+    /// The model.
+    pub tf: Tf,
+}
+
+/// The controllers of a repeatable `flag`, parsed before any work.
+pub(crate) fn parse_controllers(flag: &str, texts: &[String]) -> Result<Vec<Compared>> {
+    texts
+        .iter()
+        .map(|t| {
+            Ok(Compared {
+                text: t.clone(),
+                tf: model(flag, t)?,
+            })
+        })
+        .collect()
+}
+
+/// One compared controller's closed-loop step: `None` when the loop is unstable (with its
+/// right-half-plane pole count).
+pub(crate) struct ComparedStep {
+    /// The controller's text.
+    pub text: String,
+    /// The step and its metrics, for a stable loop.
+    pub step: Option<(ClosedLoopStep, StepMetrics)>,
+    /// Closed-loop poles in the right half-plane.
+    pub rhp_poles: i64,
+    /// The margins of the loop (stable loops only).
+    pub margins: Option<Margins>,
+}
+
+/// The closed-loop steps of `controllers` on `plant` (Fig. 11). An unstable loop is a result
+/// (no numbers); a stable loop not settled by `t_end` is an error, as for `--controller`.
+pub(crate) fn compare_steps(
+    plant: &Tf,
+    controllers: &[Compared],
+    t_end: f64,
+    dt: f64,
+    band: f64,
+) -> Result<Vec<ComparedStep>> {
+    let mut out = Vec::new();
+    for c in controllers {
+        match closed_loop_metrics(plant, &c.tf, t_end, dt, band) {
+            Ok((r, m)) => {
+                if m.settling_time_s.is_none() {
+                    return Err(anyhow::anyhow!(
+                        "--compare {}: the response is still outside the {} % band at --t-end \
+                         {t_end} s; give a longer --t-end",
+                        c.text,
+                        100.0 * band
+                    ));
+                }
+                out.push(ComparedStep {
+                    text: c.text.clone(),
+                    margins: margins(&c.tf.mul(plant)).ok(),
+                    step: Some((r, m)),
+                    rhp_poles: 0,
+                });
+            }
+            Err(DesignError::Unstable { rhp_poles }) => {
+                eprintln!(
+                    "note: --compare {}: the closed loop is unstable ({rhp_poles} RHP pole(s)); \
+                     listed without numbers",
+                    c.text
+                );
+                out.push(ComparedStep {
+                    text: c.text.clone(),
+                    step: None,
+                    rhp_poles,
+                    margins: None,
+                });
+            }
+            Err(e) => return Err(design_error(&format!("--compare {}", c.text), e)),
+        }
+    }
+    Ok(out)
+}
+
+/// The `"compare"` array of `canalid step --json`.
+pub(crate) fn compare_json(cs: &[ComparedStep]) -> serde_json::Value {
+    cs.iter()
+        .map(|c| match &c.step {
+            Some((r, m)) => {
+                let mut v = metrics_json(m);
+                v["controller"] = json!(c.text);
+                v["stable"] = json!(true);
+                v["closed_loop_rhp_poles"] = json!(0);
+                v["dt"] = json!(r.dt);
+                v["error_estimate"] = json!(r.error_estimate);
+                v["margins"] = c.margins.as_ref().map(margins_json).into();
+                v
+            }
+            None => json!({
+                "controller": c.text,
+                "stable": false,
+                "closed_loop_rhp_poles": c.rhp_poles,
+            }),
+        })
+        .collect::<Vec<_>>()
+        .into()
+}
+
+/// Text lines of the compared controllers.
+pub(crate) fn print_compare(cs: &[ComparedStep]) {
+    for c in cs {
+        match &c.step {
+            Some((_, m)) => say!(
+                "compare {}: settling {:.4} s, peak {:.6}, overshoot {:.3} %, control peak {}, \
+                 PM {}, Ms {}",
+                c.text,
+                m.settling_time_s.unwrap_or(f64::NAN),
+                m.peak,
+                m.overshoot_percent,
+                m.control_peak
+                    .map(|u| format!("{u:.5}"))
+                    .unwrap_or_else(|| "-".into()),
+                c.margins
+                    .as_ref()
+                    .and_then(|g| g.phase_margin_deg)
+                    .map(|p| format!("{p:.3} deg"))
+                    .unwrap_or_else(|| "-".into()),
+                c.margins
+                    .as_ref()
+                    .map(|g| format!("{:.4}", g.ms))
+                    .unwrap_or_else(|| "-".into()),
+            ),
+            None => say!(
+                "compare {}: unstable ({} closed-loop RHP pole(s)), no numbers",
+                c.text,
+                c.rhp_poles
+            ),
+        }
+    }
+}
+
+/// Fig. 11: panel (a) `y` of every controller, panel (b) `u`. `main` is `(label, step)` of
+/// `--controller`; unstable compared loops have no curve; `extra` is added to panel (a) (the
+/// Padé `y` of `--pade`).
+pub(crate) fn compare_figure(
+    path: &Path,
+    plant: &str,
+    main: (&str, &ClosedLoopStep),
+    cs: &[ComparedStep],
+    extra: Option<Series>,
+) -> Result<()> {
+    let runs: Vec<(&str, &ClosedLoopStep)> = std::iter::once(main)
+        .chain(
+            cs.iter()
+                .filter_map(|c| c.step.as_ref().map(|(r, _)| (c.text.as_str(), r))),
+        )
+        .collect();
+    let panel =
+        |title: String, y_label: &str, pick: &dyn Fn(&ClosedLoopStep) -> Vec<f64>| LinePlot {
+            title,
+            x_label: "t (s)".into(),
+            y_label: y_label.into(),
+            series: runs
+                .iter()
+                .map(|(label, r)| series(label, &r.t, &pick(r)))
+                .collect(),
+            vlines: vec![],
+        };
+    let mut a = panel(
+        format!("(a) closed-loop unit step, G = {plant}"),
+        "y",
+        &|r| r.y.clone(),
+    );
+    a.series.extend(extra);
+    let b = panel("(b) control signal".into(), "u", &|r| r.u.clone());
+    stacked_line_plots(path, &[a, b]).with_context(|| format!("cannot draw {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
