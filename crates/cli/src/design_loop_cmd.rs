@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use canalid_design::closed_loop::closed_loop_metrics;
 use canalid_design::margins::{margins, Margins};
 use canalid_design::metrics::StepMetrics;
-use canalid_design::tune::{tune_pi, PointStatus};
+use canalid_design::tune::{refine_tune_pi, tune_pi, PointStatus};
 use canalid_design::DesignError;
 use canalid_lti::continuous::{parse, Tf};
 use canalid_report::{line_plot, LinePlot, Series};
@@ -56,6 +56,13 @@ pub struct StepArgs {
     /// metrics stay those of the exact delay.
     #[arg(long, value_name = "N")]
     pub pade: Option<usize>,
+    /// Another controller on the same plant (repeatable; paper 001, Fig. 11): the JSON
+    /// gains "compare": [{"controller", "stable", metrics, "margins"}], the text output a
+    /// line per controller, and --plot becomes two panels, (a) y and (b) u of every
+    /// controller. An unstable one is listed with "stable": false, its RHP-pole count and
+    /// no numbers (a note on stderr; the command still succeeds).
+    #[arg(long, value_name = "EXPR")]
+    pub compare: Vec<String>,
 }
 
 /// Arguments of `canalid tune`.
@@ -79,7 +86,9 @@ pub enum TuneWhat {
 #[command(after_help = "At each w_c of the grid: Kp, Ki in closed form from \
 |L(j w_c)| = 1, arg L(j w_c) = -180° + PM; points with Kp < 0 or Ki <= 0 are infeasible; the loop's \
 stability by a Nyquist count on the exact L(jw); the closed-loop unit step (exact delay) and its \
-settling time. The optimum is the grid point of least settling time.\n\nExample (paper 001, eq. \
+settling time. The optimum is the grid point of least settling time; --refine searches between \
+its neighbouring grid points (a scan, bisection on the jumps of the settling time to --refine-tol, \
+golden section on its smooth pieces).\n\nExample (paper 001, eq. \
 17):\n  canalid tune pi --plant '2.056/(1+5.041*s)*exp(-1.05*s)' --phase-margin 60 --band 0.05 \
 --wc 0.01..1 --wc-step 0.01\n\nRobust (--robust with a model set): the candidates are the PIs of \
 the condition on the nominal plant at every w_c of the grid and every design phase margin of \
@@ -132,6 +141,35 @@ pub struct TunePiArgs {
     /// steps of every member under the chosen PI.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
+    /// After the grid optimum, search between its neighbouring grid points for a lower
+    /// settling time (local scan, bisection on the jumps of the settling time, golden
+    /// section on its smooth pieces; every candidate simulated with the step-halving check).
+    /// The top-level kp, ki, wc, settling_time_s, peak become the refined optimum; the JSON
+    /// gains "grid_optimum" and "refinement". With --robust: a coordinate search in
+    /// (w_c, design PM) with the margins kept on every member.
+    #[arg(long)]
+    pub refine: bool,
+    /// With --refine: the tolerance of the jump locations and golden sections, relative to
+    /// the grid optimum's w_c (and design PM), between 1e-12 and 1e-2 (default 1e-6).
+    #[arg(long, value_name = "FRACTION", requires = "refine")]
+    pub refine_tol: Option<f64>,
+}
+
+/// The refinement options of `--refine-tol` (`scan` intervals per line search).
+pub(crate) fn refine_options(
+    a: &TunePiArgs,
+    scan: usize,
+) -> Result<canalid_design::tune::RefineOptions> {
+    let r = a.refine_tol.unwrap_or(1e-6);
+    if !(r.is_finite() && (1e-12..=1e-2).contains(&r)) {
+        return Err(bad_input(format!(
+            "--refine-tol {r}: a tolerance relative to the grid optimum between 1e-12 and 1e-2, e.g. 1e-6"
+        )));
+    }
+    Ok(canalid_design::tune::RefineOptions {
+        relative_tolerance: r,
+        scan_intervals: scan,
+    })
 }
 
 /// A proper model from `text`, errors naming `flag`.
@@ -209,6 +247,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     check_outputs(&a.json, &a.plot)?;
     let g = model("--plant", &a.plant)?;
     let c = model("--controller", &a.controller)?;
+    let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
     let band = band_arg(a.band)?;
     if !(a.t_end.is_finite() && a.t_end > 0.0) {
         return Err(bad_input(format!(
@@ -237,10 +276,14 @@ pub fn run_step(a: StepArgs) -> Result<()> {
         None => None,
         Some(n) => Some(pade_step(&g, &c, n, a.t_end, dt, band, &m)?),
     };
+    let compare = crate::loop_cmd::compare_steps(&g, &compared, a.t_end, dt, band)?;
     let mut out = metrics_json(&m);
     let obj = out.as_object_mut().expect("metrics are an object");
     if let Some((v, _)) = &pade {
         obj.insert("pade".into(), v.clone());
+    }
+    if !compared.is_empty() {
+        obj.insert("compare".into(), crate::loop_cmd::compare_json(&compare));
     }
     obj.insert("stable".into(), json!(true));
     obj.insert("dt".into(), json!(r.dt));
@@ -296,9 +339,17 @@ pub fn run_step(a: StepArgs) -> Result<()> {
                     );
                 }
             }
+            crate::loop_cmd::print_compare(&compare);
         }
     }
-    if let Some(p) = &a.plot {
+    if let (Some(p), false) = (&a.plot, compared.is_empty()) {
+        let extra = pade.as_ref().map(|(v, rp)| Series {
+            label: format!("y, Pade {} delay, {}", v["order"], a.controller),
+            x: rp.t.clone(),
+            y: rp.y.clone(),
+        });
+        crate::loop_cmd::compare_figure(p, &a.plant, (&a.controller, &r), &compare, extra)?;
+    } else if let Some(p) = &a.plot {
         let plot = LinePlot {
             title: format!("closed-loop step, C = {}", c.to_expression()),
             x_label: "t (s)".into(),
@@ -373,7 +424,7 @@ fn pade_step(
     let cp = with_pade(c, n).map_err(|e| bad_input(format!("--pade {n}: {e}")))?;
     let (rp, mp) = closed_loop_metrics(&gp, &cp, t_end, dt, band).map_err(|e| match e {
         DesignError::Unstable { .. } => anyhow::anyhow!(
-            "--pade {n}: with the Padé delay the loop is unstable ({e}), the exact loop is              not: the approximation is too coarse, raise --pade"
+            "--pade {n}: with the Padé delay the loop is unstable ({e}), the exact loop is not: the approximation is too coarse, raise --pade"
         ),
         DesignError::Model(e) => bad_input(format!(
             "--pade {n}: {e} (a fractional plant with a high-order Padé delay exceeds the \
@@ -473,24 +524,67 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     let g = model("--plant", plant)?;
     let band = band_arg(a.band)?;
     let wcs = wc_grid(&a)?;
+    let ropts = if a.refine {
+        Some(refine_options(&a, 20)?)
+    } else {
+        None
+    };
     let t = tune_pi(&g, a.phase_margin, band, &wcs).map_err(|e| design_error("--wc", e))?;
-    let l = t.best.tf().mul(&g);
+    let refined = match &ropts {
+        Some(o) => Some(
+            refine_tune_pi(&g, a.phase_margin, band, &t, o)
+                .map_err(|e| design_error("--refine", e))?,
+        ),
+        None => None,
+    };
+    // The top-level keys describe the answer: the refined optimum with --refine, the
+    // grid's otherwise.
+    let (best, metrics, error_estimate) = match &refined {
+        Some(r) => (r.best, &r.metrics, r.error_estimate),
+        None => (t.best, &t.metrics, t.error_estimate),
+    };
+    let l = best.tf().mul(&g);
     let mg = margins(&l).ok();
-    let out = json!({
-        "kp": t.best.kp,
-        "ki": t.best.ki,
-        "wc": t.best.wc,
-        "settling_time_s": t.metrics.settling_time_s,
-        "peak": t.metrics.peak,
-        "overshoot_percent": t.metrics.overshoot_percent,
-        "control_peak": t.metrics.control_peak,
-        "error_estimate": t.error_estimate,
+    let mut out = json!({
+        "kp": best.kp,
+        "ki": best.ki,
+        "wc": best.wc,
+        "settling_time_s": metrics.settling_time_s,
+        "peak": metrics.peak,
+        "overshoot_percent": metrics.overshoot_percent,
+        "control_peak": metrics.control_peak,
+        "error_estimate": error_estimate,
         "phase_margin_deg": a.phase_margin,
         "band": band,
-        "controller": t.best.tf().to_expression(),
+        "controller": best.tf().to_expression(),
         "margins": mg.as_ref().map(margins_json),
         "sweep": t.sweep,
     });
+    if let Some(r) = &refined {
+        out["grid_optimum"] = json!({
+            "kp": t.best.kp,
+            "ki": t.best.ki,
+            "wc": t.best.wc,
+            "settling_time_s": t.metrics.settling_time_s,
+            "peak": t.metrics.peak,
+            "overshoot_percent": t.metrics.overshoot_percent,
+            "control_peak": t.metrics.control_peak,
+            "error_estimate": t.error_estimate,
+            "controller": t.best.tf().to_expression(),
+        });
+        out["refinement"] = json!({
+            "method": "between the grid points next to the grid optimum: a scan of 20 steps, bisection on the location of each jump of the settling time (a change of the number of band-edge crossings) next to the best scan point, golden section on the smooth piece; every point simulated with the step-halving check at the grid optimum's horizon and step",
+            "interval": r.interval,
+            "evaluations": r.evaluations,
+            "wc_tolerance": r.wc_tolerance,
+            "relative_tolerance": ropts.map(|o| o.relative_tolerance),
+            "improved": r.improved,
+            "horizon_s": t.horizon_s,
+            "dt_s": t.horizon_s / 4000.0,
+            "jump": r.jump,
+            "points": r.points,
+        });
+    }
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
@@ -512,13 +606,37 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
                 );
             }
             eprintln!(
-                "optimum: w_c = {} rad/s, R(s) = ({:.4} s + {:.4})/s, settling {:.4} s, peak {:.4}",
+                "{}optimum: w_c = {} rad/s, R(s) = ({:.4} s + {:.4})/s, settling {:.4} s, peak {:.4}",
+                if refined.is_some() { "grid " } else { "" },
                 t.best.wc,
                 t.best.kp,
                 t.best.ki,
                 t.metrics.settling_time_s.unwrap_or(f64::NAN),
                 t.metrics.peak
             );
+            if let Some(r) = &refined {
+                eprintln!(
+                    "refined optimum: w_c = {} rad/s, R(s) = ({:.6} s + {:.6})/s, settling {:.6} s, peak {:.5} ({} evaluations in [{}, {}], tolerance {:.1e} rad/s{})",
+                    r.best.wc,
+                    r.best.kp,
+                    r.best.ki,
+                    r.metrics.settling_time_s.unwrap_or(f64::NAN),
+                    r.metrics.peak,
+                    r.evaluations,
+                    r.interval[0],
+                    r.interval[1],
+                    r.wc_tolerance,
+                    match &r.jump {
+                        Some(j) => format!(
+                            "; at a jump: {:.6} s at w_c = {}",
+                            j.settling_time_after_s.unwrap_or(f64::NAN),
+                            j.wc_after
+                        ),
+                        None if !r.improved => "; no better point".into(),
+                        None => String::new(),
+                    }
+                );
+            }
         }
     }
     if let Some(p) = &a.plot {
@@ -540,7 +658,20 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
                 x: pts.iter().map(|p| p.0).collect(),
                 y: pts.iter().map(|p| p.1).collect(),
             }],
-            vlines: vec![(t.best.wc, "optimum".into())],
+            vlines: match &refined {
+                None => vec![(t.best.wc, "optimum".into())],
+                // One marker: the two optima are usually closer than a label's width.
+                Some(r) => vec![(
+                    r.best.wc,
+                    format!(
+                        "refined optimum {:.5} rad/s, {:.4} s (grid: {} rad/s, {:.4} s)",
+                        r.best.wc,
+                        r.metrics.settling_time_s.unwrap_or(f64::NAN),
+                        t.best.wc,
+                        t.metrics.settling_time_s.unwrap_or(f64::NAN)
+                    ),
+                )],
+            },
         };
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());

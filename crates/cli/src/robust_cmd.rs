@@ -11,7 +11,8 @@ use canalid_report::{line_plot, LinePlot, Series};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-/// The model set: exactly one of `--plants`, `--plants-file`, `--box`, `--modelset`.
+/// The model set: exactly one of `--plants`, `--plants-file`, `--box`, `--modelset`,
+/// `--ellipsoid`.
 #[derive(clap::Args, Debug, Default)]
 pub struct SetArgs {
     /// The members as expressions separated by `;`, e.g.
@@ -35,6 +36,23 @@ pub struct SetArgs {
     /// the corners.
     #[arg(long, value_name = "N")]
     pub grid: Option<usize>,
+    /// The JSON written by `canalid identify --json` (a model with its covariance): the
+    /// uncertainty ellipsoid of paper 000's eq. (2) at --confidence. Members: the identified
+    /// model (`centre`) and --samples parameter vectors on the ellipsoid's boundary
+    /// (`sample 1`, ...), each converted to continuous time by the exact ZOH inverse (as
+    /// `canalid convert d2c`) with its delay. Samples without a continuous equivalent or
+    /// unstable open-loop are listed as excluded, never dropped silently.
+    #[arg(long, value_name = "REPORT.json")]
+    pub ellipsoid: Option<PathBuf>,
+    /// With --ellipsoid: parameter vectors drawn on the boundary (default 50).
+    #[arg(long, value_name = "N", requires = "ellipsoid")]
+    pub samples: Option<usize>,
+    /// With --ellipsoid: seed of the sampling (default 1; the same seed gives the same set).
+    #[arg(long, value_name = "S", requires = "ellipsoid")]
+    pub seed: Option<u64>,
+    /// With --ellipsoid: probability of the ellipsoid, in (0, 1) (default 0.95).
+    #[arg(long, value_name = "P", requires = "ellipsoid")]
+    pub confidence: Option<f64>,
 }
 
 impl SetArgs {
@@ -44,7 +62,160 @@ impl SetArgs {
             || self.plants_file.is_some()
             || self.param_box.is_some()
             || self.modelset.is_some()
+            || self.ellipsoid.is_some()
     }
+}
+
+/// A model set: its members (the first is the nominal) and, for an ellipsoid, the
+/// description of every sample (`ellipsoid` in the JSON).
+pub struct ModelSet {
+    /// The members evaluated.
+    pub members: Vec<(String, Tf)>,
+    /// For --ellipsoid: the sampling, every sample with its status, the excluded ones.
+    pub ellipsoid: Option<serde_json::Value>,
+}
+
+/// `N(s)/D(s) e^{-tau s}` from descending coefficients, as a design-crate model.
+fn tf_of(c: &canalid_ident::continuous::ContinuousTf) -> Result<Tf> {
+    let pairs = |p: &[f64]| -> Vec<(f64, f64)> {
+        let n = p.len();
+        p.iter()
+            .enumerate()
+            .map(|(k, v)| (*v, (n - 1 - k) as f64))
+            .collect()
+    };
+    Tf::from_pairs(&pairs(&c.num), &pairs(&c.den), c.delay_s)
+        .map_err(|e| anyhow::anyhow!("the continuous model is not a valid transfer function: {e}"))
+}
+
+/// The members of the uncertainty ellipsoid of the identified model in `path`.
+///
+/// The set of eq. (2) is `(theta - theta0)' P^-1 (theta - theta0) <= rho`, `rho` the
+/// chi-square quantile with `d = dim theta` degrees of freedom. The plant `B/(A F)` depends
+/// only on the `a`, `b`, `f` parameters: the plants of the set are those of the ellipsoid's
+/// projection on them, `dp' P_pp^-1 dp <= rho` (same `rho`), and the worst cases sit on its
+/// boundary. Each sample is `dp = sqrt(rho) L_pp z/|z|` (`L_pp` the Cholesky factor of
+/// `P_pp`, `z` standard normal: directions uniform in the coordinates where the ellipsoid is
+/// a sphere; uniform in surface area would depend on the units of the parameters), with the
+/// noise parameters (`c`, `d`) at their conditional mean `P_np P_pp^-1 dp`: that point of
+/// the full ellipsoid's boundary (quadratic form exactly `rho`) is the one whose plant
+/// is `dp` (for ARX and OE every parameter is a plant parameter).
+fn ellipsoid_set(
+    path: &Path,
+    samples: usize,
+    seed: u64,
+    confidence: f64,
+) -> Result<(Vec<(String, Tf)>, serde_json::Value)> {
+    use canalid_ident::continuous::d2c_plant;
+    use canalid_ident::PolyModel;
+    use nalgebra::{DMatrix, DVector};
+    let flag = "--ellipsoid";
+    let file = path.display().to_string();
+    let (m, cov) =
+        crate::convert_cmd::load_model(path).map_err(|e| bad_input(format!("{flag}: {e}")))?;
+    let Some(cov) = cov.filter(|c| c.iter().all(|v| v.is_finite())) else {
+        return Err(bad_input(format!(
+            "{flag} {file}: the model has no finite covariance (missing, or some parameters not identifiable), so no uncertainty ellipsoid; give the JSON written by `canalid identify --json`, which carries the covariance"
+        )));
+    };
+    let theta0 = m.theta();
+    let d = theta0.len();
+    let names = m.parameter_names();
+    let (plant_idx, noise_idx): (Vec<usize>, Vec<usize>) =
+        (0..d).partition(|&i| matches!(names[i].chars().next(), Some('a' | 'b' | 'f')));
+    let np = plant_idx.len();
+    let ppp = DMatrix::from_fn(np, np, |i, j| cov[(plant_idx[i], plant_idx[j])]);
+    let pnp = DMatrix::from_fn(noise_idx.len(), np, |i, j| {
+        cov[(noise_idx[i], plant_idx[j])]
+    });
+    let chol = ppp.clone().cholesky().ok_or_else(|| {
+        bad_input(format!(
+            "{flag} {file}: the covariance of the plant parameters is not positive definite; the model set is degenerate (re-identify with more informative data)"
+        ))
+    })?;
+    let l = chol.l();
+    let full = cov.clone().cholesky();
+    let rho = canalid_ident::uncertainty::rho(confidence, d);
+    let mut rng = canalid_data::rng::Rng::new(seed);
+    let mut members = Vec::with_capacity(samples + 1);
+    let mut described = Vec::with_capacity(samples + 1);
+    let mut excluded = Vec::new();
+    for k in 0..=samples {
+        let name = if k == 0 {
+            "centre".to_string()
+        } else {
+            format!("sample {k}")
+        };
+        let mut theta = theta0.clone();
+        if k > 0 {
+            let z = loop {
+                let z = DVector::from_fn(np, |_, _| rng.normal());
+                if z.norm() > 0.0 {
+                    break z;
+                }
+            };
+            let dp = &l * &z * (rho.sqrt() / z.norm());
+            let dn = &pnp * chol.solve(&dp);
+            for (i, &j) in plant_idx.iter().enumerate() {
+                theta[j] += dp[i];
+            }
+            for (i, &j) in noise_idx.iter().enumerate() {
+                theta[j] += dn[i];
+            }
+        }
+        let dx = DVector::from_fn(d, |i, _| theta[i] - theta0[i]);
+        let quadratic_form = full.as_ref().map(|c| dx.dot(&c.solve(&dx)));
+        let model = PolyModel::from_theta(m.structure, m.orders, m.sample_time_s, &theta);
+        let d2c = d2c_plant(&model);
+        let (status, reason, tf) = match &d2c {
+            Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
+            Ok(_) if !model.is_stable() => (
+                "open-loop-unstable",
+                Some("A F has a root outside the unit circle: the plant is unstable".to_string()),
+                None,
+            ),
+            Ok(c) => match tf_of(c) {
+                Ok(tf) => ("ok", None, Some(tf)),
+                Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
+            },
+        };
+        described.push(json!({
+            "name": name,
+            "status": status,
+            "reason": reason,
+            "theta": theta,
+            "quadratic_form": quadratic_form,
+            "continuous": d2c.ok(),
+            "plant": tf.as_ref().map(|t| t.to_expression()),
+        }));
+        match tf {
+            Some(tf) => members.push((name, tf)),
+            None if k == 0 => {
+                return Err(bad_input(format!(
+                    "{flag} {file}: the identified model itself cannot be evaluated: {} ({status})",
+                    reason.unwrap_or_default()
+                )))
+            }
+            None => excluded.push(name),
+        }
+    }
+    let info = json!({
+        "source": file,
+        "structure": m.structure,
+        "parameters": names,
+        "plant_parameters": plant_idx.iter().map(|&i| names[i].clone()).collect::<Vec<_>>(),
+        "confidence": confidence,
+        "dof": d,
+        "rho": rho,
+        "samples": samples,
+        "seed": seed,
+        "sampling": "centre, then samples on the boundary of eq. (2)'s ellipsoid: plant parameters theta0 + sqrt(rho) L z/|z| (L the Cholesky factor of their covariance, z standard normal), noise parameters at their conditional mean, so that the quadratic form is rho; each converted by the exact ZOH inverse (d2c) with its delay",
+        "evaluated": members.len(),
+        "excluded": excluded.len(),
+        "excluded_members": excluded,
+        "members": described,
+    });
+    Ok((members, info))
 }
 
 /// A proper model from `text`, errors naming `flag`.
@@ -166,20 +337,43 @@ fn modelset_box(path: &Path) -> Result<SopdtBox> {
 }
 
 /// The members of the set (the first is the nominal), or `None` when no set flag is given.
-pub fn load_set(a: &SetArgs) -> Result<Option<Vec<(String, Tf)>>> {
+pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
     let given = [
         a.plants.is_some(),
         a.plants_file.is_some(),
         a.param_box.is_some(),
         a.modelset.is_some(),
+        a.ellipsoid.is_some(),
     ]
     .iter()
     .filter(|g| **g)
     .count();
     if given > 1 {
         return Err(bad_input(
-            "give one model set: --plants, --plants-file, --box or --modelset",
+            "give one model set: --plants, --plants-file, --box, --modelset or --ellipsoid",
         ));
+    }
+    if let Some(path) = &a.ellipsoid {
+        if a.grid.is_some() {
+            return Err(bad_input("--grid applies to --box or --modelset only"));
+        }
+        let samples = a.samples.unwrap_or(50);
+        if !(1..=5000).contains(&samples) {
+            return Err(bad_input(format!(
+                "--samples {samples}: give between 1 and 5000 parameter vectors (default 50)"
+            )));
+        }
+        let confidence = a.confidence.unwrap_or(0.95);
+        if !(confidence > 0.0 && confidence < 1.0) {
+            return Err(bad_input(format!(
+                "--confidence {confidence}: give a probability strictly between 0 and 1, e.g. 0.95"
+            )));
+        }
+        let (members, info) = ellipsoid_set(path, samples, a.seed.unwrap_or(1), confidence)?;
+        return Ok(Some(ModelSet {
+            members,
+            ellipsoid: Some(info),
+        }));
     }
     if a.grid.is_some() && a.param_box.is_none() && a.modelset.is_none() {
         return Err(bad_input("--grid applies to --box or --modelset only"));
@@ -202,7 +396,7 @@ pub fn load_set(a: &SetArgs) -> Result<Option<Vec<(String, Tf)>>> {
             _ => bad_input(format!("{flag}: {e}")),
         })
     };
-    Ok(Some(if let Some(p) = &a.plants {
+    let members = if let Some(p) = &a.plants {
         from_exprs(
             "--plants",
             p.split(';')
@@ -226,7 +420,40 @@ pub fn load_set(a: &SetArgs) -> Result<Option<Vec<(String, Tf)>>> {
         boxed(modelset_box(m)?, "--modelset")?
     } else {
         return Ok(None);
+    };
+    Ok(Some(ModelSet {
+        members,
+        ellipsoid: None,
     }))
+}
+
+/// Tells on stderr which ellipsoid samples were left out of the set, and why.
+fn note_excluded(info: &Option<serde_json::Value>) {
+    let Some(info) = info else { return };
+    let n = info["excluded"].as_u64().unwrap_or(0);
+    if n == 0 {
+        return;
+    }
+    let list: Vec<String> = info["members"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter(|m| m["status"] != "ok")
+                .map(|m| {
+                    format!(
+                        "{} ({})",
+                        m["name"].as_str().unwrap_or("?"),
+                        m["status"].as_str().unwrap_or("?")
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    eprintln!(
+        "note: {n} of {} ellipsoid members excluded from the evaluation (no continuous equivalent, or unstable open-loop; `ellipsoid.members` in the JSON): {}",
+        info["samples"].as_u64().unwrap_or(0) + 1,
+        list.join(", ")
+    );
 }
 
 /// Arguments of `canalid robust`.
@@ -236,7 +463,13 @@ pub fn load_set(a: &SetArgs) -> Result<Option<Vec<(String, Tf)>>> {
 (Nyquist count on the exact L(jw)); if stable, the gain, phase and delay margins and Ms, and the \
 unit step (delays exact) with its settling time and peak. An unstable member is reported as \
 unstable, with no numbers. Worst case: least margins, largest Ms, settling time and peak (the \
-last two only when every member is stable and settled).\n\nExample (paper 000, eq. 20):\n  \
+last two only when every member is stable and settled).\n\nWith --ellipsoid REPORT.json (from \
+`canalid identify --json`): the identified model and --samples parameter vectors on the boundary \
+of its uncertainty ellipsoid (paper 000, eq. 2, at --confidence; directions uniform in the \
+coordinates where the ellipsoid is a sphere, noise parameters at their conditional mean), each \
+converted to continuous time by the exact ZOH inverse with its delay; samples without a \
+continuous equivalent or unstable open-loop are listed under `ellipsoid` as excluded.\n\nExample \
+(paper 000, eq. 20):\n  \
 canalid robust --controller '(8*s+0.004)/s' --box \
 'K=0.01..0.1,T1=500..15000,T2=10..300,tau=300..360' --t-end 40000 --band 0.05"
 )]
@@ -379,6 +612,23 @@ pub fn member_plot(p: &Path, r: &RobustReport, title: String) -> Result<()> {
     Ok(())
 }
 
+fn print_ellipsoid(info: &Option<serde_json::Value>) {
+    if let Some(e) = info {
+        say!(
+            "ellipsoid of {} ({}, confidence {}, rho = {:.4} with {} parameters): centre and {} boundary samples (seed {}); {} evaluated, {} excluded",
+            e["source"].as_str().unwrap_or("?"),
+            e["structure"].as_str().unwrap_or("?"),
+            e["confidence"],
+            e["rho"].as_f64().unwrap_or(f64::NAN),
+            e["dof"],
+            e["samples"],
+            e["seed"],
+            e["evaluated"],
+            e["excluded"]
+        );
+    }
+}
+
 /// `canalid robust`.
 pub fn run(a: RobustArgs) -> Result<()> {
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {
@@ -400,9 +650,10 @@ pub fn run(a: RobustArgs) -> Result<()> {
             a.t_end
         )));
     }
-    let set = load_set(&a.set)?.ok_or_else(|| {
-        bad_input("give the model set: --plants, --plants-file, --box or --modelset")
+    let ms = load_set(&a.set)?.ok_or_else(|| {
+        bad_input("give the model set: --plants, --plants-file, --box, --modelset or --ellipsoid")
     })?;
+    let set = ms.members;
     let r = evaluate(&c, &set, a.t_end, a.band).map_err(anyhow::Error::new)?;
     let mut out = report_json(&r);
     out["controller"] = json!(c.to_expression());
@@ -413,10 +664,17 @@ pub fn run(a: RobustArgs) -> Result<()> {
         .iter()
         .map(|(_, g)| g.to_expression())
         .collect::<Vec<_>>());
+    if let Some(e) = &ms.ellipsoid {
+        out["ellipsoid"] = e.clone();
+    }
     match a.json.as_deref() {
         Some(t) => emit_json(t, &out)?,
-        None => print_report(&r),
+        None => {
+            print_report(&r);
+            print_ellipsoid(&ms.ellipsoid);
+        }
     }
+    note_excluded(&ms.ellipsoid);
     if !r.worst.all_stable {
         eprintln!("note: the controller does not stabilise every member of the set");
     } else if !r.worst.all_settled {
@@ -442,12 +700,17 @@ pub fn run(a: RobustArgs) -> Result<()> {
 /// `canalid tune pi --robust`.
 pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
     use crate::design_loop_cmd::{band_arg, design_error, wc_grid};
-    use canalid_design::robust::{robust_tune_pi, CandidateStatus, RobustTuneOptions};
+    use canalid_design::robust::{
+        refine_robust_pi, robust_tune_pi, CandidateStatus, RobustTuneOptions,
+    };
     let band = band_arg(a.band)?;
     let wcs = wc_grid(&a)?;
-    let set = load_set(&a.set)?.ok_or_else(|| {
-        bad_input("--robust: give the model set with --plants, --plants-file, --box or --modelset")
+    let ms = load_set(&a.set)?.ok_or_else(|| {
+        bad_input(
+            "--robust: give the model set with --plants, --plants-file, --box, --modelset or              --ellipsoid",
+        )
     })?;
+    let set = ms.members;
     let nominal = match a.plant.as_deref() {
         Some(p) => model("--plant", p)?,
         None => set[0].1.clone(),
@@ -497,38 +760,88 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
         wcs,
         design_pms_deg,
     };
+    let ropts = if a.refine {
+        Some(crate::design_loop_cmd::refine_options(&a, 10)?)
+    } else {
+        None
+    };
     let t = robust_tune_pi(&nominal, &set, &opts).map_err(|e| design_error("--wc", e))?;
+    let refined = match &ropts {
+        Some(o) => Some(
+            refine_robust_pi(&nominal, &set, &opts, &t, o)
+                .map_err(|e| design_error("--refine", e))?,
+        ),
+        None => None,
+    };
+    // The top-level keys describe the answer: the refined optimum with --refine.
+    let (best, design_pm_deg, worst_ts, report) = match &refined {
+        Some(r) => (r.best, r.design_pm_deg, r.worst_settling_time_s, &r.report),
+        None => (t.best, t.design_pm_deg, t.worst_settling_time_s, &t.report),
+    };
     let mut out = json!({
         "method": "PI of the phase-margin condition on the nominal plant at each (w_c, design PM) of the grid; feasible if every member is stable with PM >= phase_margin_deg (and GM >= gain_margin); least worst-case settling time, the 8 best re-simulated accurately",
-        "kp": t.best.kp,
-        "ki": t.best.ki,
-        "wc": t.best.wc,
-        "design_pm_deg": t.design_pm_deg,
-        "settling_time_s": t.worst_settling_time_s,
-        "worst_settling_time_s": t.worst_settling_time_s,
-        "peak": t.report.worst.peak,
+        "kp": best.kp,
+        "ki": best.ki,
+        "wc": best.wc,
+        "design_pm_deg": design_pm_deg,
+        "settling_time_s": worst_ts,
+        "worst_settling_time_s": worst_ts,
+        "peak": report.worst.peak,
         "phase_margin_deg": pm,
         "gain_margin": a.gain_margin,
         "band": band,
-        "controller": t.best.tf().to_expression(),
+        "controller": best.tf().to_expression(),
         "nominal": nominal.to_expression(),
         "candidates": t.candidates,
     });
-    let rep = report_json(&t.report);
+    let rep = report_json(report);
     out["members"] = rep["members"].clone();
     out["worst"] = rep["worst"].clone();
+    if let Some(e) = &ms.ellipsoid {
+        out["ellipsoid"] = e.clone();
+    }
+    if let Some(r) = &refined {
+        out["grid_optimum"] = json!({
+            "kp": t.best.kp,
+            "ki": t.best.ki,
+            "wc": t.best.wc,
+            "design_pm_deg": t.design_pm_deg,
+            "settling_time_s": t.worst_settling_time_s,
+            "worst_settling_time_s": t.worst_settling_time_s,
+            "peak": t.report.worst.peak,
+            "controller": t.best.tf().to_expression(),
+        });
+        out["refinement"] = json!({
+            "method": "coordinate search in (w_c, design PM) between the grid points next to the grid optimum: line searches along w_c then the design PM (a scan of 10 steps, bisection on the location of each change of piece - worst member, its band-edge crossings, feasibility - next to the best scan point, golden section on the smooth piece), repeated until no move; ridge steps along a boundary that runs obliquely; margins checked on every member at every point, each member simulated with the step-halving check at its horizon and step of the grid optimum",
+            "interval": r.wc_interval,
+            "wc_interval": r.wc_interval,
+            "design_pm_interval": r.design_pm_interval,
+            "evaluations": r.evaluations,
+            "wc_tolerance": r.wc_tolerance,
+            "design_pm_tolerance": r.design_pm_tolerance,
+            "relative_tolerance": ropts.map(|o| o.relative_tolerance),
+            "passes": r.passes,
+            "ridge_steps": r.ridge_steps,
+            "improved": r.improved,
+            "horizons_s": t.horizons_s,
+            "boundary": r.boundary,
+            "points": r.points,
+        });
+    }
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
-            print_report(&t.report);
+            print_report(report);
+            print_ellipsoid(&ms.ellipsoid);
             let feasible = t
                 .candidates
                 .iter()
                 .filter(|c| c.status == CandidateStatus::Ok)
                 .count();
             say!(
-                "robust optimum: R(s) = ({:.6} s + {:.6})/s, designed on the nominal at w_c = {} rad/s \
+                "robust {}optimum: R(s) = ({:.6} s + {:.6})/s, designed on the nominal at w_c = {} rad/s \
                  with PM {} deg; worst-case settling {:.4} s; {feasible} of {} candidates feasible",
+                if refined.is_some() { "grid " } else { "" },
                 t.best.kp,
                 t.best.ki,
                 t.best.wc,
@@ -536,15 +849,32 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
                 t.worst_settling_time_s,
                 t.candidates.len()
             );
+            if let Some(r) = &refined {
+                say!(
+                    "refined optimum: R(s) = ({:.6} s + {:.6})/s, designed at w_c = {} rad/s with \
+                     PM {} deg; worst-case settling {:.4} s ({} points x {} members, {} passes, \
+                     {} ridge steps{})",
+                    r.best.kp,
+                    r.best.ki,
+                    r.best.wc,
+                    r.design_pm_deg,
+                    r.worst_settling_time_s,
+                    r.evaluations,
+                    set.len(),
+                    r.passes,
+                    r.ridge_steps,
+                    if r.improved { "" } else { "; no better point" }
+                );
+            }
         }
     }
+    note_excluded(&ms.ellipsoid);
     if let Some(p) = &a.plot {
         // The unit steps of every member under the chosen PI; the nominal and the slowest
         // member are named in the legend.
         use canalid_design::closed_loop::closed_loop_step;
-        let t_end = 1.5 * t.worst_settling_time_s;
-        let slowest = t
-            .report
+        let t_end = 1.5 * worst_ts;
+        let slowest = report
             .members
             .iter()
             .enumerate()
@@ -555,7 +885,7 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
             })
             .map(|(i, _)| i)
             .unwrap_or(0);
-        let c = t.best.tf();
+        let c = best.tf();
         let mut series = Vec::new();
         for (i, (name, g)) in set.iter().enumerate() {
             let r = closed_loop_step(g, &c, t_end, t_end / 1000.0)
@@ -576,14 +906,14 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
         let plot = LinePlot {
             title: format!(
                 "robust PI ({:.4} s + {:.4e})/s on {} members, PM >= {pm}°",
-                t.best.kp,
-                t.best.ki,
+                best.kp,
+                best.ki,
                 set.len()
             ),
             x_label: "t (s)".into(),
             y_label: "y (unit reference step)".into(),
             series,
-            vlines: vec![(t.worst_settling_time_s, "worst-case settling".into())],
+            vlines: vec![(worst_ts, "worst-case settling".into())],
         };
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());

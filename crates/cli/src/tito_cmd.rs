@@ -129,6 +129,10 @@ pub struct TitoStepArgs {
     pub pade: Option<usize>,
 }
 
+/// One controller's frequency response: its text, `|H|`, the phase (degrees) and the
+/// bandwidth.
+type ControllerFreq<'a> = (&'a str, &'a Vec<f64>, &'a Vec<f64>, Option<f64>);
+
 /// `canalid tito`.
 pub fn run_tito(a: TitoArgs) -> Result<()> {
     match a.what {
@@ -548,7 +552,7 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .into();
     }
-    let stable_runs: Vec<(&str, &Vec<f64>, &Vec<f64>, Option<f64>)> = runs
+    let stable_runs: Vec<ControllerFreq<'_>> = runs
         .iter()
         .filter_map(|(t, run, _)| run.as_ref().map(|(m, p, b)| (t.as_str(), m, p, *b)))
         .collect();
@@ -585,7 +589,7 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
     if let Some(p) = &a.plot {
         let lw: Vec<f64> = w.iter().map(|x| x.log10()).collect();
         let main_label = a.controller.clone().unwrap_or_else(|| "paper's PID".into());
-        let all: Vec<(&str, &Vec<f64>, &Vec<f64>, Option<f64>)> =
+        let all: Vec<ControllerFreq<'_>> =
             std::iter::once((main_label.as_str(), &mag, &ph, bw))
                 .chain(stable_runs.iter().copied())
                 .collect();

@@ -11,7 +11,8 @@
 //! Model sets: a list of plants, or the members of a parameter box of the
 //! second-order-plus-delay form ([`SopdtBox`], [`box_members`]: the centre and the corners,
 //! or a grid). [`robust_tune_pi`] chooses the PI of least worst-case settling time subject to
-//! phase and gain margins on every member (method in its docs).
+//! phase and gain margins on every member (method in its docs); [`refine_robust_pi`] refines
+//! its optimum between the grid points.
 
 use crate::closed_loop::closed_loop_metrics;
 use crate::margins::margins;
@@ -365,6 +366,9 @@ pub struct RobustTuning {
     pub candidates: Vec<Candidate>,
     /// The chosen PI evaluated over the set ([`evaluate`]).
     pub report: RobustReport,
+    /// Per member, the horizon of the chosen PI's accurate simulation (s; step
+    /// `horizon/2000`), reused by [`refine_robust_pi`].
+    pub horizons_s: Vec<f64>,
 }
 
 /// Robust PI tuning: the least worst-case settling time over `plants` subject to a phase
@@ -384,9 +388,8 @@ pub struct RobustTuning {
 /// best [`crate::tune::REFINED`] feasible candidates are re-simulated accurately on every
 /// member (horizon `max(3 (tau_i + 2 pi/w_c), 3 T_s,i)`, step `t_end/2000` and its half)
 /// and the least worst case is chosen. With one member and `design_pms_deg = [PM]` this is
-/// exactly [`crate::tune::tune_pi`] (plus the margin check). The optimum is a grid point:
-/// settling times jump where an oscillation's extreme leaves the band, so a local
-/// continuous refinement is not attempted.
+/// exactly [`crate::tune::tune_pi`] (plus the margin check). The optimum is a grid point;
+/// [`refine_robust_pi`] searches between the neighbouring grid points.
 pub fn robust_tune_pi(
     nominal: &Tf,
     plants: &[(String, Tf)],
@@ -519,7 +522,7 @@ pub fn robust_tune_pi(
             .partial_cmp(&cands[b].worst_settling_time_s)
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    let mut chosen: Option<(f64, usize, f64)> = None;
+    let mut chosen: Option<(f64, usize, f64, Vec<f64>)> = None;
     'cand: for &i in order.iter().take(REFINED) {
         let pi = Pi {
             kp: cands[i].kp,
@@ -527,8 +530,10 @@ pub fn robust_tune_pi(
             wc: cands[i].wc,
         };
         let (mut worst, mut t_max) = (0.0f64, 0.0f64);
+        let mut t_ends = Vec::with_capacity(plants.len());
         for (j, (_, g)) in plants.iter().enumerate() {
             let t_end = horizon(g, pi.wc).max(3.0 * fast_ts[i][j]);
+            t_ends.push(t_end);
             let (_, m) = closed_loop_metrics(g, &pi.tf(), t_end, t_end / 2000.0, opts.band)?;
             let Some(ts) = m.settling_time_s else {
                 continue 'cand;
@@ -538,11 +543,11 @@ pub fn robust_tune_pi(
         }
         cands[i].worst_settling_time_s = Some(worst);
         cands[i].refined = true;
-        if chosen.is_none_or(|c| worst < c.0) {
-            chosen = Some((worst, i, t_max));
+        if chosen.as_ref().is_none_or(|c| worst < c.0) {
+            chosen = Some((worst, i, t_max, t_ends));
         }
     }
-    let (worst, i, t_max) = chosen.ok_or(DesignError::InvalidArgument {
+    let (worst, i, t_max, horizons_s) = chosen.ok_or(DesignError::InvalidArgument {
         name: "wc grid",
         value: opts.wcs.len() as f64,
         reason: "no feasible candidate settles when simulated accurately".into(),
@@ -558,6 +563,483 @@ pub fn robust_tune_pi(
         design_pm_deg: cands[i].design_pm_deg,
         worst_settling_time_s: worst,
         candidates: cands,
+        report,
+        horizons_s,
+    })
+}
+
+/// A point simulated by [`refine_robust_pi`].
+#[derive(Clone, Debug, Serialize)]
+pub struct RefinedCandidate {
+    /// Crossover of the condition on the nominal plant (rad/s).
+    pub wc: f64,
+    /// Phase margin asked of the nominal plant (degrees).
+    pub design_pm_deg: f64,
+    /// Proportional gain (NaN when infeasible).
+    pub kp: f64,
+    /// Integral gain (NaN when infeasible).
+    pub ki: f64,
+    /// Outcome (never [`CandidateStatus::Pruned`]: every member is simulated).
+    pub status: CandidateStatus,
+    /// Least phase margin over the members (degrees), when every loop is stable.
+    pub min_phase_margin_deg: Option<f64>,
+    /// Least gain margin over the members, when every loop is stable (`None`: infinite).
+    pub min_gain_margin: Option<f64>,
+    /// Largest settling time over the members (s), when feasible and all settled.
+    pub worst_settling_time_s: Option<f64>,
+    /// Index of the member with the largest settling time.
+    pub worst_member: Option<usize>,
+}
+
+/// The located change next to the refined robust optimum, along the axis of the last line
+/// search that moved or confirmed it: a jump of the worst settling time, another member
+/// becoming the worst, or a margin constraint becoming active.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustBoundary {
+    /// `"wc"` or `"design_pm"`.
+    pub axis: &'static str,
+    /// The last point on the optimum's side, `[w_c, design PM]`.
+    pub before: [f64; 2],
+    /// The first point past it.
+    pub after: [f64; 2],
+    /// What is past it.
+    pub status_after: CandidateStatus,
+    /// Worst settling time past it (s), when feasible.
+    pub worst_settling_time_after_s: Option<f64>,
+}
+
+/// The result of [`refine_robust_pi`].
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustRefinement {
+    /// The refined PI (its `wc` is the crossover of the condition on the nominal plant).
+    pub best: Pi,
+    /// The design phase margin of the refined PI (degrees).
+    pub design_pm_deg: f64,
+    /// Its worst-case settling time (s).
+    pub worst_settling_time_s: f64,
+    /// True when a feasible point of lower worst case than the grid optimum was found.
+    pub improved: bool,
+    /// The interval of `w_c` searched (the grid points next to the grid optimum).
+    pub wc_interval: [f64; 2],
+    /// The interval of design phase margins searched.
+    pub design_pm_interval: [f64; 2],
+    /// Tolerance on `w_c` (rad/s).
+    pub wc_tolerance: f64,
+    /// Tolerance on the design phase margin (degrees).
+    pub design_pm_tolerance: f64,
+    /// Points simulated on every member (the grid optimum included).
+    pub evaluations: usize,
+    /// Passes of the coordinate search (each a line along `w_c` then along the design PM).
+    pub passes: usize,
+    /// Ridge steps taken (moves along a boundary that runs obliquely in the plane).
+    pub ridge_steps: usize,
+    /// The change located next to the refined optimum, when it sits at one.
+    pub boundary: Option<RobustBoundary>,
+    /// Every point simulated, in the order of evaluation.
+    pub points: Vec<RefinedCandidate>,
+    /// The refined PI evaluated over the set ([`evaluate`]).
+    pub report: RobustReport,
+}
+
+fn neighbours(grid: &[f64], x0: f64) -> [f64; 2] {
+    let lo =
+        grid.iter()
+            .copied()
+            .filter(|&v| v < x0)
+            .fold(x0, |m, v| if m == x0 || v > m { v } else { m });
+    let hi =
+        grid.iter()
+            .copied()
+            .filter(|&v| v > x0)
+            .fold(x0, |m, v| if m == x0 || v < m { v } else { m });
+    [lo, hi]
+}
+
+/// Refinement of the optimum of [`robust_tune_pi`] between the neighbouring grid points, in
+/// the plane `(w_c, design PM)`.
+///
+/// # Method
+///
+/// A coordinate search: a line search along `w_c` (design PM fixed) on the interval between
+/// the grid's neighbours of the optimum's `w_c`, then along the design PM (`w_c` fixed) on
+/// the interval between the neighbours of its design PM; repeated (the intervals stay the
+/// grid's) until a pass leaves the design PM unchanged, at most 4 passes; then, if the point sits
+/// on a located boundary, a *ridge step* (below) and the coordinate search again from its
+/// result, at most 2 ridge steps. Each line search is the one of
+/// [`crate::tune::refine_tune_pi`] (scan, bisection on the location of a change of piece,
+/// golden section on the smooth part, tolerances `relative_tolerance` times the optimum's
+/// `w_c` and design PM). The objective is the worst settling time over the members; it is
+/// infinite where the PI is infeasible, some loop is unstable, some member's phase or gain
+/// margin is below the bound (the same test as the grid), or some member has not settled.
+/// A point's piece is the worst member and the number of band-edge crossings of its
+/// response, so the search also locates where another member becomes the worst (a kink,
+/// where min-max optima often sit) and where a margin constraint becomes active.
+///
+/// Such a boundary usually runs obliquely in the plane, and a coordinate search stalls on
+/// it (each axis alone goes up). The ridge step locates the boundary again (a line search
+/// along the axis it was found on) at the other coordinate `+- 1/8` of its interval, fits a
+/// parabola to the worst case along the boundary against that coordinate, locates the
+/// boundary at the vertex, and restarts from the best of these points if it is better.
+///
+/// Every point is simulated on every member with the step-halving simulation at the
+/// horizon and step of that member's accurate simulation at the grid optimum
+/// ([`RobustTuning::horizons_s`]), so the grid optimum's worst case is reproduced exactly
+/// and the refined one is never above it. With one member and a single design PM it is
+/// [`crate::tune::refine_tune_pi`] (plus the margin check).
+pub fn refine_robust_pi(
+    nominal: &Tf,
+    plants: &[(String, Tf)],
+    opts: &RobustTuneOptions,
+    t: &RobustTuning,
+    ropts: &crate::tune::RefineOptions,
+) -> Result<RobustRefinement, DesignError> {
+    use crate::tune::{band_crossings, pi_at_crossover, refine_line, Probe};
+    ropts.check()?;
+    if t.horizons_s.len() != plants.len() {
+        return Err(DesignError::InvalidArgument {
+            name: "plants",
+            value: plants.len() as f64,
+            reason: format!(
+                "the tuning was done on {} members, not on this set",
+                t.horizons_s.len()
+            ),
+        });
+    }
+    let pm_req = opts.phase_margin_deg;
+    let gm_req = opts.gain_margin.unwrap_or(0.0);
+    let band = opts.band;
+    let wc_interval = neighbours(&opts.wcs, t.best.wc);
+    let design_pm_interval = neighbours(&opts.design_pms_deg, t.design_pm_deg);
+    let wc_tol = ropts.relative_tolerance * t.best.wc;
+    let pm_tol = ropts.relative_tolerance * t.design_pm_deg;
+    let mut points: Vec<(RefinedCandidate, Option<(usize, usize)>)> = Vec::new();
+    let mut eval = |wc: f64, phi: f64| -> Result<Probe, DesignError> {
+        let probe = |c: &RefinedCandidate, piece| Probe {
+            value: c.worst_settling_time_s.unwrap_or(f64::INFINITY),
+            piece,
+        };
+        if let Some((c, piece)) = points
+            .iter()
+            .find(|(c, _)| c.wc == wc && c.design_pm_deg == phi)
+        {
+            return Ok(probe(c, *piece));
+        }
+        let mut c = RefinedCandidate {
+            wc,
+            design_pm_deg: phi,
+            kp: f64::NAN,
+            ki: f64::NAN,
+            status: CandidateStatus::Infeasible,
+            min_phase_margin_deg: None,
+            min_gain_margin: None,
+            worst_settling_time_s: None,
+            worst_member: None,
+        };
+        let mut piece = None;
+        match pi_at_crossover(nominal, wc, phi) {
+            Err(DesignError::InfeasiblePi { .. }) => {}
+            Err(e) => return Err(e),
+            Ok(pi) => {
+                c.kp = pi.kp;
+                c.ki = pi.ki;
+                let ctf = pi.tf();
+                let (mut min_pm, mut min_gm, mut stable) = (f64::INFINITY, f64::INFINITY, true);
+                for (_, g) in plants {
+                    let l = ctf.mul(g);
+                    match (matches!(closed_loop_rhp_poles(&l), Ok(0)), margins(&l)) {
+                        (true, Ok(mg)) => {
+                            min_pm = min_pm.min(mg.phase_margin_deg.unwrap_or(f64::INFINITY));
+                            min_gm = min_gm.min(mg.gain_margin.unwrap_or(f64::INFINITY));
+                        }
+                        _ => {
+                            stable = false;
+                            break;
+                        }
+                    }
+                }
+                if !stable {
+                    c.status = CandidateStatus::Unstable;
+                } else {
+                    c.min_phase_margin_deg = Some(min_pm).filter(|v| v.is_finite());
+                    c.min_gain_margin = Some(min_gm).filter(|v| v.is_finite());
+                    if min_pm < pm_req - 1e-6 || min_gm < gm_req {
+                        c.status = CandidateStatus::Margins;
+                    } else {
+                        c.status = CandidateStatus::Ok;
+                        let mut worst: Option<(f64, usize, usize)> = None;
+                        for (j, (_, g)) in plants.iter().enumerate() {
+                            let h = t.horizons_s[j];
+                            match closed_loop_metrics(g, &ctf, h, h / 2000.0, band) {
+                                Ok((r, m)) => match m.settling_time_s {
+                                    Some(ts) => {
+                                        if worst.is_none_or(|w| ts > w.0) {
+                                            let n = band_crossings(&r.y, r.final_value, band);
+                                            worst = Some((ts, j, n));
+                                        }
+                                    }
+                                    None => {
+                                        c.status = CandidateStatus::NotSettled;
+                                        break;
+                                    }
+                                },
+                                Err(
+                                    DesignError::Unstable { .. } | DesignError::Undecided { .. },
+                                ) => {
+                                    c.status = CandidateStatus::Unstable;
+                                    break;
+                                }
+                                Err(e) => return Err(e),
+                            }
+                        }
+                        if c.status == CandidateStatus::Ok {
+                            if let Some((ts, j, n)) = worst {
+                                c.worst_settling_time_s = Some(ts);
+                                c.worst_member = Some(j);
+                                piece = Some((j, n));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let p = probe(&c, piece);
+        points.push((c, piece));
+        Ok(p)
+    };
+    let (mut wc, mut phi) = (t.best.wc, t.design_pm_deg);
+    let mut value = eval(wc, phi)?.value;
+    let mut boundary: Option<RobustBoundary> = None;
+    let (mut passes, mut ridge_steps) = (0, 0);
+    let n = ropts.scan_intervals;
+    loop {
+        for _ in 0..4 {
+            passes += 1;
+            let before = (wc, phi);
+            let line = refine_line(
+                &mut |w| eval(w, phi),
+                wc_interval[0],
+                wc_interval[1],
+                wc,
+                wc_tol,
+                n,
+                true,
+            )?;
+            if line.value < value {
+                wc = line.x;
+                value = line.value;
+            }
+            let wc_jump = line
+                .jump
+                .filter(|_| line.x == wc)
+                .map(|(a, b)| ("wc", [a, phi], [b, phi]));
+            let line = refine_line(
+                &mut |p| eval(wc, p),
+                design_pm_interval[0],
+                design_pm_interval[1],
+                phi,
+                pm_tol,
+                n,
+                true,
+            )?;
+            if line.value < value {
+                phi = line.x;
+                value = line.value;
+            }
+            let pm_jump = line
+                .jump
+                .filter(|_| line.x == phi)
+                .map(|(a, b)| ("design_pm", [wc, a], [wc, b]));
+            // The change next to the current point: the design-PM line's, else the w_c
+            // line's if the design PM has not moved since.
+            boundary =
+                pm_jump
+                    .or(wc_jump.filter(|j| j.1[1] == phi))
+                    .map(|(axis, before, after)| RobustBoundary {
+                        axis,
+                        before,
+                        after,
+                        status_after: CandidateStatus::Infeasible,
+                        worst_settling_time_after_s: None,
+                    });
+            // A w_c line at an unchanged design PM would repeat the one just done.
+            if phi == before.1 {
+                break;
+            }
+        }
+        // Ridge step (see the docs): `i` is the axis the boundary was located along, `o`
+        // the other one.
+        let Some(i) = boundary.as_ref().map(|b| usize::from(b.axis != "wc")) else {
+            break;
+        };
+        let o = 1 - i;
+        let intervals = [wc_interval, design_pm_interval];
+        let tols = [wc_tol, pm_tol];
+        let width = intervals[o][1] - intervals[o][0];
+        if ridge_steps >= 2 || width <= tols[o] || width.is_nan() {
+            break;
+        }
+        ridge_steps += 1;
+        let h = width / 8.0;
+        let inner_half = (intervals[i][1] - intervals[i][0]) / 8.0;
+        let x = [wc, phi];
+        // The boundary at the outer coordinate q, searched within 1/8 of the inner interval
+        // either side of the predicted location: (q, location, worst case), or None.
+        let mut locate = |q: f64, centre: f64| -> Result<Option<(f64, f64, f64)>, DesignError> {
+            let c = centre.clamp(intervals[i][0], intervals[i][1]);
+            let line = refine_line(
+                &mut |v| {
+                    let mut y = [0.0; 2];
+                    y[o] = q;
+                    y[i] = v;
+                    eval(y[0], y[1])
+                },
+                (c - inner_half).max(intervals[i][0]),
+                (c + inner_half).min(intervals[i][1]),
+                c,
+                tols[i],
+                4,
+                false,
+            )?;
+            Ok(line.value.is_finite().then_some((q, line.x, line.value)))
+        };
+        let mut ridge = vec![(x[o], x[i], value)];
+        let inside =
+            |q: f64| q >= intervals[o][0] - 0.5 * tols[o] && q <= intervals[o][1] + 0.5 * tols[o];
+        let mut dir = 0.0;
+        for d in [-1.0, 1.0] {
+            if inside(x[o] + d * h) {
+                if let Some(r) = locate(x[o] + d * h, x[i])? {
+                    if r.2 < ridge.iter().map(|r| r.2).fold(f64::INFINITY, f64::min) {
+                        dir = d;
+                    }
+                    ridge.push(r);
+                }
+            }
+        }
+        // Walk along the improving direction while the worst case decreases (each location
+        // predicted from the last two), at most 6 more points; where the boundary is lost
+        // (infeasible, or not found near the prediction), halve the last step up to 4 times.
+        if dir != 0.0 {
+            let mut along: Vec<_> = ridge
+                .iter()
+                .copied()
+                .filter(|r| (r.0 - x[o]) * dir >= 0.0)
+                .collect();
+            along.sort_by(|a, b| ((a.0 - x[o]) * dir).total_cmp(&((b.0 - x[o]) * dir)));
+            let (mut prev, mut last) = (along[along.len() - 2], along[along.len() - 1]);
+            let predict = |prev: (f64, f64, f64), last: (f64, f64, f64), q: f64| {
+                last.1 + (last.1 - prev.1) / (last.0 - prev.0) * (q - last.0)
+            };
+            let mut lost = None;
+            for _ in 0..6 {
+                let q = last.0 + dir * h;
+                if !inside(q) {
+                    break;
+                }
+                match locate(q, predict(prev, last, q))? {
+                    Some(r) => {
+                        ridge.push(r);
+                        if r.2 >= last.2 {
+                            break;
+                        }
+                        (prev, last) = (last, r);
+                    }
+                    None => {
+                        lost = Some(q);
+                        break;
+                    }
+                }
+            }
+            if let Some(mut q_bad) = lost {
+                for _ in 0..4 {
+                    let q = 0.5 * (last.0 + q_bad);
+                    match locate(q, predict(prev, last, q))? {
+                        Some(r) if r.2 < last.2 => {
+                            ridge.push(r);
+                            (prev, last) = (last, r);
+                        }
+                        Some(r) => {
+                            ridge.push(r);
+                            q_bad = q;
+                        }
+                        None => q_bad = q,
+                    }
+                }
+            }
+        }
+        // Parabola through the best ridge point and its neighbours in the outer coordinate.
+        ridge.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let k = (0..ridge.len()).fold(0, |k, j| if ridge[j].2 < ridge[k].2 { j } else { k });
+        if k > 0 && k + 1 < ridge.len() {
+            let ((p0, b0, f0), (p1, b1, f1), (p2, _, f2)) = (ridge[k - 1], ridge[k], ridge[k + 1]);
+            let den = (p1 - p0) * (f1 - f2) - (p1 - p2) * (f1 - f0);
+            let v =
+                p1 - 0.5 * ((p1 - p0).powi(2) * (f1 - f2) - (p1 - p2).powi(2) * (f1 - f0)) / den;
+            if v.is_finite() && v > p0 && v < p2 && (v - p1).abs() > tols[o] {
+                let predicted = b0 + (b1 - b0) / (p1 - p0) * (v - p0);
+                if let Some(r) = locate(v, predicted)? {
+                    ridge.push(r);
+                }
+            }
+        }
+        let best = ridge
+            .iter()
+            .copied()
+            .fold(ridge[0], |b, r| if r.2 < b.2 { r } else { b });
+        if best.2 < value {
+            let mut y = [0.0; 2];
+            y[o] = best.0;
+            y[i] = best.1;
+            (wc, phi, value) = (y[0], y[1], best.2);
+        } else {
+            break;
+        }
+    }
+    let improved = value < t.worst_settling_time_s && (wc, phi) != (t.best.wc, t.design_pm_deg);
+    let find = |w: f64, p: f64| {
+        points
+            .iter()
+            .map(|(c, _)| c)
+            .find(|c| c.wc == w && c.design_pm_deg == p)
+    };
+    if let Some(b) = boundary.as_mut() {
+        if let Some(c) = find(b.after[0], b.after[1]) {
+            b.status_after = c.status;
+            b.worst_settling_time_after_s = c.worst_settling_time_s;
+        }
+    }
+    let (best, design_pm_deg, worst_settling_time_s, report) = if improved {
+        let c = find(wc, phi).expect("the refined point was evaluated");
+        let best = Pi {
+            kp: c.kp,
+            ki: c.ki,
+            wc,
+        };
+        let t_max = t.horizons_s.iter().copied().fold(0.0, f64::max);
+        let report = evaluate(&best.tf(), plants, t_max, band)?;
+        (best, phi, value, report)
+    } else {
+        (
+            t.best,
+            t.design_pm_deg,
+            t.worst_settling_time_s,
+            t.report.clone(),
+        )
+    };
+    Ok(RobustRefinement {
+        best,
+        design_pm_deg,
+        worst_settling_time_s,
+        improved,
+        wc_interval,
+        design_pm_interval,
+        wc_tolerance: wc_tol,
+        design_pm_tolerance: pm_tol,
+        evaluations: points.len(),
+        passes,
+        ridge_steps,
+        boundary,
+        points: points.into_iter().map(|(c, _)| c).collect(),
         report,
     })
 }

@@ -24,6 +24,13 @@
 //! settled), whose settling time for the band is recorded. The optimum is the grid point of
 //! least settling time; it is then simulated again with the step-halving check and a step of
 //! `t_end/2000`.
+//!
+//! # Refinement
+//!
+//! [`refine_tune_pi`] searches between the grid points next to the optimum: the settling
+//! time jumps where an extreme of the response crosses the band edge and the optimum sits
+//! next to such a jump, so the jump is bracketed by bisection on the band-edge crossings and
+//! only the smooth pieces are searched by golden section (method in its docs).
 
 use crate::closed_loop::{closed_loop_metrics, run_once};
 use crate::metrics::{step_metrics, StepMetrics};
@@ -143,6 +150,9 @@ pub struct Tuning {
     pub error_estimate: f64,
     /// Every grid point.
     pub sweep: Vec<SweepPoint>,
+    /// Horizon of the optimum's accurate simulation (s); its step is `horizon_s/2000`
+    /// (the refinement between grid points simulates every candidate with the same pair).
+    pub horizon_s: f64,
 }
 
 pub(crate) fn horizon(g: &Tf, wc: f64) -> f64 {
@@ -244,7 +254,7 @@ pub fn tune_pi(
             .partial_cmp(&sweep[b].settling_time_s)
             .unwrap_or(std::cmp::Ordering::Equal)
     });
-    let mut chosen: Option<(f64, usize, StepMetrics, f64)> = None;
+    let mut chosen: Option<(f64, usize, StepMetrics, f64, f64)> = None;
     for &i in order.iter().take(REFINED) {
         let p = &sweep[i];
         let pi = Pi {
@@ -261,14 +271,15 @@ pub fn tune_pi(
         sweep[i].peak = Some(m.peak);
         sweep[i].refined = true;
         if chosen.as_ref().is_none_or(|c| ts < c.0) {
-            chosen = Some((ts, i, m, r.error_estimate));
+            chosen = Some((ts, i, m, r.error_estimate, t_end));
         }
     }
-    let (_, i, metrics, error_estimate) = chosen.ok_or(DesignError::InvalidArgument {
-        name: "wc grid",
-        value: wcs.len() as f64,
-        reason: "no crossover of the grid settles when simulated accurately".into(),
-    })?;
+    let (_, i, metrics, error_estimate, horizon_s) =
+        chosen.ok_or(DesignError::InvalidArgument {
+            name: "wc grid",
+            value: wcs.len() as f64,
+            reason: "no crossover of the grid settles when simulated accurately".into(),
+        })?;
     let pi = Pi {
         kp: sweep[i].kp,
         ki: sweep[i].ki,
@@ -279,5 +290,505 @@ pub fn tune_pi(
         metrics,
         error_estimate,
         sweep,
+        horizon_s,
     })
+}
+
+/// Options of the refinement between grid points ([`refine_tune_pi`],
+/// [`crate::robust::refine_robust_pi`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RefineOptions {
+    /// Tolerance on each coordinate, relative to its value at the grid optimum: jumps are
+    /// located and golden sections stopped to `relative_tolerance * |x*|`.
+    pub relative_tolerance: f64,
+    /// Intervals of the local scan across the refinement interval.
+    pub scan_intervals: usize,
+}
+
+impl Default for RefineOptions {
+    /// `relative_tolerance = 1e-6` (1e-6 × 0.56 rad/s for paper 001's eq. 17; 1.4e-10 rad/s
+    /// at a canal's 1.4e-4 rad/s), `scan_intervals = 20`.
+    fn default() -> Self {
+        RefineOptions {
+            relative_tolerance: 1e-6,
+            scan_intervals: 20,
+        }
+    }
+}
+
+impl RefineOptions {
+    pub(crate) fn check(&self) -> Result<(), DesignError> {
+        let r = self.relative_tolerance;
+        if !(r.is_finite() && (1e-12..=1e-2).contains(&r)) {
+            return Err(DesignError::InvalidArgument {
+                name: "refinement tolerance",
+                value: r,
+                reason: "a relative tolerance between 1e-12 and 1e-2, e.g. 1e-6".into(),
+            });
+        }
+        if !(2..=1000).contains(&self.scan_intervals) {
+            return Err(DesignError::InvalidArgument {
+                name: "scan intervals",
+                value: self.scan_intervals as f64,
+                reason: "between 2 and 1000".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One evaluation of the objective on a line of the refinement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Probe {
+    /// The objective (a settling time, or the worst over a set); infinite when the point is
+    /// not a candidate (infeasible, unstable, outside the margins, not settled).
+    pub value: f64,
+    /// The smooth piece of the objective the point lies on: the member that sets the
+    /// objective and the number of band-edge crossings of its response (`None`: not a
+    /// candidate). Within a piece the objective is smooth; between pieces it jumps (an
+    /// extreme of the response crosses the band edge) or has a kink (another member
+    /// becomes the worst).
+    pub piece: Option<(usize, usize)>,
+}
+
+/// The best point of [`refine_line`], and the located jump it sits at, if any:
+/// `(last x on its piece, first x past the jump)`, at most the tolerance apart.
+pub(crate) struct Line {
+    pub x: f64,
+    pub value: f64,
+    pub jump: Option<(f64, f64)>,
+}
+
+/// How many times the response `y` (from rest, towards `y_final`) crosses the edges of the
+/// settling band: the inequality `|y - y_f| > band |y_f|` of [`crate::metrics`], counted
+/// where it changes between consecutive samples.
+pub(crate) fn band_crossings(y: &[f64], y_final: f64, band: f64) -> usize {
+    let lim = band * y_final.abs();
+    let out = |v: f64| (v - y_final).abs() > lim;
+    y.windows(2).filter(|w| out(w[0]) != out(w[1])).count()
+}
+
+fn probe<F>(f: &mut F, x: f64, seen: &mut Vec<(f64, f64)>) -> Result<Probe, DesignError>
+where
+    F: FnMut(f64) -> Result<Probe, DesignError>,
+{
+    let p = f(x)?;
+    seen.push((x, p.value));
+    Ok(p)
+}
+
+/// The least objective on `[lo, hi]` near `x0` (see [`refine_tune_pi`] for the method):
+/// a scan of `intervals` equal steps (plus `x0`); on each side of the best scan point,
+/// bisection on the location of a change of piece (to `tol`) when its neighbour lies on
+/// another piece; golden section (to `tol`, when `golden`) on the smooth part between; the
+/// least value of every point evaluated (ties: `x0`, then the first evaluated).
+pub(crate) fn refine_line<F>(
+    f: &mut F,
+    lo: f64,
+    hi: f64,
+    x0: f64,
+    tol: f64,
+    intervals: usize,
+    golden: bool,
+) -> Result<Line, DesignError>
+where
+    F: FnMut(f64) -> Result<Probe, DesignError>,
+{
+    let mut seen = Vec::new();
+    let p0 = probe(f, x0, &mut seen)?;
+    if hi - lo <= tol || (hi - lo).is_nan() {
+        return Ok(Line {
+            x: x0,
+            value: p0.value,
+            jump: None,
+        });
+    }
+    let n = intervals.max(2);
+    let mut pts = vec![(x0, p0)];
+    for k in 0..=n {
+        let x = lo + (hi - lo) * k as f64 / n as f64;
+        if (x - x0).abs() > 0.5 * tol {
+            pts.push((x, probe(f, x, &mut seen)?));
+        }
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut k = pts.iter().position(|p| p.0 == x0).unwrap_or(0);
+    for (i, p) in pts.iter().enumerate() {
+        if p.1.value < pts[k].1.value {
+            k = i;
+        }
+    }
+    let (xk, pk) = pts[k];
+    let mut jumps = Vec::new();
+    let (mut left, mut right) = (xk, xk);
+    if pk.value.is_finite() {
+        for side in [-1isize, 1] {
+            let j = k as isize + side;
+            if j < 0 || j as usize >= pts.len() {
+                continue;
+            }
+            let (xj, pj) = pts[j as usize];
+            let end = if pj.piece == pk.piece {
+                xj
+            } else {
+                // The piece of xk ends somewhere in (xk, xj): bisection on its end, the
+                // side of each midpoint decided by its piece (not by its value, which near
+                // the jump differs little from the piece's own trend).
+                let (mut a, mut b) = (xk, xj);
+                while (b - a).abs() > tol {
+                    let m = 0.5 * (a + b);
+                    if probe(f, m, &mut seen)?.piece == pk.piece {
+                        a = m;
+                    } else {
+                        b = m;
+                    }
+                }
+                jumps.push((a, b));
+                a
+            };
+            if side < 0 {
+                left = end;
+            } else {
+                right = end;
+            }
+        }
+    }
+    // When the best point so far is a bisection's end, the piece decreases towards its jump
+    // through every bisection point kept on it: no interior minimum is left to look for.
+    let best_so_far = seen
+        .iter()
+        .copied()
+        .fold(seen[0], |best, p| if p.1 < best.1 { p } else { best });
+    let at_jump = jumps.iter().any(|&(a, _)| a == best_so_far.0);
+    if golden && !at_jump && right - left > tol {
+        // Golden section for an interior minimum of the smooth piece.
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut a, mut b) = (left, right);
+        let mut c = b - g * (b - a);
+        let mut d = a + g * (b - a);
+        let mut fc = probe(f, c, &mut seen)?.value;
+        let mut fd = probe(f, d, &mut seen)?.value;
+        for _ in 0..200 {
+            if b - a <= tol {
+                break;
+            }
+            if fc <= fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - g * (b - a);
+                fc = probe(f, c, &mut seen)?.value;
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + g * (b - a);
+                fd = probe(f, d, &mut seen)?.value;
+            }
+        }
+    }
+    let (x, value) = seen
+        .iter()
+        .copied()
+        .fold(seen[0], |best, p| if p.1 < best.1 { p } else { best });
+    let jump = jumps.into_iter().find(|&(a, _)| (x - a).abs() <= tol);
+    Ok(Line { x, value, jump })
+}
+
+/// A point simulated by the refinement of [`refine_tune_pi`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RefinePoint {
+    /// Crossover (rad/s).
+    pub wc: f64,
+    /// Proportional gain (NaN when infeasible).
+    pub kp: f64,
+    /// Integral gain (NaN when infeasible).
+    pub ki: f64,
+    /// Settling time (s); `None` when infeasible, unstable or not settled.
+    pub settling_time_s: Option<f64>,
+    /// Peak of the response, when settled.
+    pub peak: Option<f64>,
+    /// Crossings of the band edges by the response (the piece of the settling time).
+    pub band_crossings: Option<usize>,
+}
+
+/// The jump of the settling time next to the refined optimum: the optimum is the last
+/// point before it, `wc_after` the first point past it, at most the tolerance away.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Jump {
+    /// The last crossover on the optimum's piece (the refined optimum).
+    pub wc_before: f64,
+    /// The first crossover past the jump.
+    pub wc_after: f64,
+    /// Settling time at `wc_before` (s).
+    pub settling_time_before_s: f64,
+    /// Settling time at `wc_after` (s); `None` when that point is not a candidate.
+    pub settling_time_after_s: Option<f64>,
+}
+
+/// The result of [`refine_tune_pi`].
+#[derive(Clone, Debug, Serialize)]
+pub struct Refinement {
+    /// The refined optimum (the grid optimum when nothing better was found).
+    pub best: Pi,
+    /// Its metrics (step-halving simulation).
+    pub metrics: StepMetrics,
+    /// Its step-halving error estimate.
+    pub error_estimate: f64,
+    /// True when a point of lower settling time than the grid optimum was found.
+    pub improved: bool,
+    /// The interval searched: the grid points next to the grid optimum (rad/s).
+    pub interval: [f64; 2],
+    /// Accurate simulations run (the grid optimum's included).
+    pub evaluations: usize,
+    /// Tolerance on `w_c` of the jump locations and golden sections (rad/s).
+    pub wc_tolerance: f64,
+    /// The jump the refined optimum sits at, when it does.
+    pub jump: Option<Jump>,
+    /// Every point simulated, by increasing `w_c`.
+    pub points: Vec<RefinePoint>,
+}
+
+/// Refinement of the optimum of [`tune_pi`] between its neighbouring grid points.
+///
+/// # Method
+///
+/// The settling time against `w_c` is piecewise smooth: it jumps where an extreme of the
+/// response crosses the band edge, and the optimum usually sits right next to such a jump
+/// (approached from the side where the extreme stays inside the band), so a golden section
+/// alone would converge to the wrong place. On `[w_lo, w_hi]`, the grid points either side
+/// of the grid optimum `w*`:
+///
+/// 1. a scan of `scan_intervals` equal steps (and `w*`);
+/// 2. each point's *piece* is the number of band-edge crossings of its response (constant
+///    on a smooth piece, changed by 2 when an extreme leaves the band); next to the best
+///    scan point, a neighbour on another piece brackets a jump, whose location is found by
+///    bisection on the piece to `tol = relative_tolerance * w*`;
+/// 3. a golden section (to `tol`) on the smooth part between, for an interior minimum;
+/// 4. the least settling time of every point simulated; the grid optimum is kept when no
+///    point is strictly better.
+///
+/// Every candidate is simulated with the step-halving [`closed_loop_metrics`] at the
+/// horizon and step of the grid optimum's accurate simulation ([`Tuning::horizon_s`], step
+/// `horizon_s/2000`), so the grid optimum's value is reproduced exactly and the refined
+/// value is never above it. A point that does not settle within that horizon (at least 3
+/// times the grid optimum's settling time) is not a candidate. The tolerance locates the
+/// jump of the *simulated* response; the true jump is uncertain by the simulation error
+/// (the error estimate over the slope of the extreme against `w_c`), and any model error
+/// moves it: a point at the located jump is as fragile as the grid's optimum, only closer.
+pub fn refine_tune_pi(
+    g: &Tf,
+    phase_margin_deg: f64,
+    band: f64,
+    t: &Tuning,
+    opts: &RefineOptions,
+) -> Result<Refinement, DesignError> {
+    opts.check()?;
+    let w0 = t.best.wc;
+    let lo = t
+        .sweep
+        .iter()
+        .map(|p| p.wc)
+        .filter(|&w| w < w0)
+        .fold(w0, |m, w| if m == w0 || w > m { w } else { m });
+    let hi = t
+        .sweep
+        .iter()
+        .map(|p| p.wc)
+        .filter(|&w| w > w0)
+        .fold(w0, |m, w| if m == w0 || w < m { w } else { m });
+    let tol = opts.relative_tolerance * w0;
+    let horizon = t.horizon_s;
+    type Cached = (f64, Option<Pi>, Option<(StepMetrics, f64, usize)>);
+    let mut cache: Vec<Cached> = Vec::new();
+    let line = {
+        let mut f = |w: f64| -> Result<Probe, DesignError> {
+            let hit = cache.iter().find(|c| c.0 == w).map(|c| {
+                c.2.as_ref().map(|(m, _, n)| Probe {
+                    value: m.settling_time_s.unwrap_or(f64::INFINITY),
+                    piece: Some((0, *n)),
+                })
+            });
+            if let Some(p) = hit {
+                return Ok(p.unwrap_or(Probe {
+                    value: f64::INFINITY,
+                    piece: None,
+                }));
+            }
+            let pi = match pi_at_crossover(g, w, phase_margin_deg) {
+                Ok(p) => Some(p),
+                Err(DesignError::InfeasiblePi { .. }) => None,
+                Err(e) => return Err(e),
+            };
+            let res = match &pi {
+                None => None,
+                Some(pi) => {
+                    match closed_loop_metrics(g, &pi.tf(), horizon, horizon / 2000.0, band) {
+                        Ok((r, m)) => m.settling_time_s.is_some().then(|| {
+                            let n = band_crossings(&r.y, r.final_value, band);
+                            (m, r.error_estimate, n)
+                        }),
+                        Err(DesignError::Unstable { .. } | DesignError::Undecided { .. }) => None,
+                        Err(e) => return Err(e),
+                    }
+                }
+            };
+            let p = match &res {
+                Some((m, _, n)) => Probe {
+                    value: m.settling_time_s.unwrap_or(f64::INFINITY),
+                    piece: Some((0, *n)),
+                },
+                None => Probe {
+                    value: f64::INFINITY,
+                    piece: None,
+                },
+            };
+            cache.push((w, pi, res));
+            Ok(p)
+        };
+        refine_line(&mut f, lo, hi, w0, tol, opts.scan_intervals, true)?
+    };
+    let grid_ts = t.metrics.settling_time_s.unwrap_or(f64::INFINITY);
+    let improved = line.value < grid_ts && line.x != w0;
+    let (best, metrics, error_estimate) = match cache.iter().find(|c| c.0 == line.x) {
+        Some((_, Some(pi), Some((m, e, _)))) if improved => (*pi, m.clone(), *e),
+        _ => (t.best, t.metrics.clone(), t.error_estimate),
+    };
+    let ts_at = |w: f64| {
+        cache
+            .iter()
+            .find(|c| c.0 == w)
+            .and_then(|c| c.2.as_ref())
+            .and_then(|c| c.0.settling_time_s)
+    };
+    let jump = line.jump.filter(|_| best.wc == line.x).map(|(a, b)| Jump {
+        wc_before: a,
+        wc_after: b,
+        settling_time_before_s: ts_at(a).unwrap_or(f64::NAN),
+        settling_time_after_s: ts_at(b),
+    });
+    let mut points: Vec<RefinePoint> = cache
+        .iter()
+        .map(|(w, pi, res)| RefinePoint {
+            wc: *w,
+            kp: pi.map(|p| p.kp).unwrap_or(f64::NAN),
+            ki: pi.map(|p| p.ki).unwrap_or(f64::NAN),
+            settling_time_s: res.as_ref().and_then(|r| r.0.settling_time_s),
+            peak: res.as_ref().map(|r| r.0.peak),
+            band_crossings: res.as_ref().map(|r| r.2),
+        })
+        .collect();
+    points.sort_by(|a, b| a.wc.total_cmp(&b.wc));
+    Ok(Refinement {
+        best,
+        metrics,
+        error_estimate,
+        improved,
+        interval: [lo, hi],
+        evaluations: cache.len(),
+        wc_tolerance: tol,
+        jump,
+        points,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `refine_line` on functions whose minimiser is known in closed form.
+    fn run(f: impl Fn(f64) -> Probe, lo: f64, hi: f64, x0: f64) -> (Line, usize) {
+        let mut n = 0;
+        let mut g = |x: f64| {
+            n += 1;
+            Ok(f(x))
+        };
+        let line = refine_line(&mut g, lo, hi, x0, 1e-9, 20, true).unwrap();
+        (line, n)
+    }
+
+    fn smooth(v: f64) -> Probe {
+        Probe {
+            value: v,
+            piece: Some((0, 3)),
+        }
+    }
+
+    #[test]
+    fn an_interior_minimum_is_found_by_golden_section() {
+        // (x - 0.5371)^2 + 1 on [0.5, 0.6]: golden section to 1e-9 in x, but the values
+        // cannot tell points apart closer than sqrt(eps f / f'') = 1.5e-8 to the minimum.
+        let (l, n) = run(|x| smooth((x - 0.5371).powi(2) + 1.0), 0.5, 0.6, 0.55);
+        assert!((l.x - 0.5371).abs() < 3e-8, "{}", l.x);
+        assert!(l.jump.is_none() && n < 80, "{n} evaluations");
+    }
+
+    #[test]
+    fn a_minimum_next_to_a_jump_is_bracketed_to_the_tolerance() {
+        // Decreasing up to x_j = 0.5573, then a jump up by 2 (another piece): the infimum is
+        // approached from the left, the last point on the left piece is within 1e-9 of x_j.
+        let xj = 0.5573;
+        let f = |x: f64| {
+            if x <= xj {
+                smooth(4.5 - 10.0 * (x - 0.5))
+            } else {
+                Probe {
+                    value: 6.5 - 10.0 * (x - 0.5),
+                    piece: Some((0, 5)),
+                }
+            }
+        };
+        let (l, _) = run(f, 0.55, 0.57, 0.56);
+        let (a, b) = l.jump.expect("a jump");
+        assert!(a <= xj && b > xj && b - a <= 1e-9, "{a} {b}");
+        assert_eq!(l.x, a);
+        assert!((l.value - (4.5 - 10.0 * (xj - 0.5))).abs() < 2e-8);
+    }
+
+    #[test]
+    fn an_infeasible_region_and_a_kink_are_located() {
+        // max of two lines (a kink at 0.5432, the pieces named by the larger one), and
+        // infeasible above 0.58: the minimum is the kink.
+        let f = |x: f64| {
+            if x > 0.58 {
+                return Probe {
+                    value: f64::INFINITY,
+                    piece: None,
+                };
+            }
+            let (u, v) = (2.0 - 3.0 * (x - 0.5432), 2.0 + 5.0 * (x - 0.5432));
+            Probe {
+                value: u.max(v),
+                piece: Some((usize::from(v > u), 1)),
+            }
+        };
+        let (l, _) = run(f, 0.5, 0.6, 0.52);
+        assert!(
+            (l.x - 0.5432).abs() < 2e-9 && (l.value - 2.0).abs() < 1e-8,
+            "{}",
+            l.x
+        );
+        // Started on the infeasible side's edge: the feasible end is located too.
+        let g = |x: f64| {
+            if x > 0.58 {
+                Probe {
+                    value: f64::INFINITY,
+                    piece: None,
+                }
+            } else {
+                smooth(10.0 - x)
+            }
+        };
+        let (l, _) = run(g, 0.5, 0.6, 0.55);
+        let (a, b) = l.jump.expect("the edge of the feasible region");
+        assert!(a <= 0.58 && b > 0.58 && b - a <= 1e-9 && l.x == a);
+    }
+
+    #[test]
+    fn band_crossings_count_the_excursions() {
+        // Rises through 0.95, overshoots past 1.05 and comes back: 3 crossings.
+        let y = [0.0, 0.5, 0.97, 1.08, 1.02, 0.99, 1.0];
+        assert_eq!(band_crossings(&y, 1.0, 0.05), 3);
+        assert_eq!(band_crossings(&y, 1.0, 0.1), 1);
+    }
 }

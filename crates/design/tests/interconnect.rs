@@ -53,7 +53,7 @@ fn dde_step(k: f64, t: f64) -> f64 {
     let mut n = 0;
     while (n as f64) < t {
         let x = t - n as f64;
-        let mut term = (-k).powi(n) * x.powi(n as i32 + 1);
+        let mut term = (-k).powi(n) * x.powi(n + 1);
         for i in 1..=(n + 1) {
             term /= i as f64;
         }
@@ -278,7 +278,7 @@ fn pump_loop_response_to_a_sampled_gate_input() {
     }
     let s = pump_loop_step(&m, &r, n as f64 * dt, dt).unwrap();
     // s is at dt/2 = 0.05: sample 2k is t = k dt.
-    for k in 0..=n {
+    for (k, yk) in y.iter().enumerate() {
         let mut want = 0.0;
         if k >= 50 {
             want += 3.0 * s.y2[2 * (k - 50)];
@@ -286,7 +286,7 @@ fn pump_loop_response_to_a_sampled_gate_input() {
         if k >= 400 {
             want -= s.y2[2 * (k - 400)];
         }
-        assert!((y[k] - want).abs() < 1e-10, "k {k}: {} vs {want}", y[k]);
+        assert!((yk - want).abs() < 1e-10, "k {k}: {yk} vs {want}");
     }
 }
 
