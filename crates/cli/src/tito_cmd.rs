@@ -589,10 +589,9 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
     if let Some(p) = &a.plot {
         let lw: Vec<f64> = w.iter().map(|x| x.log10()).collect();
         let main_label = a.controller.clone().unwrap_or_else(|| "paper's PID".into());
-        let all: Vec<ControllerFreq<'_>> =
-            std::iter::once((main_label.as_str(), &mag, &ph, bw))
-                .chain(stable_runs.iter().copied())
-                .collect();
+        let all: Vec<ControllerFreq<'_>> = std::iter::once((main_label.as_str(), &mag, &ph, bw))
+            .chain(stable_runs.iter().copied())
+            .collect();
         let vlines: Vec<(f64, String)> = all
             .iter()
             .filter_map(|(t, _, _, b)| b.map(|b| (b.log10(), format!("w_b {t}"))))
