@@ -16,16 +16,18 @@
 //!   unwrapped phases (delay exact), the closed-loop bandwidth, `M_t`, a default frequency
 //!   range, and the Nyquist count from the sampled curve.
 //! * [`tune`]: PI tuning by the phase-margin condition at a crossover `w_c` (paper 001,
-//!   eqs. 15–16) and the sweep of `w_c` for the least settling time (Fig. 10).
+//!   eqs. 15–16), the sweep of `w_c` for the least settling time (Fig. 10), and its
+//!   refinement between grid points (the jump of the settling time located by bisection).
 //! * [`interconnect`]: block diagrams (series, parallel, feedback) of delayed blocks, with
 //!   their exact transfer function (a ratio of quasi-polynomials), frequency response,
 //!   internal stability and step response.
 //! * [`tito`]: paper 001's two-input model with the pump loop closed (eqs. 7–10), a gate
-//!   step simulated with every delay exact.
+//!   step simulated with every delay exact, the loop as a diagram, its response to a sampled
+//!   gate input (for fits), and eq. (14)'s Padé approximation.
 //! * [`robust`]: a controller over a set of plants (operating points, or the centre and
 //!   corners of a box of `K e^{-tau s}/((T_1 s + 1)(T_2 s + 1))`): every member's margins,
 //!   settling time and peak, and the worst case; robust PI tuning (least worst-case settling
-//!   time with phase and gain margins on every member).
+//!   time with phase and gain margins on every member), refined inside the grid cell.
 //! * [`pade`]: the `(m, n)` Padé approximation of `e^{-T s}`, an explicit option only.
 //!
 //! ```
