@@ -19,7 +19,7 @@
 //! gives back an ordinary [`Tf`] when the result is one (a single delay in the numerator,
 //! none left in the denominator).
 
-use super::tf::{FracPoly, Tf, POWER_TOLERANCE};
+use super::tf::{snap_power, FracPoly, Tf, POWER_TOLERANCE};
 use super::ModelError;
 use num_complex::Complex64;
 use serde::Serialize;
@@ -107,12 +107,8 @@ impl QuasiPoly {
             }
         }
         for t in &mut out {
-            if (t.power - t.power.round()).abs() < POWER_TOLERANCE {
-                t.power = t.power.round();
-            }
-            // Sums of printed exponents and delays (0.91 + 1) carry binary rounding; the
-            // nearest multiple of 1e-12 is the value meant, and prints as written.
-            t.power = (t.power * 1e12).round() / 1e12;
+            t.power = snap_power(t.power);
+            // Delays are sums of printed values too (0.45 + 5.4 - 4.05).
             t.delay = (t.delay * 1e12).round() / 1e12;
         }
         out.retain(|t| t.coef != 0.0);

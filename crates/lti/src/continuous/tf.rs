@@ -9,6 +9,17 @@ use serde::{Deserialize, Serialize};
 /// most a few decimals or from sums of such, so anything closer is rounding in the sums.
 pub const POWER_TOLERANCE: f64 = 1e-12;
 
+/// An exponent as meant: whole exponents snapped so that integer-order models are recognised
+/// exactly, and any other to the nearest multiple of `1e-12`, because sums of printed
+/// exponents (0.91 + 1) carry binary rounding (the snapped value prints as written).
+pub(crate) fn snap_power(p: f64) -> f64 {
+    if (p - p.round()).abs() < POWER_TOLERANCE {
+        p.round()
+    } else {
+        (p * 1e12).round() / 1e12
+    }
+}
+
 /// One term `coef * s^power`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Term {
@@ -87,14 +98,8 @@ impl FracPoly {
                 _ => out.push(t),
             }
         }
-        // Whole exponents are snapped so that integer-order models are recognised exactly.
         for t in &mut out {
-            if (t.power - t.power.round()).abs() < POWER_TOLERANCE {
-                t.power = t.power.round();
-            }
-            // Sums of printed exponents (0.91 + 1) carry binary rounding; the nearest
-            // multiple of 1e-12 is the value meant, and prints as written.
-            t.power = (t.power * 1e12).round() / 1e12;
+            t.power = snap_power(t.power);
         }
         out.retain(|t| t.coef != 0.0);
         self.terms = out;
