@@ -169,7 +169,7 @@ fn ident_error(e: IdentError, data: &Path) -> anyhow::Error {
     }
 }
 
-fn data_error(e: DataError) -> anyhow::Error {
+pub(crate) fn data_error(e: DataError) -> anyhow::Error {
     bad_input(e.to_string())
 }
 
@@ -181,9 +181,18 @@ pub struct Prepared {
     pub n_estimation: usize,
     pub sample_time_s: f64,
     pub y_offset: Vec<f64>,
+    /// What was removed from the input (the operating point or trend), per sample.
+    pub u_offset: Vec<f64>,
 }
 
 fn prepare(a: &IdentifyArgs) -> Result<Prepared> {
+    let opts = csv_options(a)?;
+    let ds = read_csv(&a.data, &opts).map_err(data_error)?;
+    prepare_from(a, &ds)
+}
+
+/// How the data file of `a` is read: time column or sample time, the required channels.
+pub(crate) fn csv_options(a: &IdentifyArgs) -> Result<CsvOptions> {
     let opts = match (&a.time, a.ts) {
         (Some(col), _) => CsvOptions::with_time_column(col.clone()),
         (None, Some(ts)) => {
@@ -204,7 +213,11 @@ fn prepare(a: &IdentifyArgs) -> Result<Prepared> {
             a.input
         )));
     }
-    let ds = read_csv(&a.data, &opts).map_err(data_error)?;
+    Ok(opts)
+}
+
+/// The record of `a` from its data set `ds`: split, excitation check, detrending.
+pub(crate) fn prepare_from(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Result<Prepared> {
     let mut u = ds.channel(&a.input).map_err(data_error)?.to_vec();
     let mut y = ds.channel(&a.output).map_err(data_error)?.to_vec();
     let split: Split = a
@@ -246,7 +259,7 @@ fn prepare(a: &IdentifyArgs) -> Result<Prepared> {
         }
         offset
     };
-    remove(&mut u, a.u0);
+    let u_offset = remove(&mut u, a.u0);
     let y_offset = remove(&mut y, a.y0);
     Ok(Prepared {
         time_s: ds.time_s(),
@@ -255,15 +268,17 @@ fn prepare(a: &IdentifyArgs) -> Result<Prepared> {
         n_estimation: ne,
         sample_time_s: ds.sample_time_s,
         y_offset,
+        u_offset,
     })
 }
 
-struct Grid {
-    structures: Vec<Structure>,
-    space: SearchSpace,
+/// The structures and the order grid a command line (or a study) asks for.
+pub(crate) struct Grid {
+    pub structures: Vec<Structure>,
+    pub space: SearchSpace,
 }
 
-fn grid(a: &IdentifyArgs) -> Result<Grid> {
+pub(crate) fn grid(a: &IdentifyArgs) -> Result<Grid> {
     let mut structures = Vec::new();
     for s in a.structure.split(',') {
         let st: Structure = s
@@ -355,7 +370,7 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     })
 }
 
-fn rank_by(a: &IdentifyArgs) -> RankBy {
+pub(crate) fn rank_by(a: &IdentifyArgs) -> RankBy {
     match a.rank_by.as_str() {
         "aic" => RankBy::Aic,
         "mdl" => RankBy::Mdl,
@@ -374,7 +389,7 @@ fn single_orders(s: &SearchSpace) -> Orders {
     }
 }
 
-fn options(a: &IdentifyArgs) -> IdentifyOptions {
+pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
     let ic = |s: &str| {
         if s == "zero" {
             InitialCondition::Zero
@@ -457,7 +472,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
 
 /// Adds the continuous reading; a model without a continuous equivalent keeps a warning that
 /// says why (and no `continuous` key).
-fn attach_continuous(r: ModelReport) -> ModelReport {
+pub(crate) fn attach_continuous(r: ModelReport) -> ModelReport {
     let backup = r.clone();
     match r.with_continuous() {
         Ok(r) => r,

@@ -20,7 +20,10 @@ mod model_cmd;
 mod modelset_cmd;
 mod output;
 mod robust_cmd;
+mod run_cmd;
+mod run_report;
 mod steptest_cmd;
+mod study;
 mod tito_cmd;
 mod tito_fit_cmd;
 mod uncertainty_cmd;
@@ -81,8 +84,13 @@ enum Command {
     Robust(Box<robust_cmd::RobustArgs>),
     /// Two-input models of paper 001: `tito step`, optionally with the pump loop closed.
     Tito(Box<tito_cmd::TitoArgs>),
+    /// Run a study (a TOML file): every experiment identified, its uncertainty, the model set
+    /// over the operating points, a PI tuned and checked on the set, and a report (HTML and
+    /// JSON). The format is in crates/cli/STUDY.md.
+    Run(Box<run_cmd::RunArgs>),
     /// Run the embedded example: the 7-hour PRBS experiment of paper 000 on its eq. (17),
-    /// the paper's search, the ranking and the figures.
+    /// the paper's search, the ranking and the figures; then the embedded study (two more
+    /// synthetic operating points, the model set, a PI checked on it) and its report.
     Demo(demo::DemoArgs),
 }
 
@@ -109,6 +117,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Identify(a) => identify_cmd::run(*a),
         Command::Demo(a) => demo::run(a),
+        Command::Run(a) => run_cmd::run(*a),
         Command::Simulate(a) => model_cmd::run_simulate(*a),
         Command::Freq(a) => model_cmd::run_freq(*a),
         Command::Fit(a) => model_cmd::run_fit(*a),

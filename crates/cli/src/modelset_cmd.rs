@@ -4,6 +4,7 @@ use crate::bad_input;
 use crate::identify_cmd::{compute_best, IdentifyArgs};
 use crate::output::{check_writable, emit_json};
 use anyhow::Result;
+use canalid_ident::continuous::ContinuousReport;
 use canalid_ident::ModelReport;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -82,32 +83,33 @@ pub struct ModelsetArgs {
 
 /// One operating point of the set.
 #[derive(Serialize)]
-struct Member {
-    label: String,
-    data: String,
-    gain: f64,
-    t1_s: f64,
-    t2_s: Option<f64>,
-    delay_s: f64,
-    model: ModelReport,
+pub(crate) struct Member {
+    pub(crate) label: String,
+    pub(crate) data: String,
+    pub(crate) gain: f64,
+    pub(crate) t1_s: f64,
+    pub(crate) t2_s: Option<f64>,
+    pub(crate) delay_s: f64,
+    pub(crate) model: ModelReport,
 }
 
 /// `[low, high]` of a parameter over the set.
-#[derive(Serialize)]
-struct Ranges {
-    gain: [f64; 2],
-    t1_s: [f64; 2],
-    t2_s: Option<[f64; 2]>,
-    delay_s: [f64; 2],
+#[derive(Debug, Serialize)]
+pub struct Ranges {
+    pub(crate) gain: [f64; 2],
+    pub(crate) t1_s: [f64; 2],
+    pub(crate) t2_s: Option<[f64; 2]>,
+    pub(crate) delay_s: [f64; 2],
 }
 
+/// The model set and its members, the JSON of `canalid modelset`.
 #[derive(Serialize)]
-struct ModelSet {
-    schema_version: u32,
-    confidence: f64,
-    definition: String,
-    members: Vec<Member>,
-    ranges: Ranges,
+pub(crate) struct ModelSet {
+    pub(crate) schema_version: u32,
+    pub(crate) confidence: f64,
+    pub(crate) definition: String,
+    pub(crate) members: Vec<Member>,
+    pub(crate) ranges: Ranges,
 }
 
 pub fn run(a: ModelsetArgs) -> Result<()> {
@@ -139,7 +141,6 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             a.data.len()
         )));
     }
-    let z = statrs_z(a.confidence);
     let mut members = Vec::new();
     for (file, label) in a.data.iter().zip(&labels) {
         let args = IdentifyArgs {
@@ -180,6 +181,49 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
         };
         members.push((label.clone(), file.display().to_string(), c, m));
     }
+    let set = build(a.confidence, members);
+    if a.json.as_deref() != Some("-") {
+        for m in &set.members {
+            say!(
+                "{:<10} K = {:.5}, T1 = {:.1} s, T2 = {}, delay {} s  ({})",
+                m.label,
+                m.gain,
+                m.t1_s,
+                m.t2_s
+                    .map(|t| format!("{t:.1} s"))
+                    .unwrap_or_else(|| "-".into()),
+                m.delay_s,
+                m.data
+            );
+        }
+        let r = &set.ranges;
+        say!(
+            "Model set ({:.0} % intervals): {:.4} <= K <= {:.4}; {:.0} <= T1 <= {:.0} s; {}{:.0} <= tau <= {:.0} s",
+            100.0 * a.confidence,
+            r.gain[0],
+            r.gain[1],
+            r.t1_s[0],
+            r.t1_s[1],
+            r.t2_s.map(|t| format!("{:.1} <= T2 <= {:.1} s; ", t[0], t[1])).unwrap_or_default(),
+            r.delay_s[0],
+            r.delay_s[1]
+        );
+    }
+    if let Some(j) = &a.json {
+        emit_json(j, &set)?;
+    }
+    Ok(())
+}
+
+/// The model set of eq. (20) from one identified model per operating point, each with its
+/// continuous reading `(label, data file, continuous reading, model)`: the ranges are the
+/// least and largest estimate -/+ z sd over the points (z the two-sided normal quantile of
+/// `confidence`), the delay from (nk - 1) Ts to nk Ts.
+pub(crate) fn build(
+    confidence: f64,
+    members: Vec<(String, String, ContinuousReport, ModelReport)>,
+) -> ModelSet {
+    let z = statrs_z(confidence);
     let mut lo = [f64::INFINITY; 4];
     let mut hi = [f64::NEG_INFINITY; 4];
     let mut has_t2 = true;
@@ -216,9 +260,9 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             model: m,
         });
     }
-    let set = ModelSet {
+    ModelSet {
         schema_version: 1,
-        confidence: a.confidence,
+        confidence,
         definition: format!(
             "ranges: min and max over the operating points of estimate -/+ {z:.3} sd (gain, T1, T2); delay from (nk-1) Ts to nk Ts"
         ),
@@ -229,38 +273,7 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             delay_s: [lo[3], hi[3]],
         },
         members: out,
-    };
-    if a.json.as_deref() != Some("-") {
-        for m in &set.members {
-            say!(
-                "{:<10} K = {:.5}, T1 = {:.1} s, T2 = {}, delay {} s  ({})",
-                m.label,
-                m.gain,
-                m.t1_s,
-                m.t2_s
-                    .map(|t| format!("{t:.1} s"))
-                    .unwrap_or_else(|| "-".into()),
-                m.delay_s,
-                m.data
-            );
-        }
-        let r = &set.ranges;
-        say!(
-            "Model set ({:.0} % intervals): {:.4} <= K <= {:.4}; {:.0} <= T1 <= {:.0} s; {}{:.0} <= tau <= {:.0} s",
-            100.0 * a.confidence,
-            r.gain[0],
-            r.gain[1],
-            r.t1_s[0],
-            r.t1_s[1],
-            r.t2_s.map(|t| format!("{:.1} <= T2 <= {:.1} s; ", t[0], t[1])).unwrap_or_default(),
-            r.delay_s[0],
-            r.delay_s[1]
-        );
     }
-    if let Some(j) = &a.json {
-        emit_json(j, &set)?;
-    }
-    Ok(())
 }
 
 /// Two-sided normal quantile for a confidence level.

@@ -313,14 +313,29 @@ fn demo_writes_its_files() {
     assert_eq!(
         listing(&dir),
         [
+            "bocal-faster.csv",
             "bocal-prbs.csv",
+            "bocal-slower.csv",
             "compare-residuals.png",
             "compare-residuals.svg",
             "compare.png",
             "compare.svg",
-            "search.json"
+            "figures",
+            "models",
+            "report.html",
+            "report.json",
+            "search.json",
+            "study.toml"
         ]
     );
+    // The embedded study ran: its report has every step.
+    let report = read_json(&dir.join("report.json"));
+    assert!(
+        report["failures"].as_array().unwrap().is_empty(),
+        "{report}"
+    );
+    assert_eq!(report["experiments"].as_array().unwrap().len(), 3);
+    assert_eq!(report["controller"]["robust_pi"]["status"], "ok");
     assert!(stdout.contains("Chosen delay: nk = 6"), "{stdout}");
     assert!(stdout.contains("canalid identify --data"), "{stdout}");
 
@@ -350,8 +365,16 @@ fn demo_writes_its_files() {
 fn demo_is_reproducible() {
     let d = tmp();
     let (a, b) = (d.path().join("a"), d.path().join("b"));
-    expect_success(canalid().args(["demo", "--seed", "7", "--out"]).arg(&a));
-    expect_success(canalid().args(["demo", "--seed", "7", "--out"]).arg(&b));
+    expect_success(
+        canalid()
+            .args(["demo", "--no-study", "--seed", "7", "--out"])
+            .arg(&a),
+    );
+    expect_success(
+        canalid()
+            .args(["demo", "--no-study", "--seed", "7", "--out"])
+            .arg(&b),
+    );
     let read = |p: &Path| std::fs::read(p.join("bocal-prbs.csv")).unwrap();
     assert_eq!(read(&a), read(&b));
     assert_ne!(
@@ -457,7 +480,7 @@ fn negative_operating_points_are_accepted() {
 fn demo_command_line_reproduces_the_demo() {
     let d = tmp();
     let dir = d.path().join("demo");
-    let (stdout, _) = expect_success(canalid().args(["demo", "--out"]).arg(&dir));
+    let (stdout, _) = expect_success(canalid().args(["demo", "--no-study", "--out"]).arg(&dir));
     let line = stdout
         .lines()
         .map(str::trim)
@@ -478,7 +501,7 @@ fn continuous_reading_and_convert_d2c() {
     let demo = dir.path().join("demo");
     let st = assert_cmd::Command::cargo_bin("canalid")
         .unwrap()
-        .args(["demo", "--out"])
+        .args(["demo", "--no-study", "--out"])
         .arg(&demo)
         .output()
         .unwrap();

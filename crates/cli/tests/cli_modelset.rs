@@ -12,7 +12,7 @@ fn canalid() -> Command {
 fn demo(dir: &Path, seed: u64) -> std::path::PathBuf {
     let out = dir.join(format!("demo{seed}"));
     let st = canalid()
-        .args(["demo", "--seed", &seed.to_string(), "--out"])
+        .args(["demo", "--no-study", "--seed", &seed.to_string(), "--out"])
         .arg(&out)
         .output()
         .unwrap();

@@ -379,7 +379,7 @@ fn robust_reads_the_output_of_canalid_modelset() {
     for seed in 1..=3 {
         let out = dir.path().join(format!("demo{seed}"));
         let st = canalid()
-            .args(["demo", "--seed", &seed.to_string(), "--out"])
+            .args(["demo", "--no-study", "--seed", &seed.to_string(), "--out"])
             .arg(&out)
             .output()
             .unwrap();

@@ -83,3 +83,52 @@ pub fn bocal_experiment(seed: u64) -> Result<Experiment, DataError> {
         seed ^ 0x5EED_0000_0000_0001,
     ))
 }
+
+/// Paper 000's eq. (17) moved to another operating point, a stand-in for the flow regimes
+/// of eq. (20): both pole time constants (880 s and 81 s) multiplied by `time_scale`, the
+/// static gain by `gain_scale`, the delay set to `nk` samples; the zero of `B` and the
+/// noise model `C` stay those of eq. (17). `(1, 1, 6)` is eq. (17) itself (to rounding).
+///
+/// Each pole `z = e^{-Ts/T}` of `A` becomes `z^(1/time_scale)`, and `B` is scaled so that
+/// `B(1)/A(1)` is `gain_scale` times eq. (17)'s.
+///
+/// ```
+/// use canalid_ident::synthetic::{paper000_eq17, paper000_operating_point};
+/// let m = paper000_operating_point(1.5, 1.2, 7);
+/// let k = |m: &canalid_ident::PolyModel| m.b.iter().sum::<f64>() / m.a.iter().sum::<f64>();
+/// assert!((k(&m) / k(&paper000_eq17()) - 1.2).abs() < 1e-12);
+/// assert_eq!(m.orders.nk, 7);
+/// ```
+///
+/// # Panics
+/// If `time_scale` or `gain_scale` is not a positive finite number (a programming error).
+pub fn paper000_operating_point(time_scale: f64, gain_scale: f64, nk: usize) -> PolyModel {
+    assert!(
+        time_scale.is_finite() && time_scale > 0.0 && gain_scale.is_finite() && gain_scale > 0.0,
+        "the scales must be positive"
+    );
+    let base = paper000_eq17();
+    // A = 1 + a1 q^-1 + a2 q^-2 with real roots (a1^2 > 4 a2 for eq. 17).
+    let (a1, a2) = (base.a[1], base.a[2]);
+    let disc = (a1 * a1 - 4.0 * a2).sqrt();
+    let (z1, z2) = ((-a1 + disc) / 2.0, (-a1 - disc) / 2.0);
+    let (w1, w2) = (z1.powf(1.0 / time_scale), z2.powf(1.0 / time_scale));
+    let a = [1.0, -(w1 + w2), w1 * w2];
+    let gain_ratio = gain_scale * a.iter().sum::<f64>() / base.a.iter().sum::<f64>();
+    let b: Vec<f64> = base.b.iter().map(|x| x * gain_ratio).collect();
+    let mut theta = vec![a[1], a[2]];
+    theta.extend(&b);
+    theta.extend(&base.c[1..]);
+    PolyModel::from_theta(
+        Structure::Armax,
+        Orders {
+            na: 2,
+            nb: 2,
+            nc: 2,
+            nk,
+            ..Default::default()
+        },
+        base.sample_time_s,
+        &theta,
+    )
+}

@@ -33,6 +33,9 @@
 //! * [`compare_plot`]: measured against simulated outputs, with the
 //!   normalised-RMSE fit ([`fit_percent`]) in the legend, as MATLAB's `compare`.
 //!
+//! The HTML report ([`html`]): sections of text, tables and these figures inlined as SVG,
+//! in one self-contained file.
+//!
 //! # Example
 //!
 //! ```
@@ -55,6 +58,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
+
+pub mod html;
 
 use std::fs::{self, File};
 use std::ops::Range;

@@ -19,7 +19,7 @@ pub fn demo_csv() -> &'static Path {
             .join(format!("{}-demo-data", env!("CARGO_CRATE_NAME")));
         let _ = std::fs::remove_dir_all(&dir);
         let out = canalid()
-            .args(["demo", "--out"])
+            .args(["demo", "--no-study", "--out"])
             .arg(&dir)
             .output()
             .expect("run canalid demo");

@@ -1,0 +1,1122 @@
+//! The study file of `canalid run`: one canal's whole path, from its experiments to a
+//! controller checked on the model set (DESIGN.md, "The user's path").
+//!
+//! A study is a TOML file. Paths are relative to the study file's folder. Every key is
+//! checked before any data are read: an unknown key, a value of the wrong type, a missing
+//! required key or an impossible value is an error naming the study file, its line and the
+//! key (exit code 2). The complete reference, with an example, is `crates/cli/STUDY.md`.
+//!
+//! ```toml
+//! name = "Bocal pool"                     # required
+//! description = "three flow regimes"      # optional
+//!
+//! [[experiment]]                          # one or more
+//! name = "nominal"                        # required, unique; the first is the nominal
+//! data = "nominal.csv"                    # required, relative to the study file
+//! input = "gate_cm"                       # required: the input column
+//! output = "level"                        # required: the output column
+//! time = "time_s"                         # the time column, or `ts = 60` (seconds)
+//! operating_point = "Q = 3.5 m3/s"        # optional label
+//! flow_m3s = 3.5                          # optional
+//! resample = false                        # optional: gapped time stamps onto a grid
+//!
+//! [identify]                              # required: as `canalid identify --search`
+//! structures = ["arx", "oe", "armax"]     # or "arx,oe,armax"
+//! na = "1..3"                             # an order (2) or a range ("1..3")
+//! nb = "1..3"
+//! nc = "1..2"                             # nd, nf as in `identify` (defaults nc, na)
+//! nk = "3..12"
+//! split = 300                             # estimation samples, or a fraction (0.7)
+//! detrend = "none"                        # mean (default), linear, none
+//! rank_by = "fit"                         # fit (default), aic, mdl
+//! max_iterations = 100                    # optional
+//!
+//! [uncertainty]                           # optional
+//! confidence = 0.95                       # eq. (2), the step band, eq. (20)'s ranges
+//! samples = 1000                          # parameter vectors of the step band
+//! seed = 1
+//!
+//! [controller]                            # optional: PI by phase margin (paper 001)
+//! phase_margin_deg = 60                   # required
+//! band = 0.05                             # settling band (default 0.05)
+//! wc = [0.0002, 0.004]                    # required: crossover range, rad/s
+//! wc_step = 0.0001                        # default (HI - LO)/100
+//! robust = true                           # optional: robust PI over the model set
+//! gain_margin = 2.0                       # with robust: GM on every member
+//! design_pm = [60, 90]                    # with robust (default PM..PM+30)
+//! design_pm_step = 5                      # with robust (default 5)
+//! ```
+
+use crate::bad_input;
+use crate::identify_cmd::IdentifyArgs;
+use anyhow::Result;
+use canalid_ident::model::MAX_ORDER;
+use canalid_ident::search::MAX_CANDIDATES;
+use canalid_ident::{SearchSpace, Structure};
+use std::ops::RangeInclusive;
+use std::path::{Path, PathBuf};
+use toml::de::{DeTable, DeValue};
+
+/// One experiment of the study.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ExperimentSpec {
+    /// Its name (unique in the study).
+    pub name: String,
+    /// The data file as written in the study.
+    pub data_text: String,
+    /// The data file, resolved against the study's folder.
+    pub data: PathBuf,
+    /// Input column.
+    pub input: String,
+    /// Output column.
+    pub output: String,
+    /// Time column, or...
+    pub time: Option<String>,
+    /// ... the sample time (s).
+    pub ts: Option<f64>,
+    /// Free label of the operating point.
+    pub operating_point: Option<String>,
+    /// Flow of the operating point (m3/s).
+    pub flow_m3s: Option<f64>,
+    /// Interpolate gapped or non-uniform time stamps.
+    pub resample: bool,
+    /// Line of its `[[experiment]]` header.
+    pub line: usize,
+    /// Line of each key given.
+    #[serde(skip)]
+    pub key_lines: Vec<(&'static str, usize)>,
+}
+
+/// The `[identify]` table: the search of `canalid identify --search`.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct IdentifySpec {
+    /// Structures, as the comma-separated list `identify --structure` takes.
+    pub structures: String,
+    /// Order ranges as `identify` takes them (`LO..HI`).
+    pub na: Option<String>,
+    /// Number of B coefficients.
+    pub nb: Option<String>,
+    /// Order of C.
+    pub nc: Option<String>,
+    /// Order of D.
+    pub nd: Option<String>,
+    /// Order of F.
+    pub nf: Option<String>,
+    /// Delay in samples.
+    pub nk: Option<String>,
+    /// Estimation part (`identify --split`).
+    pub split: String,
+    /// `mean`, `linear` or `none`.
+    pub detrend: String,
+    /// `fit`, `aic` or `mdl`.
+    pub rank_by: String,
+    /// Iteration limit of the prediction-error method.
+    pub max_iterations: usize,
+}
+
+/// The `[uncertainty]` table.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct UncertaintySpec {
+    /// Probability of the ellipsoid of eq. (2), of the step band and of eq. (20)'s intervals.
+    pub confidence: f64,
+    /// Parameter vectors drawn for the step band.
+    pub samples: usize,
+    /// Seed of the sampling.
+    pub seed: u64,
+}
+
+/// The `[controller]` table: PI by the phase-margin condition, optionally robust.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ControllerSpec {
+    /// Phase margin (degrees): asked of the nominal plant, and with `robust` of every member.
+    pub phase_margin_deg: f64,
+    /// Settling band (fraction of the step).
+    pub band: f64,
+    /// The grid of crossovers (rad/s), zero excluded.
+    #[serde(skip)]
+    pub wcs: Vec<f64>,
+    /// `[LO, HI]` of the grid as written.
+    pub wc: [f64; 2],
+    /// Its step.
+    pub wc_step: f64,
+    /// Robust tuning over the model set.
+    pub robust: bool,
+    /// With `robust`: gain margin on every member.
+    pub gain_margin: Option<f64>,
+    /// With `robust`: the design phase margins asked of the nominal plant.
+    #[serde(skip)]
+    pub design_pms_deg: Vec<f64>,
+    /// `[LO, HI]` of the design phase margins.
+    pub design_pm: [f64; 2],
+    /// Their step.
+    pub design_pm_step: f64,
+}
+
+/// A parsed and checked study.
+#[derive(Clone, Debug)]
+pub struct Study {
+    /// The study file as given.
+    pub file: PathBuf,
+    /// Its name.
+    pub name: String,
+    /// Optional description.
+    pub description: Option<String>,
+    /// The experiments; the first is the nominal one.
+    pub experiments: Vec<ExperimentSpec>,
+    /// The search.
+    pub identify: IdentifySpec,
+    /// The uncertainty settings.
+    pub uncertainty: UncertaintySpec,
+    /// The controller, if asked for.
+    pub controller: Option<ControllerSpec>,
+}
+
+impl Study {
+    /// The `canalid identify --search --continuous` arguments of one experiment: the run
+    /// goes through the same code as the subcommand.
+    pub fn identify_args(&self, e: &ExperimentSpec) -> IdentifyArgs {
+        let i = &self.identify;
+        IdentifyArgs {
+            data: e.data.clone(),
+            input: e.input.clone(),
+            output: e.output.clone(),
+            time: e.time.clone(),
+            ts: e.ts,
+            structure: i.structures.clone(),
+            na: i.na.clone(),
+            nb: i.nb.clone(),
+            nc: i.nc.clone(),
+            nd: i.nd.clone(),
+            nf: i.nf.clone(),
+            nk: i.nk.clone(),
+            search: true,
+            split: i.split.clone(),
+            json: None,
+            plot: None,
+            detrend: i.detrend.clone(),
+            u0: None,
+            y0: None,
+            resample: e.resample,
+            ic: "estimate".into(),
+            estimation_ic: "estimate".into(),
+            horizon: 1,
+            rank_by: i.rank_by.clone(),
+            continuous: true,
+            max_iterations: i.max_iterations,
+        }
+    }
+
+    /// The prefix of an error about experiment `e`'s key `key`.
+    pub fn at(&self, e: &ExperimentSpec, key: &str) -> String {
+        let line = e
+            .key_lines
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or(e.line, |(_, l)| *l);
+        format!(
+            "{} line {line}: [[experiment]] `{}`, key `{key}`",
+            self.file.display(),
+            e.name
+        )
+    }
+}
+
+/// The source text and name, for line numbers in messages.
+struct Source<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Source<'_> {
+    fn line(&self, span: std::ops::Range<usize>) -> usize {
+        let end = span.start.min(self.text.len());
+        self.text[..end].matches('\n').count() + 1
+    }
+
+    fn err(&self, span: std::ops::Range<usize>, what: &str, msg: impl AsRef<str>) -> anyhow::Error {
+        bad_input(format!(
+            "{} line {}: {what}: {}",
+            self.file,
+            self.line(span),
+            msg.as_ref()
+        ))
+    }
+}
+
+fn type_name(v: &DeValue<'_>) -> &'static str {
+    match v {
+        DeValue::String(_) => "a string",
+        DeValue::Integer(_) => "an integer",
+        DeValue::Float(_) => "a float",
+        DeValue::Boolean(_) => "a boolean",
+        DeValue::Datetime(_) => "a date",
+        DeValue::Array(_) => "an array",
+        DeValue::Table(_) => "a table",
+    }
+}
+
+fn show(v: &DeValue<'_>) -> String {
+    match v {
+        DeValue::String(s) => format!("\"{s}\""),
+        DeValue::Integer(i) => i.to_string(),
+        DeValue::Float(f) => f.to_string(),
+        DeValue::Boolean(b) => b.to_string(),
+        DeValue::Datetime(d) => d.to_string(),
+        DeValue::Array(_) => "[...]".into(),
+        DeValue::Table(_) => "{...}".into(),
+    }
+}
+
+fn int_of(v: &DeValue<'_>) -> Option<i64> {
+    match v {
+        DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix()).ok(),
+        _ => None,
+    }
+}
+
+fn float_of(v: &DeValue<'_>) -> Option<f64> {
+    match v {
+        DeValue::Float(f) => f.as_str().parse().ok(),
+        DeValue::Integer(_) => int_of(v).map(|i| i as f64),
+        _ => None,
+    }
+}
+
+/// One table of the study, read key by key; [`Table::finish`] rejects the keys nobody asked
+/// for.
+struct Table<'a, 'i> {
+    src: &'a Source<'a>,
+    table: &'a DeTable<'i>,
+    /// `[identify]`, `[[experiment]] 2`, or `the top level`.
+    path: String,
+    span: std::ops::Range<usize>,
+    known: Vec<&'static str>,
+}
+
+type Value<'a, 'i> = &'a toml::Spanned<DeValue<'i>>;
+
+impl<'a, 'i> Table<'a, 'i> {
+    fn new(
+        src: &'a Source<'a>,
+        table: &'a DeTable<'i>,
+        path: String,
+        span: std::ops::Range<usize>,
+    ) -> Self {
+        Table {
+            src,
+            table,
+            path,
+            span,
+            known: Vec::new(),
+        }
+    }
+
+    fn what(&self, key: &str) -> String {
+        format!("{} key `{key}`", self.path)
+    }
+
+    fn get(&mut self, key: &'static str) -> Option<Value<'a, 'i>> {
+        self.known.push(key);
+        self.table.get(key)
+    }
+
+    fn required(&mut self, key: &'static str, example: &str) -> Result<Value<'a, 'i>> {
+        self.get(key).ok_or_else(|| {
+            self.src.err(
+                self.span.clone(),
+                &self.path,
+                format!("the key `{key}` is missing; add e.g. `{key} = {example}`"),
+            )
+        })
+    }
+
+    fn wrong(&self, key: &str, v: Value<'_, '_>, expected: &str) -> anyhow::Error {
+        self.src.err(
+            v.span(),
+            &self.what(key),
+            format!(
+                "expected {expected}, found {} ({})",
+                type_name(v.get_ref()),
+                show(v.get_ref())
+            ),
+        )
+    }
+
+    fn bad(&self, key: &str, v: Value<'_, '_>, msg: impl AsRef<str>) -> anyhow::Error {
+        self.src.err(
+            v.span(),
+            &format!("{} `{key} = {}`", self.path, show(v.get_ref())),
+            msg,
+        )
+    }
+
+    /// [`Table::bad`] at the value of `key`, or at the table when it is absent.
+    fn bad_at(&self, key: &str, msg: impl AsRef<str>) -> anyhow::Error {
+        match self.table.get(key) {
+            Some(v) => self.bad(key, v, msg),
+            None => self.src.err(self.span.clone(), &self.what(key), msg),
+        }
+    }
+
+    fn string(&mut self, key: &'static str) -> Result<Option<String>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => match v.get_ref() {
+                DeValue::String(s) if !s.trim().is_empty() => Ok(Some(s.to_string())),
+                DeValue::String(_) => Err(self.bad(key, v, "must not be empty")),
+                _ => Err(self.wrong(key, v, "a string")),
+            },
+        }
+    }
+
+    fn required_string(&mut self, key: &'static str, example: &str) -> Result<String> {
+        self.required(key, example)?;
+        Ok(self.string(key)?.unwrap_or_default())
+    }
+
+    fn boolean(&mut self, key: &'static str) -> Result<Option<bool>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => match v.get_ref() {
+                DeValue::Boolean(b) => Ok(Some(*b)),
+                _ => Err(self.wrong(key, v, "true or false")),
+            },
+        }
+    }
+
+    /// A number; `check` returns why it is out of range.
+    fn number(
+        &mut self,
+        key: &'static str,
+        check: impl Fn(f64) -> Option<&'static str>,
+    ) -> Result<Option<f64>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => {
+                let x = float_of(v.get_ref()).ok_or_else(|| self.wrong(key, v, "a number"))?;
+                match check(x) {
+                    None => Ok(Some(x)),
+                    Some(why) => Err(self.bad(key, v, why)),
+                }
+            }
+        }
+    }
+
+    fn count(&mut self, key: &'static str, min: i64, max: i64) -> Result<Option<i64>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => {
+                let x = int_of(v.get_ref()).ok_or_else(|| self.wrong(key, v, "a whole number"))?;
+                if x < min || x > max {
+                    return Err(self.bad(
+                        key,
+                        v,
+                        format!("give a whole number from {min} to {max}"),
+                    ));
+                }
+                Ok(Some(x))
+            }
+        }
+    }
+
+    /// A `[LO, HI]` pair of numbers, or the string `"LO..HI"`.
+    fn interval(&mut self, key: &'static str) -> Result<Option<[f64; 2]>> {
+        let Some(v) = self.get(key) else {
+            return Ok(None);
+        };
+        let expected = "a range [LO, HI] or \"LO..HI\"";
+        let pair = match v.get_ref() {
+            DeValue::Array(a) if a.len() == 2 => {
+                let lo = float_of(a[0].get_ref());
+                let hi = float_of(a[1].get_ref());
+                lo.zip(hi).map(|(l, h)| [l, h])
+            }
+            DeValue::String(s) => s
+                .split_once("..")
+                .and_then(|(l, h)| Some([l.trim().parse().ok()?, h.trim().parse().ok()?])),
+            _ => None,
+        };
+        let p = pair.ok_or_else(|| self.wrong(key, v, expected))?;
+        if !(p[0].is_finite() && p[1].is_finite() && p[0] <= p[1]) {
+            return Err(self.bad(key, v, "need finite LO <= HI"));
+        }
+        Ok(Some(p))
+    }
+
+    /// An order (`2`) or a range of orders (`"1..3"`), as `identify --search` takes them.
+    fn order(&mut self, key: &'static str) -> Result<Option<(RangeInclusive<usize>, String)>> {
+        let Some(v) = self.get(key) else {
+            return Ok(None);
+        };
+        let help = format!(
+            "orders are whole numbers from 0 to {MAX_ORDER}: give `{key} = 2` or a range `{key} = \"1..3\"`"
+        );
+        let num = |s: &str| -> Option<usize> {
+            s.trim().parse::<usize>().ok().filter(|n| *n <= MAX_ORDER)
+        };
+        let range = match v.get_ref() {
+            DeValue::Integer(_) => int_of(v.get_ref())
+                .and_then(|i| usize::try_from(i).ok())
+                .filter(|n| *n <= MAX_ORDER)
+                .map(|n| n..=n),
+            DeValue::String(s) => match s.split_once("..") {
+                Some((lo, hi)) => {
+                    let hi = hi.strip_prefix('=').unwrap_or(hi);
+                    num(lo).zip(num(hi)).map(|(l, h)| l..=h)
+                }
+                None => num(s).map(|n| n..=n),
+            },
+            _ => return Err(self.wrong(key, v, "an order (2) or a range (\"1..3\")")),
+        };
+        let r = range.ok_or_else(|| self.bad(key, v, &help))?;
+        if r.start() > r.end() {
+            return Err(self.bad(key, v, "the range is empty (LO > HI)"));
+        }
+        let text = format!("{}..{}", r.start(), r.end());
+        Ok(Some((r, text)))
+    }
+
+    fn subtable(&mut self, key: &'static str) -> Result<Option<Table<'a, 'i>>> {
+        let src = self.src;
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => match v.get_ref() {
+                DeValue::Table(t) => Ok(Some(Table::new(src, t, format!("[{key}]"), v.span()))),
+                _ => Err(self.wrong(key, v, &format!("a table `[{key}]`"))),
+            },
+        }
+    }
+
+    /// Rejects the keys that are not in `keys` (the table's whole vocabulary), before any
+    /// value is read: a misspelt key is named as such rather than reported missing.
+    fn only(&mut self, keys: &[&'static str]) -> Result<()> {
+        self.known = keys.to_vec();
+        self.unknown()?;
+        self.known.clear();
+        Ok(())
+    }
+
+    fn unknown(&self) -> Result<()> {
+        for (k, v) in self.table.iter() {
+            let name: &str = k.get_ref();
+            if !self.known.contains(&name) {
+                let close = self
+                    .known
+                    .iter()
+                    .filter(|c| edit_distance(c, name) <= 2)
+                    .min_by_key(|c| edit_distance(c, name));
+                return Err(self.src.err(
+                    k.span(),
+                    &self.path,
+                    format!(
+                        "unknown key `{name}`{}{}; the keys here are {}",
+                        match v.get_ref() {
+                            DeValue::Table(_) => " (a table)",
+                            _ => "",
+                        },
+                        close
+                            .map(|c| format!(" (did you mean `{c}`?)"))
+                            .unwrap_or_default(),
+                        self.known.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The keys nobody asked for are errors (a safety net behind [`Table::only`]).
+    fn finish(self) -> Result<()> {
+        self.unknown()
+    }
+}
+
+/// Levenshtein distance, for the suggestion of a misspelt key.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Reads and checks the study `file` (no data file is read; [`crate::run_cmd`] reads them
+/// next, still before the long work).
+pub fn load(file: &Path) -> Result<Study> {
+    let shown = file.display().to_string();
+    let text = std::fs::read_to_string(file).map_err(|e| {
+        bad_input(format!(
+            "cannot read the study `{shown}`: {e}; check the path (see crates/cli/STUDY.md for the format)"
+        ))
+    })?;
+    parse(&text, file)
+}
+
+/// Parses the study text of `file` (whose folder resolves the data paths).
+pub fn parse(text: &str, file: &Path) -> Result<Study> {
+    let shown = file.display().to_string();
+    let doc = DeTable::parse(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        bad_input(format!(
+            "{shown}{}: not valid TOML: {}",
+            line.map(|l| format!(" line {l}")).unwrap_or_default(),
+            e.message()
+        ))
+    })?;
+    let src = Source { file: &shown, text };
+    let mut top = Table::new(&src, doc.get_ref(), "the top level".into(), 0..0);
+    top.only(&[
+        "name",
+        "description",
+        "experiment",
+        "identify",
+        "uncertainty",
+        "controller",
+    ])?;
+    let name = top.required_string("name", "\"Bocal pool\"")?;
+    let description = top.string("description")?;
+    // Data paths are relative to the study's folder (none: the current folder).
+    let dir = file.parent().filter(|p| !p.as_os_str().is_empty());
+
+    let experiments = match top.get("experiment") {
+        None => {
+            return Err(src.err(
+                0..0,
+                "the top level",
+                "no `[[experiment]]`: give at least one, with name, data, input, output and time (or ts)",
+            ))
+        }
+        Some(v) => match v.get_ref() {
+            DeValue::Array(items) if !items.is_empty() => {
+                let mut out: Vec<ExperimentSpec> = Vec::new();
+                for (i, item) in items.iter().enumerate() {
+                    let DeValue::Table(t) = item.get_ref() else {
+                        return Err(top.wrong("experiment", item, "a table `[[experiment]]`"));
+                    };
+                    let e = experiment(&src, t, item.span(), i + 1, dir)?;
+                    if let Some(prev) = out.iter().find(|p| p.name == e.name) {
+                        return Err(src.err(
+                            item.span(),
+                            &format!("[[experiment]] {}", i + 1),
+                            format!(
+                                "the name `{}` is already used by the experiment of line {}; give every experiment its own name",
+                                e.name, prev.line
+                            ),
+                        ));
+                    }
+                    out.push(e);
+                }
+                out
+            }
+            _ => {
+                return Err(top.wrong(
+                    "experiment",
+                    v,
+                    "one or more tables `[[experiment]]` (double brackets)",
+                ))
+            }
+        },
+    };
+
+    let identify = match top.subtable("identify")? {
+        Some(t) => identify(t)?,
+        None => {
+            return Err(src.err(
+                0..0,
+                "the top level",
+                "no `[identify]` table: give at least structures, nb and nk (and na, nc as the structures need)",
+            ))
+        }
+    };
+    let uncertainty = match top.subtable("uncertainty")? {
+        Some(mut t) => {
+            t.only(&["confidence", "samples", "seed"])?;
+            let confidence = t
+                .number("confidence", |p| {
+                    (!(p > 0.0 && p < 1.0))
+                        .then_some("a probability strictly between 0 and 1, e.g. 0.95")
+                })?
+                .unwrap_or(0.95);
+            let samples = t.count("samples", 20, 100_000)?.unwrap_or(1000) as usize;
+            let seed = t.count("seed", 0, i64::MAX)?.unwrap_or(1) as u64;
+            t.finish()?;
+            UncertaintySpec {
+                confidence,
+                samples,
+                seed,
+            }
+        }
+        None => UncertaintySpec {
+            confidence: 0.95,
+            samples: 1000,
+            seed: 1,
+        },
+    };
+    let controller = match top.subtable("controller")? {
+        Some(t) => Some(controller(t)?),
+        None => None,
+    };
+    top.finish()?;
+    Ok(Study {
+        file: file.to_path_buf(),
+        name,
+        description,
+        experiments,
+        identify,
+        uncertainty,
+        controller,
+    })
+}
+
+fn experiment(
+    src: &Source<'_>,
+    t: &DeTable<'_>,
+    span: std::ops::Range<usize>,
+    index: usize,
+    dir: Option<&Path>,
+) -> Result<ExperimentSpec> {
+    let line = src.line(span.clone());
+    const KEYS: [&str; 9] = [
+        "name",
+        "data",
+        "input",
+        "output",
+        "time",
+        "ts",
+        "operating_point",
+        "flow_m3s",
+        "resample",
+    ];
+    let mut t = Table::new(src, t, format!("[[experiment]] {index}"), span);
+    t.only(&KEYS)?;
+    // Errors found later, in the data file, point at the key's own line.
+    let key_lines = KEYS
+        .iter()
+        .filter_map(|k| {
+            t.table
+                .get_key_value(*k)
+                .map(|(key, _)| (*k, src.line(key.span())))
+        })
+        .collect();
+    let name = t.required_string("name", "\"nominal\"")?;
+    if name.contains(['/', '\\']) || name.trim() != name {
+        return Err(t.bad_at(
+            "name",
+            "names the report's figures: no slashes, no leading or trailing spaces",
+        ));
+    }
+    t.path = format!("[[experiment]] `{name}`");
+    let data_text = t.required_string("data", "\"nominal.csv\"")?;
+    let input = t.required_string("input", "\"gate_cm\"")?;
+    let output = t.required_string("output", "\"level\"")?;
+    if input == output {
+        return Err(t.bad_at(
+            "output",
+            "the input and the output are the same column; a model needs two channels",
+        ));
+    }
+    let time = t.string("time")?;
+    let ts = t.number("ts", |x| {
+        (!(x.is_finite() && x > 0.0))
+            .then_some("the sample time must be a positive number of seconds")
+    })?;
+    match (&time, ts) {
+        (Some(_), Some(_)) => {
+            return Err(t.bad_at(
+                "ts",
+                "give either `time` (the time column) or `ts` (the sample time), not both",
+            ));
+        }
+        (None, None) => {
+            return Err(src.err(
+                t.span.clone(),
+                &t.path,
+                "give the time column (`time = \"time_s\"`) or the sample time (`ts = 60`)",
+            ))
+        }
+        _ => {}
+    }
+    let operating_point = t.string("operating_point")?;
+    let flow_m3s = t.number("flow_m3s", |x| {
+        (!x.is_finite()).then_some("a finite number of m3/s")
+    })?;
+    let resample = t.boolean("resample")?.unwrap_or(false);
+    t.finish()?;
+    let data = match dir {
+        Some(d) => d.join(&data_text),
+        None => PathBuf::from(&data_text),
+    };
+    Ok(ExperimentSpec {
+        name,
+        data_text,
+        data,
+        input,
+        output,
+        time,
+        ts,
+        operating_point,
+        flow_m3s,
+        resample,
+        line,
+        key_lines,
+    })
+}
+
+fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
+    t.only(&[
+        "structures",
+        "na",
+        "nb",
+        "nc",
+        "nd",
+        "nf",
+        "nk",
+        "split",
+        "detrend",
+        "rank_by",
+        "max_iterations",
+    ])?;
+    let v = t.required("structures", "[\"arx\", \"oe\", \"armax\"]")?;
+    let names: Vec<String> = match v.get_ref() {
+        DeValue::String(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
+        DeValue::Array(a) => {
+            let mut out = Vec::new();
+            for x in a.iter() {
+                match x.get_ref() {
+                    DeValue::String(s) => out.push(s.trim().to_string()),
+                    _ => return Err(t.wrong("structures", x, "structure names (strings)")),
+                }
+            }
+            out
+        }
+        _ => {
+            return Err(t.wrong(
+                "structures",
+                v,
+                "a list of structures, e.g. [\"arx\", \"armax\"]",
+            ))
+        }
+    };
+    let mut structures: Vec<Structure> = Vec::new();
+    for n in &names {
+        let s: Structure = n.parse().map_err(|e: String| t.bad("structures", v, e))?;
+        if !structures.contains(&s) {
+            structures.push(s);
+        }
+    }
+    if structures.is_empty() {
+        return Err(t.bad("structures", v, "give at least one structure"));
+    }
+    let list = structures
+        .iter()
+        .map(|s| s.name())
+        .collect::<Vec<_>>()
+        .join(",");
+    let na = t.order("na")?;
+    let nb = t.order("nb")?;
+    let nc = t.order("nc")?;
+    let nd = t.order("nd")?;
+    let nf = t.order("nf")?;
+    let nk = t.order("nk")?;
+    // The same defaults as `identify`: OE and BJ take nf from na, BJ nd from nc.
+    let nf_eff = nf.clone().or_else(|| na.clone());
+    let nd_eff = nd.clone().or_else(|| nc.clone());
+    let uses = |i: usize| structures.iter().any(|s| s.uses()[i]);
+    let need = |key: &str, r: &Option<(RangeInclusive<usize>, String)>, used: bool| {
+        if used && r.is_none() {
+            Err(t.src.err(
+                t.span.clone(),
+                &t.path,
+                format!("the key `{key}` is required for the structures {list}; add e.g. `{key} = \"1..3\"`"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    need("na", &na, uses(0))?;
+    need("nb", &nb, true)?;
+    need("nc", &nc, uses(2))?;
+    need("nd (or nc)", &nd_eff, uses(3))?;
+    need("nf (or na)", &nf_eff, uses(4))?;
+    need("nk", &nk, true)?;
+    let range = |r: &Option<(RangeInclusive<usize>, String)>, used: bool| match (r, used) {
+        (Some((r, _)), true) => r.clone(),
+        _ => 0..=0,
+    };
+    let space = SearchSpace {
+        structures: structures.clone(),
+        na: range(&na, uses(0)),
+        nb: range(&nb, true),
+        nc: range(&nc, uses(2)),
+        nd: range(&nd_eff, uses(3)),
+        nf: range(&nf_eff, uses(4)),
+        nk: range(&nk, true),
+    };
+    let bound = space.size_bound();
+    if bound > MAX_CANDIDATES as u128 {
+        return Err(t.src.err(
+            t.span.clone(),
+            &t.path,
+            format!("the order ranges give up to {bound} candidates, more than the {MAX_CANDIDATES} a search takes; narrow them"),
+        ));
+    }
+    if space.candidates().is_empty() {
+        return Err(t.src.err(
+            t.span.clone(),
+            &t.path,
+            "the order ranges give no valid model (check nb >= 1 and, for ARMAX, nc >= 1)",
+        ));
+    }
+    let split = match t.get("split") {
+        None => "0.7".to_string(),
+        Some(v) => {
+            let text = match v.get_ref() {
+                DeValue::String(s) => s.to_string(),
+                DeValue::Integer(i) => i.to_string(),
+                DeValue::Float(f) => f.to_string(),
+                _ => return Err(t.wrong("split", v, "a sample count (300) or a fraction (0.7)")),
+            };
+            text.parse::<canalid_data::Split>()
+                .map_err(|e| t.bad("split", v, e.to_string()))?;
+            text
+        }
+    };
+    let choice = |t: &mut Table<'_, '_>, key: &'static str, allowed: &[&str], default: &str| match t
+        .get(key)
+    {
+        None => Ok(default.to_string()),
+        Some(v) => match v.get_ref() {
+            DeValue::String(s) if allowed.contains(&s.as_ref()) => Ok(s.to_string()),
+            DeValue::String(_) => {
+                Err(t.bad(key, v, format!("choose one of {}", allowed.join(", "))))
+            }
+            _ => Err(t.wrong(key, v, &format!("one of {}", allowed.join(", ")))),
+        },
+    };
+    let detrend = choice(&mut t, "detrend", &["mean", "linear", "none"], "mean")?;
+    let rank_by = choice(&mut t, "rank_by", &["fit", "aic", "mdl"], "fit")?;
+    let max_iterations = t.count("max_iterations", 1, 100_000)?.unwrap_or(100) as usize;
+    t.finish()?;
+    let text = |r: Option<(RangeInclusive<usize>, String)>| r.map(|(_, s)| s);
+    Ok(IdentifySpec {
+        structures: list,
+        na: text(na),
+        nb: text(nb),
+        nc: text(nc),
+        nd: text(nd),
+        nf: text(nf),
+        nk: text(nk),
+        split,
+        detrend,
+        rank_by,
+        max_iterations,
+    })
+}
+
+fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
+    t.only(&[
+        "phase_margin_deg",
+        "band",
+        "wc",
+        "wc_step",
+        "robust",
+        "gain_margin",
+        "design_pm",
+        "design_pm_step",
+    ])?;
+    t.required("phase_margin_deg", "60")?;
+    let phase_margin_deg = t
+        .number("phase_margin_deg", |x| {
+            (!(x > 0.0 && x < 180.0)).then_some("between 0 and 180 degrees")
+        })?
+        .unwrap_or(60.0);
+    let band = t
+        .number("band", |x| {
+            (!(x > 0.0 && x < 1.0)).then_some("a fraction of the step size in (0, 1), e.g. 0.05")
+        })?
+        .unwrap_or(0.05);
+    t.required("wc", "[0.0002, 0.004]")?;
+    let wc = t.interval("wc")?.unwrap_or([0.0, 0.0]);
+    if !(wc[0] >= 0.0 && wc[1] > wc[0]) {
+        return Err(t.bad_at("wc", "need 0 <= LO < HI (rad/s)"));
+    }
+    let wc_step = t
+        .number("wc_step", |x| {
+            (!(x.is_finite() && x > 0.0)).then_some("a positive number of rad/s")
+        })?
+        .unwrap_or((wc[1] - wc[0]) / 100.0);
+    let count = ((wc[1] - wc[0]) / wc_step + 1e-9).floor() as usize + 1;
+    if count > 100_000 {
+        return Err(t.bad_at("wc_step", format!("{count} crossovers; at most 100000")));
+    }
+    // The grid of `tune pi --wc LO..HI --wc-step STEP`.
+    let wcs: Vec<f64> = (0..count)
+        .map(|k| wc[0] + k as f64 * wc_step)
+        .filter(|w| *w > 0.0)
+        .collect();
+    let robust = t.boolean("robust")?.unwrap_or(false);
+    let gain_margin = t.number("gain_margin", |x| {
+        (!(x.is_finite() && x > 1.0)).then_some("a ratio greater than 1, e.g. 2")
+    })?;
+    let design_pm_given = t.interval("design_pm")?;
+    let design_pm_step = t.number("design_pm_step", |x| {
+        (!(x.is_finite() && x > 0.0)).then_some("a positive number of degrees")
+    })?;
+    if !robust {
+        for key in ["gain_margin", "design_pm", "design_pm_step"] {
+            if let Some(v) = t.table.get(key) {
+                return Err(t.bad(
+                    key,
+                    v,
+                    "applies to the robust tuning only: add `robust = true` or remove it",
+                ));
+            }
+        }
+    }
+    let pm = phase_margin_deg;
+    let design_pm = design_pm_given.unwrap_or([pm, (pm + 30.0).min(179.0)]);
+    if !(design_pm[0] >= pm && design_pm[1] < 180.0) {
+        return Err(t.bad_at(
+            "design_pm",
+            format!("need phase_margin_deg {pm} <= LO <= HI < 180 degrees (asking the nominal plant for less than the required margin cannot help)"),
+        ));
+    }
+    let design_pm_step = design_pm_step.unwrap_or(5.0);
+    let n = ((design_pm[1] - design_pm[0]) / design_pm_step + 1e-9).floor() as usize + 1;
+    let design_pms_deg: Vec<f64> = (0..n)
+        .map(|k| design_pm[0] + k as f64 * design_pm_step)
+        .collect();
+    // The limit of `tune pi --robust`, with the largest box (17 members: centre and corners).
+    if robust && design_pms_deg.len() * wcs.len() * 17 > 200_000 {
+        return Err(t.src.err(
+            t.span.clone(),
+            &t.path,
+            format!(
+                "{} design margins x {} crossovers x 17 members is too many; coarsen wc_step or design_pm_step",
+                design_pms_deg.len(),
+                wcs.len()
+            ),
+        ));
+    }
+    if wcs.is_empty() {
+        return Err(t.bad_at("wc", "the grid has no positive crossover"));
+    }
+    t.finish()?;
+    Ok(ControllerSpec {
+        phase_margin_deg,
+        band,
+        wcs,
+        wc,
+        wc_step,
+        robust,
+        gain_margin,
+        design_pms_deg,
+        design_pm,
+        design_pm_step,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "test"
+[[experiment]]
+name = "a"
+data = "a.csv"
+input = "u"
+output = "y"
+ts = 60
+[identify]
+structures = ["arx", "armax"]
+na = "1..2"
+nb = 2
+nc = 1
+nk = "5..6"
+split = 300
+[controller]
+phase_margin_deg = 60
+wc = "0.001..0.002"
+wc_step = 0.0005
+"#;
+
+    fn err(text: &str) -> String {
+        parse(text, Path::new("s/study.toml"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_good_study_reads_with_defaults() {
+        let s = parse(GOOD, Path::new("s/study.toml")).unwrap();
+        assert_eq!(s.experiments[0].data, Path::new("s/a.csv"));
+        assert_eq!(s.identify.structures, "arx,armax");
+        assert_eq!(s.identify.nb.as_deref(), Some("2..2"));
+        assert_eq!(s.identify.detrend, "mean");
+        let c = s.controller.unwrap();
+        assert_eq!(c.wcs, vec![0.001, 0.0015, 0.002]);
+        assert!((s.uncertainty.confidence - 0.95).abs() < 1e-15);
+    }
+
+    #[test]
+    fn every_mistake_names_the_file_the_line_and_the_key() {
+        let e = err(&GOOD.replace("nb = 2", "nb = 2\nnx = 3"));
+        assert!(
+            e.contains("s/study.toml line 13") && e.contains("unknown key `nx`"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("ts = 60", "ts = \"60\""));
+        assert!(
+            e.contains("line 8") && e.contains("`ts`") && e.contains("a number"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("na = \"1..2\"", "na = \"3..2\""));
+        assert!(e.contains("na = \"3..2\"") && e.contains("empty"), "{e}");
+        let e = err(&GOOD.replace("input = \"u\"\n", ""));
+        assert!(e.contains("`input` is missing"), "{e}");
+        let e = err(&GOOD.replace(
+            "phase_margin_deg = 60",
+            "phase_margin_deg = 60\ngain_margin = 2",
+        ));
+        assert!(
+            e.contains("gain_margin") && e.contains("robust = true"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("[identify]", "[identfy]"));
+        assert!(
+            e.contains("unknown key `identfy` (a table) (did you mean `identify`?)"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("input = \"u\"", "inptu = \"u\""));
+        assert!(
+            e.contains("unknown key `inptu` (did you mean `input`?)"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("nc = 1\n", ""));
+        assert!(e.contains("`nc` is required"), "{e}");
+        let e = err("name = [");
+        assert!(e.contains("s/study.toml line 1: not valid TOML"), "{e}");
+    }
+
+    #[test]
+    fn the_example_of_study_md_reads() {
+        let md = include_str!("../STUDY.md");
+        let block = &md[md.find("## A complete example").expect("the section")..];
+        let start = block.find("```toml\n").expect("a TOML block") + "```toml\n".len();
+        let len = block[start..].find("```").expect("its end");
+        let s = parse(&block[start..start + len], Path::new("study.toml")).unwrap();
+        assert_eq!(s.experiments.len(), 3);
+        assert_eq!(s.experiments[2].ts, Some(60.0));
+        assert_eq!(s.identify.rank_by, "mdl");
+        assert!(s.controller.unwrap().robust);
+    }
+}
