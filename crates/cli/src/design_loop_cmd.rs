@@ -245,6 +245,13 @@ pub(crate) fn metrics_json(m: &StepMetrics) -> serde_json::Value {
 /// `canalid step`.
 pub fn run_step(a: StepArgs) -> Result<()> {
     check_outputs(&a.json, &a.plot)?;
+    if parse(&a.plant).is_err() {
+        // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the wider
+        // grammar reads it (its error is then the one to show).
+        let q = canalid_lti::continuous::parse_quasi(&a.plant)
+            .map_err(|e| bad_input(format!("--plant: {e}")))?;
+        return run_step_interconnection(&a, &q);
+    }
     let g = model("--plant", &a.plant)?;
     let c = model("--controller", &a.controller)?;
     let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
@@ -373,6 +380,128 @@ pub fn run_step(a: StepArgs) -> Result<()> {
                 y: rp.y.clone(),
             }))
             .collect(),
+            vlines: vec![(ts, "settling".into())],
+        };
+        line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `canalid step` on a plant with several delayed paths (a quasi-rational model): the loop
+/// as a block diagram (`design::interconnect`), `y` and `u` from `C G/(1 + C G)` and
+/// `C/(1 + C G)`, margins of the quasi-rational `L = C G`. `--pade` and `--compare` are for
+/// one-delay plants.
+fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) -> Result<()> {
+    use canalid_design::interconnect::System;
+    use canalid_design::margins::quasi_margins;
+    use canalid_design::metrics::step_metrics;
+    if a.pade.is_some() || !a.compare.is_empty() {
+        return Err(bad_input(
+            "--pade and --compare take a plant N/D e^(-tau s) with one delay; this --plant has several delayed paths",
+        ));
+    }
+    let c = model("--controller", &a.controller)?;
+    let band = band_arg(a.band)?;
+    if !(a.t_end.is_finite() && a.t_end > 0.0) {
+        return Err(bad_input(format!(
+            "--t-end {}: must be a positive number of seconds",
+            a.t_end
+        )));
+    }
+    let dt = a.dt.unwrap_or(a.t_end / 1000.0);
+    if !(dt.is_finite() && dt > 0.0 && dt <= a.t_end) {
+        return Err(bad_input(format!(
+            "--dt {dt}: must be positive and at most --t-end"
+        )));
+    }
+    if g.high_frequency_excess().is_some_and(|x| x > 1e-12) {
+        return Err(bad_input(format!(
+            "--plant {}: improper (grows faster than a constant at high frequency)",
+            a.plant
+        )));
+    }
+    let plant = System::from_quasi(g).map_err(|e| design_error("--plant", e))?;
+    let l = canalid_lti::continuous::QuasiTf::from_tf(&c).mul(g);
+    // C G as one diagram (the controller multiplied into every delayed path, exact), so that
+    // the only held signal is the error r - y.
+    let forward = System::from_quasi(&l).map_err(|e| design_error("--plant", e))?;
+    let loop_y = System::feedback(forward, System::gain(1.0));
+    let loop_u = System::feedback(System::block(c.clone()), plant);
+    let r = loop_y
+        .step(a.t_end, dt)
+        .map_err(|e| design_error("--t-end/--dt", e))?;
+    let ru = loop_u
+        .step(a.t_end, dt)
+        .map_err(|e| design_error("--t-end/--dt", e))?;
+    let m = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, Some(&ru.y))
+        .map_err(|e| design_error("--band", e))?;
+    let Some(ts) = m.settling_time_s else {
+        return Err(anyhow::anyhow!(
+            "the response is still outside the {} % band at --t-end {} s; give a longer --t-end",
+            100.0 * band,
+            a.t_end
+        ));
+    };
+    let mg = quasi_margins(&l).ok();
+    let mut out = metrics_json(&m);
+    let obj = out.as_object_mut().expect("metrics are an object");
+    obj.insert("stable".into(), json!(true));
+    obj.insert("dt".into(), json!(r.dt));
+    obj.insert(
+        "error_estimate".into(),
+        json!(r.error_estimate.max(ru.error_estimate)),
+    );
+    obj.insert("loop".into(), json!(l.to_expression()));
+    obj.insert("plant_kind".into(), json!("interconnection"));
+    obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
+    obj.insert("definitions".into(), json!(DEFINITIONS));
+    if a.with_response {
+        obj.insert("t".into(), json!(r.t));
+        obj.insert("y".into(), json!(r.y));
+        obj.insert("u".into(), json!(ru.y));
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            say!("loop L = {}", l.to_expression());
+            say!("final value        {:.6}", m.final_value);
+            say!("peak               {:.6} at {:.4} s", m.peak, m.peak_time_s);
+            say!("overshoot          {:.3} %", m.overshoot_percent);
+            say!("settling time      {ts:.4} s ({} % band)", 100.0 * band);
+            say!("IAE, ISE           {:.5}, {:.5}", m.iae, m.ise);
+            if let Some(u) = m.control_peak {
+                say!("control peak       {u:.5}");
+            }
+            if let Some(mg) = &mg {
+                say!(
+                    "margins            GM {:?}, PM {:?} deg, DM {:?} s, Ms {:.4}",
+                    mg.gain_margin,
+                    mg.phase_margin_deg,
+                    mg.delay_margin_s,
+                    mg.ms
+                );
+            }
+            say!("dt {:.3e} s, error estimate {:.2e}", r.dt, r.error_estimate);
+        }
+    }
+    if let Some(p) = &a.plot {
+        let plot = LinePlot {
+            title: format!("closed-loop step, C = {}", c.to_expression()),
+            x_label: "t (s)".into(),
+            y_label: "y, u".into(),
+            series: vec![
+                Series {
+                    label: "y".into(),
+                    x: r.t.clone(),
+                    y: r.y.clone(),
+                },
+                Series {
+                    label: "u".into(),
+                    x: ru.t.clone(),
+                    y: ru.y.clone(),
+                },
+            ],
             vlines: vec![(ts, "settling".into())],
         };
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;

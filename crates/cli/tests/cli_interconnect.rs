@@ -173,3 +173,79 @@ fn interconnection_errors() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn step_takes_a_plant_with_several_delayed_paths() {
+    // The loop of a PI around two delayed paths: y agrees with `simulate` of
+    // feedback(C*G, 1) (another diagram of the same model, with another held signal) within
+    // the two step-halving estimates, u ends at 1/G(0) = 1/1.5, and the margins come from
+    // the quasi-rational loop (the delay margin is checked against stability in the design
+    // crate's tests).
+    let g = "2/(1+3*s)*exp(-1*s) - 0.5/(1+s)*exp(-4*s)";
+    let c = "(0.4*s+0.1)/s";
+    let v = json(&[
+        "step",
+        "--plant",
+        g,
+        "--controller",
+        c,
+        "--t-end",
+        "120",
+        "--band",
+        "0.05",
+        "--with-response",
+        "--json",
+        "-",
+    ]);
+    assert_eq!(v["plant_kind"], "interconnection");
+    let w = json(&[
+        "simulate",
+        "--model",
+        &format!("feedback({c}*({g}), 1)"),
+        "--step",
+        "--t-end",
+        "120",
+        "--dt",
+        "0.12",
+        "--json",
+        "-",
+    ]);
+    let (y, ys) = (f64s(&v["y"]), f64s(&w["y"]));
+    let tol = v["error_estimate"].as_f64().unwrap() + w["error_estimate"].as_f64().unwrap();
+    assert!(tol < 1e-3, "{tol}");
+    for k in 0..ys.len() {
+        assert!(
+            (y[2 * k] - ys[k]).abs() <= tol,
+            "k {k}: {} vs {}",
+            y[2 * k],
+            ys[k]
+        );
+    }
+    let u = f64s(&v["u"]);
+    assert!(
+        (u.last().unwrap() - 1.0 / 1.5).abs() < 2e-3,
+        "{}",
+        u.last().unwrap()
+    );
+    assert_eq!(v["final_value"].as_f64(), Some(1.0));
+    let m = &v["margins"];
+    assert!(m["phase_margin_deg"].as_f64().unwrap() > 0.0);
+    assert!(m["delay_margin_s"].as_f64().unwrap() > 0.0);
+    let out = canalid()
+        .args([
+            "step",
+            "--plant",
+            g,
+            "--controller",
+            c,
+            "--t-end",
+            "120",
+            "--band",
+            "0.05",
+        ])
+        .args(["--pade", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("several delayed paths"));
+}

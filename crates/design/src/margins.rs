@@ -24,7 +24,7 @@
 //! relative.
 
 use crate::DesignError;
-use canalid_lti::continuous::Tf;
+use canalid_lti::continuous::{QuasiTf, Tf};
 use num_complex::Complex64;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -80,20 +80,83 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
         });
     }
     let rational = l.without_delay();
-    let tau = l.delay;
+    margins_of(&LoopResponse {
+        rational: &|w| rational.eval_jw(w),
+        delay: l.delay,
+        grid_delay: l.delay,
+        static_gain: l.static_gain(),
+        low_phase: low_phase(l),
+    })
+}
+
+/// The margins of a quasi-rational loop `L(s) = N(s)/D(s)` (an interconnection of delayed
+/// blocks, several delays): the same definitions and search as [`margins`], with the phase
+/// of `L(jw)` followed by continuity on a grid where no delay turns by more than 0.05 rad per
+/// step (it cannot be split into a rational part and one `-w tau`).
+pub fn quasi_margins(l: &QuasiTf) -> Result<Margins, DesignError> {
+    if l.num.is_zero() {
+        return Err(DesignError::InvalidArgument {
+            name: "loop",
+            value: 0.0,
+            reason: "the loop gain is zero".into(),
+        });
+    }
+    let tau_max = l
+        .num
+        .terms()
+        .iter()
+        .chain(l.den.terms())
+        .map(|t| t.delay.abs())
+        .fold(0.0, f64::max);
+    let low = |p: &canalid_lti::continuous::QuasiPoly| -> (f64, f64) {
+        let q = p.min_power().unwrap_or(0.0);
+        let c: f64 = p
+            .terms()
+            .iter()
+            .filter(|t| (t.power - q).abs() < 1e-12)
+            .map(|t| t.coef)
+            .sum();
+        (c, q)
+    };
+    let ((cn, qn), (cd, qd)) = (low(&l.num), low(&l.den));
+    let low_phase = if cn / cd < 0.0 { -PI } else { 0.0 } + PI / 2.0 * (qn - qd);
+    margins_of(&LoopResponse {
+        rational: &|w| l.eval_jw(w),
+        delay: 0.0,
+        grid_delay: tau_max,
+        static_gain: l.static_gain(),
+        low_phase,
+    })
+}
+
+/// What the margin search needs of a loop: `L(jw) = rational(w) e^{-j w delay}`, the delay
+/// that bounds the grid step (`grid_delay dw <= 0.05` rad), `L(0)` and the low-frequency
+/// phase asymptote of `rational`.
+struct LoopResponse<'a> {
+    rational: &'a dyn Fn(f64) -> Complex64,
+    delay: f64,
+    grid_delay: f64,
+    static_gain: f64,
+    low_phase: f64,
+}
+
+fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
+    let rational = lr.rational;
+    let tau = lr.delay;
+    let eval = |w: f64| rational(w) * Complex64::from_polar(1.0, -w * tau);
     // Upper end: beyond the last decade point where |L| >= 1e-3.
     let mut w_hi = 10.0 * W_LO;
     let mut w = W_LO;
     while w < 1e9 {
-        if l.eval_jw(w).norm() >= 1e-3 {
+        if eval(w).norm() >= 1e-3 {
             w_hi = 10.0 * w;
         }
         w *= 10f64.powf(0.1);
     }
-    if l.eval_jw(1e9).norm() >= 1e-3 {
+    if eval(1e9).norm() >= 1e-3 {
         return Err(DesignError::InvalidArgument {
             name: "loop",
-            value: l.eval_jw(1e9).norm(),
+            value: eval(1e9).norm(),
             reason:
                 "|L(jw)| does not fall below 1e-3 by 1e9 rad/s; margins need a loop that rolls off"
                     .into(),
@@ -102,21 +165,21 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
     // The grid and the unwrapped phase (radians, delay included).
     let ratio = 10f64.powf(1.0 / 200.0);
     let mut ws = vec![W_LO];
-    let mut ph_rat = vec![near(rational.eval_jw(W_LO), low_phase(l))];
+    let mut ph_rat = vec![near(rational(W_LO), lr.low_phase)];
     let mut w = W_LO;
     while w < w_hi {
         let mut next = w * ratio;
-        if tau > 0.0 {
-            next = next.min(w + 0.05 / tau);
+        if lr.grid_delay > 0.0 {
+            next = next.min(w + 0.05 / lr.grid_delay);
         }
         w = next;
         ws.push(w);
         let prev = *ph_rat.last().expect("grid is not empty");
-        ph_rat.push(near(rational.eval_jw(w), prev));
+        ph_rat.push(near(rational(w), prev));
     }
-    let phase = |w: f64, guess: f64| near(rational.eval_jw(w), guess) - w * tau;
+    let phase = |w: f64, guess: f64| near(rational(w), guess) - w * tau;
     let ph: Vec<f64> = ws.iter().zip(&ph_rat).map(|(w, p)| p - w * tau).collect();
-    let mag: Vec<f64> = ws.iter().map(|&w| rational.eval_jw(w).norm()).collect();
+    let mag: Vec<f64> = ws.iter().map(|&w| rational(w).norm()).collect();
     let bisect = |mut a: f64, mut b: f64, f: &dyn Fn(f64) -> f64| {
         let fa0 = f(a);
         for _ in 0..200 {
@@ -134,14 +197,14 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
     };
     let mut gain_crossovers = Vec::new();
     let mut phase_crossovers = Vec::new();
-    let l0 = l.static_gain();
+    let l0 = lr.static_gain;
     if l0.is_finite() && l0 < 0.0 {
         phase_crossovers.push((0.0, 1.0 / l0.abs()));
     }
     for k in 1..ws.len() {
         let (a, b) = (ws[k - 1], ws[k]);
         if (mag[k - 1] - 1.0) * (mag[k] - 1.0) < 0.0 || (mag[k] == 1.0) {
-            let wc = bisect(a, b, &|w| rational.eval_jw(w).norm().ln());
+            let wc = bisect(a, b, &|w| rational(w).norm().ln());
             let guess = ph_rat[k - 1] + (ph_rat[k] - ph_rat[k - 1]) * (wc - a) / (b - a);
             let p = phase(wc, guess).to_degrees() + 180.0;
             let pm = p - 360.0 * ((p - 180.0) / 360.0).ceil();
@@ -165,7 +228,7 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
                 phase(w, guess) - level
             };
             let wp = bisect(a, b, &f);
-            phase_crossovers.push((wp, 1.0 / rational.eval_jw(wp).norm()));
+            phase_crossovers.push((wp, 1.0 / rational(wp).norm()));
         }
     }
     let pick_pm = gain_crossovers
@@ -182,7 +245,7 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
         .map(|c| c.1.to_radians() / c.0)
         .min_by(f64::total_cmp);
     // Sensitivity peak: the grid maximum refined by golden section.
-    let sens = |w: f64| 1.0 / (Complex64::new(1.0, 0.0) + l.eval_jw(w)).norm();
+    let sens = |w: f64| 1.0 / (Complex64::new(1.0, 0.0) + eval(w)).norm();
     let (mut kb, mut best) = (0, 0.0);
     for (k, &w) in ws.iter().enumerate() {
         let v = sens(w);

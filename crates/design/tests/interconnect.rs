@@ -341,3 +341,49 @@ fn eq14_pade_approximation_and_its_error() {
     // here), far slower than in frequency.
     assert!(last < 1.5e-4, "{last}");
 }
+
+#[test]
+fn margins_of_quasi_rational_loops() {
+    use canalid_design::margins::{margins, quasi_margins};
+    // A Tf read as a quasi-rational loop: the same margins (the phase followed by
+    // continuity instead of the delay added in closed form), to the bisection's 1e-9.
+    for l in [
+        "2.056/(1+4*s^0.91)*exp(-1.05*s)*(1.051*s+0.3175)/s",
+        "0.8/((600*s+1)*(120*s+1))*exp(-300*s)*1.2*(1+1/(600*s))",
+        "1/(s^3+2*s^2+3*s+4)",
+    ] {
+        let g = parse(l).unwrap();
+        let (a, b) = (
+            margins(&g).unwrap(),
+            quasi_margins(&QuasiTf::from_tf(&g)).unwrap(),
+        );
+        let rel = |x: Option<f64>, y: Option<f64>| match (x, y) {
+            (Some(x), Some(y)) => (x - y).abs() <= 1e-8 * x.abs().max(1.0),
+            (None, None) => true,
+            _ => false,
+        };
+        assert!(rel(a.gain_margin, b.gain_margin), "{l}: {a:?} vs {b:?}");
+        assert!(rel(a.phase_margin_deg, b.phase_margin_deg), "{l}");
+        assert!(rel(a.w_gc, b.w_gc) && rel(a.w_pc, b.w_pc), "{l}");
+        assert!(rel(a.delay_margin_s, b.delay_margin_s), "{l}");
+        assert!((a.ms - b.ms).abs() < 1e-9 * a.ms, "{l}");
+    }
+    // A loop over two delayed paths: its delay margin is the stability boundary of the
+    // closed loop (an extra common delay of 0.98 DM keeps it stable, 1.02 DM does not),
+    // and its gain margin the boundary of a gain.
+    let pi = parse("(0.4*s+0.1)/s").unwrap();
+    let g = parse_quasi("2/(1+3*s)*exp(-1*s) - 0.5/(1+s)*exp(-4*s)").unwrap();
+    let l = QuasiTf::from_tf(&pi).mul(&g);
+    let m = quasi_margins(&l).unwrap();
+    let dm = m.delay_margin_s.unwrap();
+    let poles = |extra: f64, k: f64| {
+        let d = QuasiTf::from_tf(&parse(&format!("{k}*exp(-{extra}*s)")).unwrap());
+        let t = l.mul(&d).feedback(&QuasiTf::gain(1.0), false).unwrap();
+        quasi_rhp_zeros(&t.den).unwrap()
+    };
+    assert_eq!(poles(0.98 * dm, 1.0), 0);
+    assert!(poles(1.02 * dm, 1.0) > 0);
+    let gm = m.gain_margin.unwrap();
+    assert_eq!(poles(0.0, 0.98 * gm), 0);
+    assert!(poles(0.0, 1.02 * gm) > 0);
+}
