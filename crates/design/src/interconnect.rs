@@ -58,10 +58,10 @@
 //! ```
 
 use crate::closed_loop::{step_and_ramp, weights};
-use crate::stability::quasi_rhp_zeros;
+use crate::stability::{quasi_rhp_zeros, rhp_zeros};
 use crate::DesignError;
 use canalid_lti::continuous::sim::{commensurate_degree, MAX_COMMENSURATE_DEGREE};
-use canalid_lti::continuous::{Method, QuasiTf, Tf};
+use canalid_lti::continuous::{FracPoly, Method, QuasiTf, Tf};
 use num_complex::Complex64;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -84,6 +84,16 @@ pub enum System {
         back: Box<System>,
         /// Positive feedback.
         positive: bool,
+    },
+    /// A model given by its transfer function, with a diagram that realises it for
+    /// simulation ([`System::from_quasi`]): the transfer function, frequency response and
+    /// stability are those of `model`; only the step response uses `diagram`, whose
+    /// internal modes are an artefact of the decomposition.
+    Model {
+        /// The transfer function.
+        model: QuasiTf,
+        /// A diagram with the same transfer function.
+        diagram: Box<System>,
     },
 }
 
@@ -170,6 +180,7 @@ impl System {
                 back,
                 positive,
             } => forward.quasi()?.feedback(&back.quasi()?, *positive)?,
+            System::Model { model, .. } => model.clone(),
         })
     }
 
@@ -188,6 +199,7 @@ impl System {
                 let sign = if *positive { -1.0 } else { 1.0 };
                 f / (1.0 + sign * f * h)
             }
+            System::Model { model, .. } => model.eval_jw(w),
         }
     }
 
@@ -216,12 +228,24 @@ impl System {
             System::Block(_) => false,
             System::Series(v) | System::Parallel(v) => v.iter().any(System::has_loop),
             System::Feedback { .. } => true,
+            System::Model { diagram, .. } => diagram.has_loop(),
         }
     }
 
-    /// The diagram of a quasi-rational model (module docs): the numerator's delayed parts in
-    /// parallel over the delay-free part `D_0` of the denominator, in series with the loop
-    /// `1/(1 + sum_i D_i e^{-tau_i s}/D_0)`.
+    /// A diagram realising a quasi-rational model (module docs), wrapped as
+    /// [`System::Model`] so that the model's own denominator decides stability:
+    ///
+    /// ```text
+    /// N/D = [sum_j N_j e^{-tau_j s} / P] * 1/(1 + (D - P)/P),
+    /// ```
+    ///
+    /// the numerator's delayed parts in parallel over `P`, in series with a loop over the
+    /// parts of `D - P` (the `D_i e^{-tau_i s}`, and `D_0 - P`). `P` is the delay-free part
+    /// `D_0` of `D` when its zeros are all in the left half-plane, else `D` with every
+    /// delay set to zero (the loop without its delays, often stable when the delayed one
+    /// is), else `D_0` anyway: an unstable `P` gives blocks with growing kernels whose
+    /// growth the loop cancels, which costs accuracy on long horizons ([`System::step`]
+    /// refuses a result whose error estimate shows it).
     pub fn from_quasi(q: &QuasiTf) -> Result<System, DesignError> {
         if !q.is_causal() {
             return Err(DesignError::InvalidArgument {
@@ -243,35 +267,52 @@ impl System {
                     .into(),
             });
         }
-        let block =
-            |n: canalid_lti::continuous::FracPoly, tau: f64| -> Result<System, DesignError> {
-                Ok(System::Block(Tf::new(n, d0.clone(), tau - delays[0])?))
-            };
+        let stable = |p: &FracPoly| rhp_zeros(p).is_ok_and(|z| z == 0);
+        let undelayed = delays.iter().fold(FracPoly::default(), |acc, &tau| {
+            acc.add(&q.den.at_delay(tau))
+        });
+        let p = if stable(&d0) {
+            d0.clone()
+        } else if undelayed.leading().map(|t| t.power) == Some(top) && stable(&undelayed) {
+            undelayed
+        } else {
+            d0.clone()
+        };
+        let block = |n: FracPoly, tau: f64| -> Result<System, DesignError> {
+            Ok(System::Block(Tf::new(n, p.clone(), tau - delays[0])?))
+        };
+        let one = |mut v: Vec<System>| {
+            if v.len() == 1 {
+                v.pop().expect("one block")
+            } else {
+                System::Parallel(v)
+            }
+        };
         let mut forward = Vec::new();
         for tau in q.num.delays() {
             forward.push(block(q.num.at_delay(tau), tau)?);
         }
-        let forward = if forward.len() == 1 {
-            forward.pop().expect("one block")
-        } else {
-            System::Parallel(forward)
-        };
-        if delays.len() == 1 {
-            return Ok(forward);
-        }
+        let forward = one(forward);
         let mut back = Vec::new();
+        let rest0 = d0.add(&p.scale(-1.0));
+        if !rest0.is_zero() {
+            back.push(block(rest0, delays[0])?);
+        }
         for &tau in &delays[1..] {
             back.push(block(q.den.at_delay(tau), tau)?);
         }
-        let back = if back.len() == 1 {
-            back.pop().expect("one block")
+        let diagram = if back.is_empty() {
+            forward
         } else {
-            System::Parallel(back)
+            System::Series(vec![
+                forward,
+                System::feedback(System::gain(1.0), one(back)),
+            ])
         };
-        Ok(System::Series(vec![
-            forward,
-            System::feedback(System::gain(1.0), back),
-        ]))
+        Ok(System::Model {
+            model: q.clone(),
+            diagram: Box::new(diagram),
+        })
     }
 
     /// The unit step response over `[0, t_end]` at the step `dt` (computed at `dt/2` too,
@@ -310,6 +351,16 @@ impl System {
         } else {
             0.0
         };
+        let scale = fine.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if fine.iter().any(|v| !v.is_finite()) || error_estimate > 1e-2 * scale.max(1e-300) {
+            return Err(DesignError::Undecided {
+                reason: format!(
+                    "the simulation lost its accuracy (step-halving difference {error_estimate:.3e} \
+                     against a response of size {scale:.3e}): a block with a growing response \
+                     inside a loop, or too coarse a step; use a smaller dt or a shorter horizon"
+                ),
+            });
+        }
         Ok(SystemStep {
             t: (0..=2 * n).map(|k| k as f64 * h).collect(),
             y: fine,
@@ -470,6 +521,8 @@ fn merge(s: &System) -> System {
             }
         }
         System::Parallel(v) => System::Parallel(v.iter().map(merge).collect()),
+        // Only the simulation looks inside: the diagram is what is stepped.
+        System::Model { diagram, .. } => merge(diagram),
         System::Feedback {
             forward,
             back,
@@ -568,6 +621,7 @@ fn block_weights(g: &Tf, h: f64, n: usize) -> Result<(Vec<f64>, Vec<f64>), Desig
 
 fn compile(s: &System, h: f64, n: usize, cache: Option<&BlockCache>) -> Result<Op, DesignError> {
     Ok(match s {
+        System::Model { diagram, .. } => compile(diagram, h, n, cache)?,
         System::Block(g) => {
             let constant = g.delay == 0.0
                 && g.num.terms().iter().all(|t| t.power == 0.0)

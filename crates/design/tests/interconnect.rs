@@ -387,3 +387,33 @@ fn margins_of_quasi_rational_loops() {
     assert_eq!(poles(0.0, 0.98 * gm), 0);
     assert!(poles(0.0, 1.02 * gm) > 0);
 }
+
+#[test]
+fn a_model_whose_delay_free_part_is_unstable() {
+    // feedback(2 e^{-0.1 s}/(s - 1), 1): the characteristic s - 1 + 2 e^{-0.1 s} is stable
+    // (k = 2 > a = 1 and tau = 0.1 < arccos(1/2)/sqrt(3) = 0.6046 s), although its
+    // delay-free part s - 1 is not. The model decides stability (not the diagram's
+    // decomposition), the diagram uses P = s + 1 (the loop without its delay), and the step
+    // agrees with the unity loop of closed_loop_step within the two estimates, over a
+    // horizon where an unstable P would have lost every digit (e^40).
+    let q = parse_quasi("feedback(2/(s-1)*exp(-0.1*s), 1)").unwrap();
+    let s = System::from_quasi(&q).unwrap();
+    assert_eq!(s.rhp_poles().unwrap(), 0);
+    let r = s.step(40.0, 0.02).unwrap();
+    let want = closed_loop_step(
+        &parse("2/(s-1)*exp(-0.1*s)").unwrap(),
+        &parse("1").unwrap(),
+        40.0,
+        0.02,
+    )
+    .unwrap();
+    let d =
+        r.y.iter()
+            .zip(&want.y)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(d <= r.error_estimate + want.error_estimate + 1e-12, "{d}");
+    assert!((r.final_value - 2.0).abs() < 1e-12);
+    // Past the delay boundary (tau = 0.7 s > 0.6046 s) the model is unstable: 2 poles.
+    let q = parse_quasi("feedback(2/(s-1)*exp(-0.7*s), 1)").unwrap();
+    assert_eq!(System::from_quasi(&q).unwrap().rhp_poles().unwrap(), 2);
+}
