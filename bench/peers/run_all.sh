@@ -22,3 +22,5 @@ echo "== canalid loops (divan) =="
 cargo bench -p canalid-design --bench loops 2>/dev/null | sed -n '/^loops/,$p'
 echo "== python-control 0.10.2, Pade-5 delay, paper 001 integer design =="
 "$py" "$here/loop_control.py" --repeat 20 --sweep 500
+echo "== python-control 0.10.2, Pade-5 delays, paper 001 pump loop (Table 1) =="
+"$py" "$here/pump_loop_control.py" --repeat 10

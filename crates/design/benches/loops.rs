@@ -69,3 +69,14 @@ fn tito_fit_one_simulation_600_samples() -> f64 {
     let y = pump_loop_response(&m, &paper_pid(), &du, 0.2, Some(cache)).unwrap();
     y[600]
 }
+
+/// As `pump_loop_diagram_step_table2_60s` on Table 1's integer model: the case of the
+/// python-control peer `bench/peers/pump_loop_control.py` (which needs Padé delays).
+#[divan::bench]
+fn pump_loop_diagram_step_table1_60s() -> f64 {
+    use canalid_design::tito::{paper_pid, pump_loop_system};
+    let m = canalid_lti::continuous::builtin("paper001-table1").unwrap();
+    let s = pump_loop_system(&m, &paper_pid());
+    let r = s.step(divan::black_box(60.0), 0.06).unwrap();
+    r.y[r.y.len() - 1]
+}
