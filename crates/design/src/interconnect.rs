@@ -559,8 +559,8 @@ enum Op {
         a: f64,
         g: f64,
     },
-    Series(Vec<Op>, f64, f64),
-    Parallel(Vec<Op>, f64, f64),
+    Series(Vec<Op>),
+    Parallel(Vec<Op>),
     Feedback {
         f: Box<Op>,
         h: Box<Op>,
@@ -649,15 +649,11 @@ fn compile(s: &System, h: f64, n: usize, cache: Option<&BlockCache>) -> Result<O
             v.iter()
                 .map(|b| compile(b, h, n, cache))
                 .collect::<Result<_, _>>()?,
-            0.0,
-            1.0,
         ),
         System::Parallel(v) => Op::Parallel(
             v.iter()
                 .map(|b| compile(b, h, n, cache))
                 .collect::<Result<_, _>>()?,
-            0.0,
-            0.0,
         ),
         System::Feedback {
             forward,
@@ -694,27 +690,23 @@ impl Op {
                 }
                 (*a, *g)
             }
-            Op::Series(v, a, g) => {
-                let (mut aa, mut gg) = (0.0, 1.0);
+            Op::Series(v) => {
+                let (mut a, mut g) = (0.0, 1.0);
                 for b in v.iter_mut() {
                     let (ab, gb) = b.prepare(k)?;
-                    aa = ab + gb * aa;
-                    gg *= gb;
+                    a = ab + gb * a;
+                    g *= gb;
                 }
-                *a = aa;
-                *g = gg;
-                (aa, gg)
+                (a, g)
             }
-            Op::Parallel(v, a, g) => {
-                let (mut aa, mut gg) = (0.0, 0.0);
+            Op::Parallel(v) => {
+                let (mut a, mut g) = (0.0, 0.0);
                 for b in v.iter_mut() {
                     let (ab, gb) = b.prepare(k)?;
-                    aa += ab;
-                    gg += gb;
+                    a += ab;
+                    g += gb;
                 }
-                *a = aa;
-                *g = gg;
-                (aa, gg)
+                (a, g)
             }
             Op::Feedback {
                 f,
@@ -753,14 +745,14 @@ impl Op {
                 x.push(xk);
                 *a + *g * xk
             }
-            Op::Series(v, _, _) => {
+            Op::Series(v) => {
                 let mut s = xk;
                 for b in v.iter_mut() {
                     s = b.commit(s);
                 }
                 s
             }
-            Op::Parallel(v, _, _) => v.iter_mut().map(|b| b.commit(xk)).sum(),
+            Op::Parallel(v) => v.iter_mut().map(|b| b.commit(xk)).sum(),
             Op::Feedback {
                 f,
                 h,
