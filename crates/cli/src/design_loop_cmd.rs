@@ -650,7 +650,24 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
             "--plant EXPR is required (or --robust with a model set)",
         ));
     };
-    let g = model("--plant", plant)?;
+    // One N/D e^{-tau s}, or a plant with several delayed paths (tuned through its diagram).
+    let (tf_plant, quasi_plant) = if parse(plant).is_ok() {
+        (Some(model("--plant", plant)?), None)
+    } else {
+        let q = canalid_lti::continuous::parse_quasi(plant)
+            .map_err(|e| bad_input(format!("--plant: {e}")))?;
+        if q.high_frequency_excess().is_some_and(|x| x > 1e-12) {
+            return Err(bad_input(format!(
+                "--plant {plant}: improper (grows faster than a constant at high frequency)"
+            )));
+        }
+        (None, Some(q))
+    };
+    let g: &dyn canalid_design::closed_loop::LoopPlant = match (&tf_plant, &quasi_plant) {
+        (Some(t), _) => t,
+        (None, Some(q)) => q,
+        (None, None) => unreachable!("one of the two is set"),
+    };
     let band = band_arg(a.band)?;
     let wcs = wc_grid(&a)?;
     let ropts = if a.refine {
@@ -658,10 +675,10 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     } else {
         None
     };
-    let t = tune_pi(&g, a.phase_margin, band, &wcs).map_err(|e| design_error("--wc", e))?;
+    let t = tune_pi(g, a.phase_margin, band, &wcs).map_err(|e| design_error("--wc", e))?;
     let refined = match &ropts {
         Some(o) => Some(
-            refine_tune_pi(&g, a.phase_margin, band, &t, o)
+            refine_tune_pi(g, a.phase_margin, band, &t, o)
                 .map_err(|e| design_error("--refine", e))?,
         ),
         None => None,
@@ -672,8 +689,14 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
         Some(r) => (r.best, &r.metrics, r.error_estimate),
         None => (t.best, &t.metrics, t.error_estimate),
     };
-    let l = best.tf().mul(&g);
-    let mg = margins(&l).ok();
+    let mg = match (&tf_plant, &quasi_plant) {
+        (Some(t), _) => margins(&best.tf().mul(t)).ok(),
+        (None, Some(q)) => canalid_design::margins::quasi_margins(
+            &canalid_lti::continuous::QuasiTf::from_tf(&best.tf()).mul(q),
+        )
+        .ok(),
+        (None, None) => None,
+    };
     let mut out = json!({
         "kp": best.kp,
         "ki": best.ki,

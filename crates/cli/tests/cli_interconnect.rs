@@ -249,3 +249,50 @@ fn step_takes_a_plant_with_several_delayed_paths() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("several delayed paths"));
 }
+
+#[test]
+fn tune_pi_on_a_plant_with_several_delayed_paths() {
+    // The phase-margin condition on the exact response of the two-path plant, the sweep on
+    // its diagram; `canalid step` with the chosen PI reproduces the settling time, and the
+    // loop's margins give back the asked phase margin.
+    let g = "2/(1+3*s)*exp(-1*s) - 0.5/(1+s)*exp(-4*s)";
+    let t = json(&[
+        "tune",
+        "pi",
+        "--plant",
+        g,
+        "--phase-margin",
+        "60",
+        "--band",
+        "0.05",
+        "--wc",
+        "0..0.5",
+        "--wc-step",
+        "0.02",
+        "--json",
+        "-",
+    ]);
+    assert!((t["margins"]["phase_margin_deg"].as_f64().unwrap() - 60.0).abs() < 1e-6);
+    let c = t["controller"].as_str().unwrap();
+    let s = json(&[
+        "step",
+        "--plant",
+        g,
+        "--controller",
+        c,
+        "--t-end",
+        "120",
+        "--band",
+        "0.05",
+        "--json",
+        "-",
+    ]);
+    let (a, b) = (
+        t["settling_time_s"].as_f64().unwrap(),
+        s["settling_time_s"].as_f64().unwrap(),
+    );
+    // Different horizons and steps (the sweep's accurate run against step's defaults): both
+    // within their error estimates of the converged value, so within 1 %.
+    assert!((a - b).abs() < 0.01 * a, "{a} vs {b}");
+    assert!(t["sweep"].as_array().unwrap().len() >= 20);
+}

@@ -249,3 +249,147 @@ pub fn closed_loop_metrics(
     let m = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, Some(&r.u))?;
     Ok((r, m))
 }
+
+/// A plant the loop tools (PI tuning, step metrics) take: one transfer function [`Tf`], or a
+/// quasi-rational model with several delayed paths ([`canalid_lti::continuous::QuasiTf`],
+/// simulated as a block diagram, [`crate::interconnect`]). The loop is always
+/// `u = C (r - y)`, `y = G u`, with `C` a [`Tf`].
+pub trait LoopPlant {
+    /// `G(jw)`, delays included.
+    fn eval_jw(&self, w: f64) -> num_complex::Complex64;
+    /// The largest delay (s): it sets the simulation horizons of the tuning sweep.
+    fn max_delay(&self) -> f64;
+    /// `Ok(())` when the loop with `controller` is stable, [`DesignError::Unstable`] otherwise.
+    fn loop_stable(&self, controller: &Tf) -> Result<(), DesignError>;
+    /// The unit step of the loop with the step-halving check ([`closed_loop_step`]).
+    fn loop_step(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+    ) -> Result<ClosedLoopStep, DesignError>;
+    /// One run at the step `dt`, without the stability check or the halving
+    /// (`error_estimate` NaN); `u` only when `with_u`. The caller checked stability.
+    fn loop_step_once(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+        with_u: bool,
+    ) -> Result<ClosedLoopStep, DesignError>;
+}
+
+impl LoopPlant for Tf {
+    fn eval_jw(&self, w: f64) -> num_complex::Complex64 {
+        Tf::eval_jw(self, w)
+    }
+    fn max_delay(&self) -> f64 {
+        self.delay
+    }
+    fn loop_stable(&self, controller: &Tf) -> Result<(), DesignError> {
+        check_stable(&controller.mul(self))
+    }
+    fn loop_step(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+    ) -> Result<ClosedLoopStep, DesignError> {
+        closed_loop_step(self, controller, t_end, dt)
+    }
+    fn loop_step_once(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+        with_u: bool,
+    ) -> Result<ClosedLoopStep, DesignError> {
+        run_once(self, controller, t_end, dt, with_u)
+    }
+}
+
+/// The loop of a quasi-rational plant as diagrams: `y` from `C G/(1 + C G)` (`C G` one
+/// diagram, the error the only held signal), `u` from `C/(1 + C G)`.
+fn quasi_loops(
+    g: &canalid_lti::continuous::QuasiTf,
+    controller: &Tf,
+) -> Result<(crate::interconnect::System, crate::interconnect::System), DesignError> {
+    use crate::interconnect::System;
+    let l = canalid_lti::continuous::QuasiTf::from_tf(controller).mul(g);
+    let y = System::feedback(System::from_quasi(&l)?, System::gain(1.0));
+    let u = System::feedback(System::block(controller.clone()), System::from_quasi(g)?);
+    Ok((y, u))
+}
+
+impl LoopPlant for canalid_lti::continuous::QuasiTf {
+    fn eval_jw(&self, w: f64) -> num_complex::Complex64 {
+        canalid_lti::continuous::QuasiTf::eval_jw(self, w)
+    }
+    fn max_delay(&self) -> f64 {
+        self.num
+            .terms()
+            .iter()
+            .chain(self.den.terms())
+            .map(|t| t.delay.abs())
+            .fold(0.0, f64::max)
+    }
+    fn loop_stable(&self, controller: &Tf) -> Result<(), DesignError> {
+        quasi_loops(self, controller)?.0.check_stable()
+    }
+    fn loop_step(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+    ) -> Result<ClosedLoopStep, DesignError> {
+        let (ys, us) = quasi_loops(self, controller)?;
+        let y = ys.step(t_end, dt)?;
+        let u = us.step(t_end, dt)?;
+        Ok(ClosedLoopStep {
+            t: y.t,
+            y: y.y,
+            u: u.y,
+            dt: y.dt,
+            error_estimate: y.error_estimate,
+            final_value: y.final_value,
+        })
+    }
+    fn loop_step_once(
+        &self,
+        controller: &Tf,
+        t_end: f64,
+        dt: f64,
+        with_u: bool,
+    ) -> Result<ClosedLoopStep, DesignError> {
+        let n = steps(t_end, dt)?;
+        let (ys, us) = quasi_loops(self, controller)?;
+        let y = ys.step_once(dt, n, None)?;
+        let u = if with_u {
+            us.step_once(dt, n, None)?
+        } else {
+            vec![0.0; n + 1]
+        };
+        Ok(ClosedLoopStep {
+            t: (0..=n).map(|k| k as f64 * dt).collect(),
+            y,
+            u,
+            dt,
+            error_estimate: f64::NAN,
+            final_value: ys.static_gain()?,
+        })
+    }
+}
+
+/// The closed-loop step of any [`LoopPlant`] and its metrics for the settling `band`
+/// ([`closed_loop_metrics`] for a [`Tf`]).
+pub fn loop_metrics<P: LoopPlant + ?Sized>(
+    plant: &P,
+    controller: &Tf,
+    t_end: f64,
+    dt: f64,
+    band: f64,
+) -> Result<(ClosedLoopStep, StepMetrics), DesignError> {
+    let r = plant.loop_step(controller, t_end, dt)?;
+    let m = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, Some(&r.u))?;
+    Ok((r, m))
+}

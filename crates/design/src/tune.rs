@@ -32,9 +32,8 @@
 //! next to such a jump, so the jump is bracketed by bisection on the band-edge crossings and
 //! only the smooth pieces are searched by golden section (method in its docs).
 
-use crate::closed_loop::{closed_loop_metrics, run_once};
+use crate::closed_loop::{loop_metrics, LoopPlant};
 use crate::metrics::{step_metrics, StepMetrics};
-use crate::stability::check_stable;
 use crate::DesignError;
 use canalid_lti::continuous::Tf;
 use num_complex::Complex64;
@@ -66,7 +65,11 @@ pub fn pi_tf(kp: f64, ki: f64) -> Tf {
 
 /// The PI that gives the phase margin `phase_margin_deg` at the gain crossover `wc`
 /// (closed form, see the module docs).
-pub fn pi_at_crossover(g: &Tf, wc: f64, phase_margin_deg: f64) -> Result<Pi, DesignError> {
+pub fn pi_at_crossover<P: LoopPlant + ?Sized>(
+    g: &P,
+    wc: f64,
+    phase_margin_deg: f64,
+) -> Result<Pi, DesignError> {
     if !(wc.is_finite() && wc > 0.0) {
         return Err(DesignError::InvalidArgument {
             name: "wc",
@@ -155,20 +158,24 @@ pub struct Tuning {
     pub horizon_s: f64,
 }
 
-pub(crate) fn horizon(g: &Tf, wc: f64) -> f64 {
-    3.0 * (g.delay + 2.0 * std::f64::consts::PI / wc)
+pub(crate) fn horizon<P: LoopPlant + ?Sized>(g: &P, wc: f64) -> f64 {
+    3.0 * (g.max_delay() + 2.0 * std::f64::consts::PI / wc)
 }
 
 /// Simulates the loop of one PI for the settling time, doubling the horizon up to 3 times.
-pub(crate) fn evaluate(g: &Tf, pi: &Pi, band: f64) -> (PointStatus, Option<StepMetrics>) {
+pub(crate) fn evaluate<P: LoopPlant + ?Sized>(
+    g: &P,
+    pi: &Pi,
+    band: f64,
+) -> (PointStatus, Option<StepMetrics>) {
     let c = pi.tf();
-    if check_stable(&c.mul(g)).is_err() {
+    if g.loop_stable(&c).is_err() {
         return (PointStatus::Unstable, None);
     }
     let mut t_end = horizon(g, pi.wc);
     for _ in 0..4 {
         let dt = t_end / 1000.0;
-        let r = match run_once(g, &c, t_end, dt, false) {
+        let r = match g.loop_step_once(&c, t_end, dt, false) {
             Ok(r) => r,
             Err(_) => return (PointStatus::Unstable, None),
         };
@@ -184,8 +191,8 @@ pub(crate) fn evaluate(g: &Tf, pi: &Pi, band: f64) -> (PointStatus, Option<StepM
 
 /// The sweep of `wcs` (rad/s) with the phase margin `phase_margin_deg` and the settling
 /// `band`, and its optimum (least settling time).
-pub fn tune_pi(
-    g: &Tf,
+pub fn tune_pi<P: LoopPlant + ?Sized>(
+    g: &P,
     phase_margin_deg: f64,
     band: f64,
     wcs: &[f64],
@@ -263,7 +270,7 @@ pub fn tune_pi(
             wc: p.wc,
         };
         let t_end = horizon(g, pi.wc).max(3.0 * p.settling_time_s.unwrap_or(0.0));
-        let (r, m) = closed_loop_metrics(g, &pi.tf(), t_end, t_end / 2000.0, band)?;
+        let (r, m) = loop_metrics(g, &pi.tf(), t_end, t_end / 2000.0, band)?;
         let Some(ts) = m.settling_time_s else {
             continue;
         };
@@ -576,8 +583,8 @@ pub struct Refinement {
 /// jump of the *simulated* response; the true jump is uncertain by the simulation error
 /// (the error estimate over the slope of the extreme against `w_c`), and any model error
 /// moves it: a point at the located jump is as fragile as the grid's optimum, only closer.
-pub fn refine_tune_pi(
-    g: &Tf,
+pub fn refine_tune_pi<P: LoopPlant + ?Sized>(
+    g: &P,
     phase_margin_deg: f64,
     band: f64,
     t: &Tuning,
@@ -622,16 +629,14 @@ pub fn refine_tune_pi(
             };
             let res = match &pi {
                 None => None,
-                Some(pi) => {
-                    match closed_loop_metrics(g, &pi.tf(), horizon, horizon / 2000.0, band) {
-                        Ok((r, m)) => m.settling_time_s.is_some().then(|| {
-                            let n = band_crossings(&r.y, r.final_value, band);
-                            (m, r.error_estimate, n)
-                        }),
-                        Err(DesignError::Unstable { .. } | DesignError::Undecided { .. }) => None,
-                        Err(e) => return Err(e),
-                    }
-                }
+                Some(pi) => match loop_metrics(g, &pi.tf(), horizon, horizon / 2000.0, band) {
+                    Ok((r, m)) => m.settling_time_s.is_some().then(|| {
+                        let n = band_crossings(&r.y, r.final_value, band);
+                        (m, r.error_estimate, n)
+                    }),
+                    Err(DesignError::Unstable { .. } | DesignError::Undecided { .. }) => None,
+                    Err(e) => return Err(e),
+                },
             };
             let p = match &res {
                 Some((m, _, n)) => Probe {

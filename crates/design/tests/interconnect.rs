@@ -417,3 +417,46 @@ fn a_model_whose_delay_free_part_is_unstable() {
     let q = parse_quasi("feedback(2/(s-1)*exp(-0.7*s), 1)").unwrap();
     assert_eq!(System::from_quasi(&q).unwrap().rhp_poles().unwrap(), 2);
 }
+
+#[test]
+fn pi_tuning_of_a_plant_with_two_delayed_paths() {
+    use canalid_design::closed_loop::loop_metrics;
+    use canalid_design::margins::quasi_margins;
+    use canalid_design::tune::tune_pi;
+    // A Tf read as a quasi-rational plant tunes exactly as the Tf (the same diagram: one
+    // block, one held error), and a plant with two delayed paths gets a PI whose loop has
+    // the asked phase margin at the chosen crossover (quasi margins, an independent search)
+    // and whose settling time `loop_metrics` reproduces.
+    let g = parse("2.056/(1+5.041*s)*exp(-1.05*s)").unwrap();
+    let wcs: Vec<f64> = (1..=20).map(|k| k as f64 * 0.05).collect();
+    let a = tune_pi(&g, 60.0, 0.05, &wcs).unwrap();
+    let b = tune_pi(&QuasiTf::from_tf(&g), 60.0, 0.05, &wcs).unwrap();
+    assert_eq!(a.best.wc, b.best.wc);
+    let (sa, sb) = (
+        a.metrics.settling_time_s.unwrap(),
+        b.metrics.settling_time_s.unwrap(),
+    );
+    assert!((sa - sb).abs() < 1e-9, "{sa} vs {sb}");
+    let q = parse_quasi("2/(1+3*s)*exp(-1*s) - 0.5/(1+s)*exp(-4*s)").unwrap();
+    let wcs: Vec<f64> = (1..=30).map(|k| k as f64 * 0.01).collect();
+    let t = tune_pi(&q, 60.0, 0.05, &wcs).unwrap();
+    let c = t.best.tf();
+    let m = quasi_margins(&QuasiTf::from_tf(&c).mul(&q)).unwrap();
+    let pm_at_wc = m
+        .gain_crossovers
+        .iter()
+        .find(|x| (x.0 - t.best.wc).abs() < 1e-6 * t.best.wc)
+        .map(|x| x.1);
+    assert!(
+        pm_at_wc.is_some_and(|pm| (pm - 60.0).abs() < 1e-6),
+        "{:?} at {}",
+        m.gain_crossovers,
+        t.best.wc
+    );
+    let (_, mm) = loop_metrics(&q, &c, t.horizon_s, t.horizon_s / 2000.0, 0.05).unwrap();
+    let ts = mm.settling_time_s.unwrap();
+    assert!(
+        (ts - t.metrics.settling_time_s.unwrap()).abs() < 1e-9,
+        "{ts}"
+    );
+}
