@@ -173,6 +173,35 @@ pub(crate) fn refine_options(
 }
 
 /// A proper model from `text`, errors naming `flag`.
+/// `--t-end` checked and the time step `--dt` (default `t_end/1000`) checked against it.
+pub(crate) fn horizon_step(t_end: f64, dt: Option<f64>) -> Result<f64> {
+    if !(t_end.is_finite() && t_end > 0.0) {
+        return Err(bad_input(format!(
+            "--t-end {t_end}: must be a positive number of seconds"
+        )));
+    }
+    let dt = dt.unwrap_or(t_end / 1000.0);
+    if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+        return Err(bad_input(format!(
+            "--dt {dt}: must be positive and at most --t-end"
+        )));
+    }
+    Ok(dt)
+}
+
+/// A plant with several delayed paths from `text` (the wider grammar of `parse_quasi`),
+/// proper; errors name `flag`.
+fn interconnection_plant(flag: &str, text: &str) -> Result<canalid_lti::continuous::QuasiTf> {
+    let q = canalid_lti::continuous::parse_quasi(text)
+        .map_err(|e| bad_input(format!("{flag}: {e}")))?;
+    if q.high_frequency_excess().is_some_and(|x| x > 1e-12) {
+        return Err(bad_input(format!(
+            "{flag} {text}: improper (grows faster than a constant at high frequency)"
+        )));
+    }
+    Ok(q)
+}
+
 pub(crate) fn model(flag: &str, text: &str) -> Result<Tf> {
     let g = parse(text).map_err(|e| bad_input(format!("{flag}: {e}")))?;
     if let Some(x) = g.high_frequency_excess().filter(|x| *x > 1e-12) {
@@ -248,26 +277,13 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     if parse(&a.plant).is_err() {
         // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the wider
         // grammar reads it (its error is then the one to show).
-        let q = canalid_lti::continuous::parse_quasi(&a.plant)
-            .map_err(|e| bad_input(format!("--plant: {e}")))?;
-        return run_step_interconnection(&a, &q);
+        return run_step_interconnection(&a, &interconnection_plant("--plant", &a.plant)?);
     }
     let g = model("--plant", &a.plant)?;
     let c = model("--controller", &a.controller)?;
     let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
     let band = band_arg(a.band)?;
-    if !(a.t_end.is_finite() && a.t_end > 0.0) {
-        return Err(bad_input(format!(
-            "--t-end {}: must be a positive number of seconds",
-            a.t_end
-        )));
-    }
-    let dt = a.dt.unwrap_or(a.t_end / 1000.0);
-    if !(dt.is_finite() && dt > 0.0 && dt <= a.t_end) {
-        return Err(bad_input(format!(
-            "--dt {dt}: must be positive and at most --t-end"
-        )));
-    }
+    let dt = horizon_step(a.t_end, a.dt)?;
     let l = c.mul(&g);
     let (r, m) = closed_loop_metrics(&g, &c, a.t_end, dt, band)
         .map_err(|e| design_error("--t-end/--dt", e))?;
@@ -393,9 +409,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
 /// `C/(1 + C G)`, margins of the quasi-rational `L = C G`. `--pade` and `--compare` are for
 /// one-delay plants.
 fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) -> Result<()> {
-    use canalid_design::interconnect::System;
     use canalid_design::margins::quasi_margins;
-    use canalid_design::metrics::step_metrics;
     if a.pade.is_some() || !a.compare.is_empty() {
         return Err(bad_input(
             "--pade and --compare take a plant N/D e^(-tau s) with one delay; this --plant has several delayed paths",
@@ -403,39 +417,10 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
     }
     let c = model("--controller", &a.controller)?;
     let band = band_arg(a.band)?;
-    if !(a.t_end.is_finite() && a.t_end > 0.0) {
-        return Err(bad_input(format!(
-            "--t-end {}: must be a positive number of seconds",
-            a.t_end
-        )));
-    }
-    let dt = a.dt.unwrap_or(a.t_end / 1000.0);
-    if !(dt.is_finite() && dt > 0.0 && dt <= a.t_end) {
-        return Err(bad_input(format!(
-            "--dt {dt}: must be positive and at most --t-end"
-        )));
-    }
-    if g.high_frequency_excess().is_some_and(|x| x > 1e-12) {
-        return Err(bad_input(format!(
-            "--plant {}: improper (grows faster than a constant at high frequency)",
-            a.plant
-        )));
-    }
-    let plant = System::from_quasi(g).map_err(|e| design_error("--plant", e))?;
+    let dt = horizon_step(a.t_end, a.dt)?;
     let l = canalid_lti::continuous::QuasiTf::from_tf(&c).mul(g);
-    // C G as one diagram (the controller multiplied into every delayed path, exact), so that
-    // the only held signal is the error r - y.
-    let forward = System::from_quasi(&l).map_err(|e| design_error("--plant", e))?;
-    let loop_y = System::feedback(forward, System::gain(1.0));
-    let loop_u = System::feedback(System::block(c.clone()), plant);
-    let r = loop_y
-        .step(a.t_end, dt)
+    let (r, m) = canalid_design::closed_loop::loop_metrics(g, &c, a.t_end, dt, band)
         .map_err(|e| design_error("--t-end/--dt", e))?;
-    let ru = loop_u
-        .step(a.t_end, dt)
-        .map_err(|e| design_error("--t-end/--dt", e))?;
-    let m = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, Some(&ru.y))
-        .map_err(|e| design_error("--band", e))?;
     let Some(ts) = m.settling_time_s else {
         return Err(anyhow::anyhow!(
             "the response is still outside the {} % band at --t-end {} s; give a longer --t-end",
@@ -448,10 +433,7 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
     let obj = out.as_object_mut().expect("metrics are an object");
     obj.insert("stable".into(), json!(true));
     obj.insert("dt".into(), json!(r.dt));
-    obj.insert(
-        "error_estimate".into(),
-        json!(r.error_estimate.max(ru.error_estimate)),
-    );
+    obj.insert("error_estimate".into(), json!(r.error_estimate));
     obj.insert("loop".into(), json!(l.to_expression()));
     obj.insert("plant_kind".into(), json!("interconnection"));
     obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
@@ -459,7 +441,7 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
     if a.with_response {
         obj.insert("t".into(), json!(r.t));
         obj.insert("y".into(), json!(r.y));
-        obj.insert("u".into(), json!(ru.y));
+        obj.insert("u".into(), json!(r.u));
     }
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
@@ -498,8 +480,8 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
                 },
                 Series {
                     label: "u".into(),
-                    x: ru.t.clone(),
-                    y: ru.y.clone(),
+                    x: r.t.clone(),
+                    y: r.u.clone(),
                 },
             ],
             vlines: vec![(ts, "settling".into())],
@@ -654,14 +636,7 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     let (tf_plant, quasi_plant) = if parse(plant).is_ok() {
         (Some(model("--plant", plant)?), None)
     } else {
-        let q = canalid_lti::continuous::parse_quasi(plant)
-            .map_err(|e| bad_input(format!("--plant: {e}")))?;
-        if q.high_frequency_excess().is_some_and(|x| x > 1e-12) {
-            return Err(bad_input(format!(
-                "--plant {plant}: improper (grows faster than a constant at high frequency)"
-            )));
-        }
-        (None, Some(q))
+        (None, Some(interconnection_plant("--plant", plant)?))
     };
     let g: &dyn canalid_design::closed_loop::LoopPlant = match (&tf_plant, &quasi_plant) {
         (Some(t), _) => t,

@@ -2,7 +2,9 @@
 //! (eqs. 7-12, delays exact).
 
 use crate::bad_input;
-use crate::design_loop_cmd::{band_arg, check_outputs, design_error, metrics_json, model};
+use crate::design_loop_cmd::{
+    band_arg, check_outputs, design_error, horizon_step, metrics_json, model,
+};
 use crate::loop_cmd::parse_controllers;
 use crate::output::emit_json;
 use anyhow::{Context, Result};
@@ -224,18 +226,7 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             ));
         }
     }
-    if !(a.t_end.is_finite() && a.t_end > 0.0) {
-        return Err(bad_input(format!(
-            "--t-end {}: must be a positive number of seconds",
-            a.t_end
-        )));
-    }
-    let dt = a.dt.unwrap_or(a.t_end / 1000.0);
-    if !(dt.is_finite() && dt > 0.0 && dt <= a.t_end) {
-        return Err(bad_input(format!(
-            "--dt {dt}: must be positive and at most --t-end"
-        )));
-    }
+    let dt = horizon_step(a.t_end, a.dt)?;
     let out_index = if a.output == "y1" { 0 } else { 1 };
     let (t, y, u1, final_value, step_dt, error_estimate, controller) = if a.close_pump_loop {
         if a.input != "u2" {

@@ -326,12 +326,7 @@ impl LoopPlant for canalid_lti::continuous::QuasiTf {
         canalid_lti::continuous::QuasiTf::eval_jw(self, w)
     }
     fn max_delay(&self) -> f64 {
-        self.num
-            .terms()
-            .iter()
-            .chain(self.den.terms())
-            .map(|t| t.delay.abs())
-            .fold(0.0, f64::max)
+        canalid_lti::continuous::QuasiTf::max_delay(self)
     }
     fn loop_stable(&self, controller: &Tf) -> Result<(), DesignError> {
         quasi_loops(self, controller)?.0.check_stable()
@@ -350,7 +345,8 @@ impl LoopPlant for canalid_lti::continuous::QuasiTf {
             y: y.y,
             u: u.y,
             dt: y.dt,
-            error_estimate: y.error_estimate,
+            // Two diagrams are stepped here: the larger of their estimates.
+            error_estimate: y.error_estimate.max(u.error_estimate),
             final_value: y.final_value,
         })
     }

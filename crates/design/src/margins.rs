@@ -101,31 +101,12 @@ pub fn quasi_margins(l: &QuasiTf) -> Result<Margins, DesignError> {
             reason: "the loop gain is zero".into(),
         });
     }
-    let tau_max = l
-        .num
-        .terms()
-        .iter()
-        .chain(l.den.terms())
-        .map(|t| t.delay.abs())
-        .fold(0.0, f64::max);
-    let low = |p: &canalid_lti::continuous::QuasiPoly| -> (f64, f64) {
-        let q = p.min_power().unwrap_or(0.0);
-        let c: f64 = p
-            .terms()
-            .iter()
-            .filter(|t| (t.power - q).abs() < 1e-12)
-            .map(|t| t.coef)
-            .sum();
-        (c, q)
-    };
-    let ((cn, qn), (cd, qd)) = (low(&l.num), low(&l.den));
-    let low_phase = if cn / cd < 0.0 { -PI } else { 0.0 } + PI / 2.0 * (qn - qd);
     margins_of(&LoopResponse {
         rational: &|w| l.eval_jw(w),
         delay: 0.0,
-        grid_delay: tau_max,
+        grid_delay: l.max_delay(),
         static_gain: l.static_gain(),
-        low_phase,
+        low_phase: l.low_frequency_phase(),
     })
 }
 

@@ -119,29 +119,8 @@ pub fn quasi_freq_response(g: &QuasiTf, w: &[f64]) -> Result<FreqResponse, Model
             reason: "frequencies must be positive, finite and increasing".into(),
         });
     }
-    let tau_max = g
-        .num
-        .terms()
-        .iter()
-        .chain(g.den.terms())
-        .map(|t| t.delay.abs())
-        .fold(0.0, f64::max);
-    let low = |p: &super::quasi::QuasiPoly| -> Option<(f64, f64)> {
-        let q = p.min_power()?;
-        let c: f64 = p
-            .terms()
-            .iter()
-            .filter(|t| (t.power - q).abs() < 1e-12)
-            .map(|t| t.coef)
-            .sum();
-        Some((c, q))
-    };
-    let anchor = match (low(&g.num), low(&g.den)) {
-        (Some((cn, qn)), Some((cd, qd))) => {
-            (if cn / cd < 0.0 { -180.0 } else { 0.0 }) + 90.0 * (qn - qd)
-        }
-        _ => 0.0,
-    };
+    let tau_max = g.max_delay();
+    let anchor = g.low_frequency_phase().to_degrees();
     let mut magnitude = Vec::with_capacity(w.len());
     let mut phase_deg = Vec::with_capacity(w.len());
     let unwrap = |raw: f64, prev: f64| raw + 360.0 * ((prev - raw) / 360.0).round();

@@ -231,6 +231,19 @@ impl QuasiPoly {
         self.terms.iter().map(|t| t.power).reduce(f64::min)
     }
 
+    /// The sum of the coefficients of the lowest power of `s` over every delay, and that
+    /// power: the behaviour `c s^q` of `P(s)` as `s -> 0` (`None` for zero).
+    pub fn lowest_sum(&self) -> Option<(f64, f64)> {
+        let q = self.min_power()?;
+        let c = self
+            .terms
+            .iter()
+            .filter(|t| (t.power - q).abs() < POWER_TOLERANCE)
+            .map(|t| t.coef)
+            .sum();
+        Some((c, q))
+    }
+
     /// The largest exponent of `s` (`None` for zero).
     pub fn max_power(&self) -> Option<f64> {
         self.terms.iter().map(|t| t.power).reduce(f64::max)
@@ -457,23 +470,53 @@ impl QuasiTf {
         Some(self.num.max_power()? - self.den.max_power()?)
     }
 
+    /// The largest delay of any term (s).
+    pub fn max_delay(&self) -> f64 {
+        self.num
+            .terms
+            .iter()
+            .chain(&self.den.terms)
+            .map(|t| t.delay.abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// The phase (radians) of `G(jw)` as `w -> 0`: that of the ratio of the lowest-power
+    /// terms, `arg(c_n/c_d) + pi/2 (q_n - q_d)` (every `e^{-tau s}` is 1 at `s = 0`), with
+    /// `-pi` for a negative ratio.
+    pub fn low_frequency_phase(&self) -> f64 {
+        match (self.num.lowest_sum(), self.den.lowest_sum()) {
+            (Some((cn, qn)), Some((cd, qd))) => {
+                (if cn / cd < 0.0 {
+                    -std::f64::consts::PI
+                } else {
+                    0.0
+                }) + std::f64::consts::FRAC_PI_2 * (qn - qd)
+            }
+            _ => 0.0,
+        }
+    }
+
     /// The static gain `G(0)`: the lowest-power terms of numerator and denominator (every
     /// `e^{-tau s}` is 1 at `s = 0`), `0` when the numerator starts higher, infinite (an
     /// integrator) when the denominator does. `NaN` when the lowest-power terms of a part
     /// cancel at `s = 0` (then the delays enter the limit and it is not computed here).
     pub fn static_gain(&self) -> f64 {
         let low = |p: &QuasiPoly| -> Option<(f64, f64)> {
-            let q = p.min_power()?;
-            let (sum, mag) = p
+            let (sum, q) = p.lowest_sum()?;
+            let mag: f64 = p
                 .terms
                 .iter()
                 .filter(|t| (t.power - q).abs() < POWER_TOLERANCE)
-                .fold((0.0, 0.0), |(s, m), t| (s + t.coef, m + t.coef.abs()));
-            if sum.abs() <= 1e-12 * mag {
-                Some((f64::NAN, q))
-            } else {
-                Some((sum, q))
-            }
+                .map(|t| t.coef.abs())
+                .sum();
+            Some((
+                if sum.abs() <= 1e-12 * mag {
+                    f64::NAN
+                } else {
+                    sum
+                },
+                q,
+            ))
         };
         match (low(&self.num), low(&self.den)) {
             (None, _) => 0.0,
