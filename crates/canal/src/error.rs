@@ -168,6 +168,44 @@ pub(crate) fn positive(name: &str, value: f64) -> Result<f64, CanalError> {
     }
 }
 
+/// Checks that `value` is finite and within `[lo, hi]`: the representable, physical range of
+/// a quantity (`what` says why, e.g. "a pool is at most 1000 km long"). Values outside it make
+/// the root finders and the grids meaningless (5e-324 m3/s, a 1e308 m pool), so they are
+/// refused up front rather than computed on.
+pub(crate) fn in_range(
+    name: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    what: &str,
+) -> Result<f64, CanalError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(value)
+    } else {
+        Err(CanalError::InvalidParameter {
+            name: name.to_string(),
+            value,
+            reason: format!("must be between {lo:e} and {hi:e} ({what})"),
+        })
+    }
+}
+
+/// The range of flows the hydraulics accept, m3/s: from a millilitre per second (a
+/// laboratory flume runs at litres per second) to 10^5 m3/s (above the Amazon's mean flow).
+pub(crate) const FLOW_RANGE_M3S: (f64, f64) = (1e-6, 1e5);
+
+/// Checks a flow's magnitude against [`FLOW_RANGE_M3S`].
+pub(crate) fn flow_in_range(name: &str, flow_m3s: f64) -> Result<f64, CanalError> {
+    in_range(
+        name,
+        flow_m3s.abs(),
+        FLOW_RANGE_M3S.0,
+        FLOW_RANGE_M3S.1,
+        "m3/s: from a laboratory flume to the largest rivers",
+    )?;
+    Ok(flow_m3s)
+}
+
 /// Checks that `value` is finite and >= 0.
 pub(crate) fn non_negative(name: &str, value: f64) -> Result<f64, CanalError> {
     if value.is_finite() && value >= 0.0 {

@@ -62,6 +62,11 @@ pub struct ExperimentRecord {
     pub sensor_node: (usize, f64),
 }
 
+/// The most solver steps (samples times sub-steps) one experiment runs: 10^7 steps is more
+/// than three years at 10 s steps, and keeps a mistyped duration (1e9 s) from running for
+/// days.
+pub const MAX_STEPS: usize = 10_000_000;
+
 /// Runs `spec` on `scenario` from its steady state.
 ///
 /// Errors: the set-up errors of the scenario, [`CanalError::Experiment`] for an empty input
@@ -76,6 +81,14 @@ pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecor
     }
     if spec.substeps == 0 {
         return Err(CanalError::Experiment("substeps must be >= 1".into()));
+    }
+    let steps = spec.input.len().saturating_mul(spec.substeps);
+    if steps > MAX_STEPS {
+        return Err(CanalError::Experiment(format!(
+            "{} samples of {} solver steps each make {steps} steps; at most {MAX_STEPS} are run: shorten the experiment or lengthen the sample time",
+            spec.input.len(),
+            spec.substeps
+        )));
     }
     let n_off = scenario.canal.offtakes().len();
     if let Some(c) = spec.offtake_changes.iter().find(|c| c.offtake >= n_off) {

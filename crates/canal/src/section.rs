@@ -11,7 +11,7 @@
 //!
 //! A rectangle is the trapezoid with `m = 0`.
 
-use crate::error::{non_negative, positive, CanalError};
+use crate::error::{flow_in_range, in_range, non_negative, positive, CanalError};
 
 /// Gravity, m/s^2 (the value of the reference tables).
 pub const G: f64 = 9.81;
@@ -31,9 +31,23 @@ impl Section {
     /// Errors: [`CanalError::InvalidParameter`] unless `bottom_width_m > 0` and
     /// `side_slope >= 0`, both finite.
     pub fn trapezoid(bottom_width_m: f64, side_slope: f64) -> Result<Self, CanalError> {
+        positive("bottom_width_m", bottom_width_m)?;
+        non_negative("side_slope", side_slope)?;
         Ok(Section {
-            bottom_width_m: positive("bottom_width_m", bottom_width_m)?,
-            side_slope: non_negative("side_slope", side_slope)?,
+            bottom_width_m: in_range(
+                "bottom_width_m",
+                bottom_width_m,
+                1e-3,
+                1e4,
+                "from a 1 mm laboratory channel to a 10 km wide section",
+            )?,
+            side_slope: in_range(
+                "side_slope",
+                side_slope,
+                0.0,
+                100.0,
+                "horizontal per vertical; 0 is a rectangle",
+            )?,
         })
     }
 
@@ -135,8 +149,24 @@ impl Reach {
     /// Checks the fields.
     pub fn validate(&self) -> Result<(), CanalError> {
         positive("length_m", self.length_m)?;
+        in_range(
+            "length_m",
+            self.length_m,
+            1e-9,
+            1e7,
+            "from the limit of a vanishing pool to 10 000 km",
+        )?;
         self.section.validate()?;
         positive("manning_n", self.manning_n)?;
+        // Chow (1959), Table 5-6: from about 0.009 (glass, lucite) to 0.15 (flood plains with
+        // dense brush); the range here leaves a wide margin on both sides.
+        in_range(
+            "manning_n",
+            self.manning_n,
+            1e-3,
+            1.0,
+            "s/m^(1/3); Manning's n of real channels lies between 0.009 and 0.15",
+        )?;
         if !(self.bed_slope.is_finite() && self.bed_slope.abs() <= 0.1) {
             return Err(CanalError::InvalidParameter {
                 name: "bed_slope".into(),
@@ -172,6 +202,7 @@ impl Reach {
     /// for a flow that is not > 0.
     pub fn normal_depth_m(&self, flow_m3s: f64) -> Result<f64, CanalError> {
         positive("flow_m3s", flow_m3s)?;
+        flow_in_range("flow_m3s", flow_m3s)?;
         if self.bed_slope <= 0.0 {
             return Err(CanalError::NoNormalDepth {
                 bed_slope: self.bed_slope,
@@ -190,19 +221,36 @@ impl Reach {
                 });
             }
         }
-        Ok(crate::roots::brent(f, 0.0, hi, 1e-13).expect("bracketed"))
+        crate::roots::brent(f, 0.0, hi, 1e-13).ok_or_else(|| no_depth("normal", flow_m3s))
     }
 
     /// Critical depth y_c: the root of `Q^2 T / (g A^3) = 1`.
     pub fn critical_depth_m(&self, flow_m3s: f64) -> Result<f64, CanalError> {
         positive("flow_m3s", flow_m3s.abs())?;
+        flow_in_range("flow_m3s", flow_m3s)?;
         let s = &self.section;
         let f = |h: f64| s.froude(flow_m3s, h) - 1.0;
         let mut hi = 1.0;
         while f(hi) > 0.0 {
             hi *= 2.0;
+            if hi > 1e4 {
+                return Err(no_depth("critical", flow_m3s));
+            }
         }
-        Ok(crate::roots::brent(f, 1e-9, hi, 1e-13).expect("bracketed"))
+        crate::roots::brent(f, 1e-9, hi, 1e-13).ok_or_else(|| no_depth("critical", flow_m3s))
+    }
+}
+
+/// The error of a depth that the root finder could not bracket or reach (the flow is out of
+/// proportion to the section).
+fn no_depth(which: &str, flow_m3s: f64) -> CanalError {
+    CanalError::InvalidParameter {
+        name: "flow_m3s".into(),
+        value: flow_m3s,
+        reason: format!(
+            "no {which} depth between 0 and 10 km could be found for this flow in this section: \
+             the flow is out of proportion to the section"
+        ),
     }
 }
 

@@ -125,6 +125,17 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// [`Grid::new`], refused when the canal would need more than
+    /// [`crate::steady::MAX_CELLS`] cells in all (memory stays bounded whatever `dx_m`).
+    pub fn checked(canal: &Canal, dx_m: f64) -> Result<Grid, CanalError> {
+        let mut total = 0usize;
+        for pool in &canal.pools {
+            total += crate::steady::checked_cells(pool.reach.length_m, dx_m)?;
+        }
+        crate::steady::checked_cells(total as f64 * dx_m, dx_m)?;
+        Ok(Grid::new(canal, dx_m))
+    }
+
     /// The grid of `canal` with cells of at most `dx_m`.
     pub fn new(canal: &Canal, dx_m: f64) -> Grid {
         let mut g = Grid {
@@ -377,7 +388,7 @@ impl Simulation {
         canal.validate()?;
         options.validate()?;
         canal.check_controls(&controls)?;
-        let grid = Grid::new(&canal, options.dx_m);
+        let grid = Grid::checked(&canal, options.dx_m)?;
         if state.flow_m3s.len() != grid.len() || state.depth_m.len() != grid.len() {
             return Err(CanalError::Experiment(format!(
                 "the state has {} nodes, the grid {}",
@@ -905,7 +916,7 @@ pub fn steady_state(
         )));
     }
     positive("inflow_m3s", spec.inflow_m3s)?;
-    let grid = Grid::new(canal, dx_m);
+    let grid = Grid::checked(canal, dx_m)?;
     let n = grid.len();
     let names = canal.structure_names();
     let kinds: Vec<OfftakeKind> = canal.offtakes().iter().map(|(_, o)| o.kind).collect();

@@ -38,6 +38,28 @@ pub fn cells_for(length_m: f64, dx_m: f64) -> usize {
     ((length_m / dx_m) * (1.0 - 1e-12)).ceil().max(1.0) as usize
 }
 
+/// The most cells a pool is cut into: 10^6 cells of a Preissmann or backwater grid is 1 m
+/// steps over 1000 km, far beyond what a canal needs, and keeps the memory of a run bounded.
+pub const MAX_CELLS: usize = 1_000_000;
+
+/// [`cells_for`], refused beyond [`MAX_CELLS`] (a `dx_m` of 5e-324 m would ask for more cells
+/// than memory holds).
+pub fn checked_cells(length_m: f64, dx_m: f64) -> Result<usize, CanalError> {
+    let cells = (length_m / dx_m).ceil();
+    if !(cells.is_finite() && cells <= MAX_CELLS as f64) {
+        return Err(CanalError::InvalidParameter {
+            name: "dx_m".into(),
+            value: dx_m,
+            reason: format!(
+                "cuts a {length_m} m pool into {cells:.3e} cells; at most {MAX_CELLS} are \
+                 allowed: give a step of at least {:.3e} m",
+                length_m / MAX_CELLS as f64
+            ),
+        });
+    }
+    Ok(cells_for(length_m, dx_m))
+}
+
 /// The depth slope `dh/dx = (S_b - S_f)/(1 - F^2)`, or an error when the flow is not
 /// subcritical or the depth not positive.
 pub fn depth_slope(
@@ -93,7 +115,7 @@ pub fn backwater(
     positive("flow_m3s", flow_m3s)?;
     positive("downstream_depth_m", downstream_depth_m)?;
     positive("dx_m", dx_m)?;
-    let n = cells_for(reach.length_m, dx_m);
+    let n = checked_cells(reach.length_m, dx_m)?;
     let cell = reach.length_m / n as f64;
     let sub = (cell / MAX_SUBSTEP_M).ceil().max(1.0) as usize;
     let hstep = cell / sub as f64;

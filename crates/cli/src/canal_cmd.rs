@@ -195,7 +195,7 @@ fn geometry_error(e: CanalError) -> anyhow::Error {
     } = &e
     {
         if let Some(flag) = flag_of(name) {
-            return bad_input(format!("{flag} {value}: {reason}"));
+            return bad_input(format!("{flag} {}: {reason}", crate::output::num(*value)));
         }
     }
     canal_error(e)
@@ -338,7 +338,18 @@ fn input_signal(a: &SimulateArgs) -> Result<Vec<f64>> {
             a.ts
         )));
     }
-    let n = (duration / a.ts).round() as usize;
+    let n = (duration / a.ts).round();
+    let max = canalid_canal::experiment::MAX_STEPS;
+    if n * a.substeps as f64 > max as f64 {
+        return Err(bad_input(format!(
+            "--duration {}: {} samples of --ts {} s with --substeps {} make more than the {max} solver steps a run may take; shorten --duration or lengthen --ts",
+            crate::output::num(duration),
+            crate::output::num(n),
+            crate::output::num(a.ts),
+            a.substeps
+        )));
+    }
+    let n = n as usize;
     if let Some(amp) = a.prbs {
         return PrbsSpec {
             amplitude: amp,
@@ -441,7 +452,8 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
     // The IDZ model of the measured pool at its steady flow, for comparison.
     let (state, _) = canalid_canal::solver::steady_state(&sc.canal, sc.options.dx_m, &sc.steady)
         .map_err(canal_error)?;
-    let grid = canalid_canal::solver::Grid::new(&sc.canal, sc.options.dx_m);
+    let grid =
+        canalid_canal::solver::Grid::checked(&sc.canal, sc.options.dx_m).map_err(canal_error)?;
     let last = grid.pool_last[p];
     let model = idz::idz(&pool.reach, state.flow_m3s[last], state.depth_m[last]).ok();
     let summary = SimulateSummary {

@@ -1262,7 +1262,12 @@ fn controller(
     let mut evaluations = Vec::new();
     let mut panels = Vec::new();
     for (cname, [kp, ki], wc, settling) in &controllers {
-        let c = &canalid_design::tune::pi_tf(*kp, *ki);
+        let c = &canalid_design::tune::Pi {
+            kp: *kp,
+            ki: *ki,
+            wc: *wc,
+        }
+        .tf();
         let mut sets: Vec<(&str, &[(String, Tf)])> = Vec::new();
         if let Some(s) = set {
             sets.push(("model set", s));

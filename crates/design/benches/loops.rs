@@ -23,7 +23,7 @@ fn integer() -> Tf {
 fn step_metrics_eq18_fractional_40s() -> f64 {
     let (_, m) = closed_loop_metrics(
         &fractional(),
-        &pi_tf(1.051, 0.3175),
+        &pi_tf(1.051, 0.3175).unwrap(),
         divan::black_box(40.0),
         0.04,
         0.05,

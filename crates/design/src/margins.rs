@@ -121,6 +121,10 @@ struct LoopResponse<'a> {
     low_phase: f64,
 }
 
+/// The most frequencies of the margin grid (memory about 32 bytes each): enough to follow a
+/// 1000 s delay up to 100 rad/s in 0.05 rad steps.
+pub const MAX_GRID_POINTS: usize = 2_000_000;
+
 fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
     let rational = lr.rational;
     let tau = lr.delay;
@@ -154,6 +158,16 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
             next = next.min(w + 0.05 / lr.grid_delay);
         }
         w = next;
+        if ws.len() >= MAX_GRID_POINTS {
+            // The delay's phase is followed in steps of 0.05 rad up to where |L| < 1e-3:
+            // a long delay on a loop that rolls off slowly would need an unbounded grid.
+            return Err(DesignError::Undecided {
+                reason: format!(
+                    "|L(jw)| stays above 1e-3 up to {w_hi:.3e} rad/s with a delay of {:.4e} s: following the delay's phase there needs more than {MAX_GRID_POINTS} frequencies; the loop must roll off faster (a strictly proper controller) or have a shorter delay",
+                    lr.grid_delay
+                ),
+            });
+        }
         ws.push(w);
         let prev = *ph_rat.last().expect("grid is not empty");
         ph_rat.push(near(rational(w), prev));

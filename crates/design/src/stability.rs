@@ -51,12 +51,19 @@ pub(crate) fn arg_increase(
         .map(|k| w_lo * (w_hi / w_lo).powf(k as f64 / n as f64))
         .collect();
     let mut total = 0.0;
+    let mut budget = MAX_BISECTIONS;
     for p in grid.windows(2) {
-        total += segment(f, small, p[0], p[1], f(p[0]), f(p[1]), 0)?;
+        total += segment(f, small, p[0], p[1], f(p[0]), f(p[1]), 0, &mut budget)?;
     }
     Some(total)
 }
 
+/// The most bisections one phase count makes: the phase of a long delay on a loop that stays
+/// large at high frequency winds without bound, and the count is then undecided rather than
+/// computed for hours.
+const MAX_BISECTIONS: usize = 2_000_000;
+
+#[allow(clippy::too_many_arguments)]
 fn segment(
     f: &dyn Fn(f64) -> Complex64,
     small: &dyn Fn(f64) -> bool,
@@ -65,17 +72,22 @@ fn segment(
     fa: Complex64,
     fb: Complex64,
     depth: u32,
+    budget: &mut usize,
 ) -> Option<f64> {
     let d = wrap(fb.arg() - fa.arg());
     if d.abs() <= MAX_STEP || (small(a) && small(b)) {
         return Some(d);
     }
-    if depth >= MAX_DEPTH || fa.norm() == 0.0 || fb.norm() == 0.0 {
+    if depth >= MAX_DEPTH || fa.norm() == 0.0 || fb.norm() == 0.0 || *budget == 0 {
         return None;
     }
+    *budget -= 1;
     let m = (a * b).sqrt();
     let fm = f(m);
-    Some(segment(f, small, a, m, fa, fm, depth + 1)? + segment(f, small, m, b, fm, fb, depth + 1)?)
+    Some(
+        segment(f, small, a, m, fa, fm, depth + 1, budget)?
+            + segment(f, small, m, b, fm, fb, depth + 1, budget)?,
+    )
 }
 
 /// The number of zeros of a (fractional) polynomial `D` with `Re s > 0` on the principal
@@ -139,7 +151,7 @@ pub fn closed_loop_rhp_poles(l: &Tf) -> Result<i64, DesignError> {
     let f = |w: f64| Complex64::new(1.0, 0.0) + l.eval_jw(w);
     let small = |w: f64| l.eval_jw(w).norm() < 0.5;
     let delta = arg_increase(&f, &small, W_LO, W_HI).ok_or_else(|| DesignError::Undecided {
-        reason: "1 + L(jw) passes through zero: a closed-loop pole on the imaginary axis".into(),
+        reason: "1 + L(jw) passes through zero (a closed-loop pole on the imaginary axis), or its phase winds too fast to follow (a long delay on a loop that does not roll off)".into(),
     })?;
     let z = p as f64 - delta / PI + m / 2.0;
     let r = z.round();

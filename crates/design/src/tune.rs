@@ -52,15 +52,30 @@ pub struct Pi {
 
 impl Pi {
     /// The controller as a transfer function `(K_p s + K_i)/s`.
+    ///
+    /// # Panics
+    /// When `kp` or `ki` is not finite: every `Pi` this crate returns has finite gains
+    /// ([`pi_at_crossover`] refuses the others), so only a `Pi` built by hand with NaN or an
+    /// infinity can panic here; use [`pi_tf`] to get an error instead.
     pub fn tf(&self) -> Tf {
-        pi_tf(self.kp, self.ki)
+        pi_tf(self.kp, self.ki).expect("a PI with finite gains is a valid model")
     }
 }
 
 /// `(K_p s + K_i)/s`.
-pub fn pi_tf(kp: f64, ki: f64) -> Tf {
-    Tf::from_pairs(&[(ki, 0.0), (kp, 1.0)], &[(1.0, 1.0)], 0.0)
-        .expect("a PI with finite gains is a valid model")
+///
+/// Errors: [`DesignError::InvalidArgument`] when a gain is not finite.
+pub fn pi_tf(kp: f64, ki: f64) -> Result<Tf, DesignError> {
+    for (name, value) in [("kp", kp), ("ki", ki)] {
+        if !value.is_finite() {
+            return Err(DesignError::InvalidArgument {
+                name,
+                value,
+                reason: "a PI gain must be a finite number".into(),
+            });
+        }
+    }
+    Ok(Tf::from_pairs(&[(ki, 0.0), (kp, 1.0)], &[(1.0, 1.0)], 0.0)?)
 }
 
 /// The PI that gives the phase margin `phase_margin_deg` at the gain crossover `wc`
@@ -95,6 +110,17 @@ pub fn pi_at_crossover<P: LoopPlant + ?Sized>(
     }
     let c = target / gj;
     let (kp, ki) = (c.re, -wc * c.im);
+    if !(kp.is_finite() && ki.is_finite()) {
+        // A plant gain near the smallest floats (1e-200) makes the PI gains overflow.
+        return Err(DesignError::InvalidArgument {
+            name: "wc",
+            value: wc,
+            reason: format!(
+                "the plant's gain there, {:.3e}, needs a PI gain beyond the largest number (Kp = {kp}, Ki = {ki}); rescale the plant's units",
+                gj.norm()
+            ),
+        });
+    }
     if kp < 0.0 || ki <= 0.0 {
         return Err(DesignError::InfeasiblePi {
             wc,

@@ -103,7 +103,7 @@ fn unstable_loops_are_reported_as_unstable() {
     let e = closed_loop_step(&g, &parse("1.6").unwrap(), 30.0, 0.01).unwrap_err();
     assert!(matches!(e, DesignError::Unstable { rhp_poles: 2 }), "{e:?}");
     let g = parse("2.056/(1+4*s^0.91)*exp(-1.05*s)").unwrap();
-    let e = closed_loop_step(&g, &pi_tf(5.0, 2.0), 30.0, 0.01).unwrap_err();
+    let e = closed_loop_step(&g, &pi_tf(5.0, 2.0).unwrap(), 30.0, 0.01).unwrap_err();
     assert!(matches!(e, DesignError::Unstable { .. }), "{e:?}");
 }
 
@@ -112,7 +112,7 @@ fn paper001_table4_loops_converge() {
     // Table 4: eq. (17) and eq. (18) on the fractional G11 of Table 2.
     let g = parse("2.056/(1+4.0*s^0.91)*exp(-1.05*s)").unwrap();
     for (label, kp, ki) in [("eq17", 1.401, 0.2223), ("eq18", 1.051, 0.3175)] {
-        let c = pi_tf(kp, ki);
+        let c = pi_tf(kp, ki).unwrap();
         let mut rows = Vec::new();
         for dt in [0.04, 0.02, 0.01, 0.005] {
             let (r, m) = closed_loop_metrics(&g, &c, 40.0, dt, 0.05).unwrap();
@@ -174,7 +174,7 @@ fn table4_by_grunwald_letnikov_agrees() {
     use canalid_design::metrics::step_metrics;
     let g = parse("2.056/(1+4.0*s^0.91)*exp(-1.05*s)").unwrap();
     for (kp, ki) in [(1.401, 0.2223), (1.051, 0.3175)] {
-        let (_, m) = closed_loop_metrics(&g, &pi_tf(kp, ki), 40.0, 0.005, 0.05).unwrap();
+        let (_, m) = closed_loop_metrics(&g, &pi_tf(kp, ki).unwrap(), 40.0, 0.005, 0.05).unwrap();
         let (t1, y1) = grunwald_letnikov_loop(kp, ki, 250, 20.0);
         let (t2, y2) = grunwald_letnikov_loop(kp, ki, 500, 20.0);
         let yr: Vec<f64> = (0..t1.len()).map(|i| 2.0 * y2[2 * i] - y1[i]).collect();
@@ -216,8 +216,14 @@ fn table4_with_oustaloup_approximations() {
                 w_high: hi,
                 order: n,
             };
-            let r = closed_loop_step_with(&g, &pi_tf(kp, ki), 40.0, 0.01, Method::Oustaloup(spec))
-                .unwrap();
+            let r = closed_loop_step_with(
+                &g,
+                &pi_tf(kp, ki).unwrap(),
+                40.0,
+                0.01,
+                Method::Oustaloup(spec),
+            )
+            .unwrap();
             let m = step_metrics(&r.t, &r.y, 0.0, 1.0, 0.05, None).unwrap();
             println!(
                 "PI ({kp}, {ki}) Oustaloup [{lo}, {hi}] N = {n}: settling {:.4} s, peak {:.5}",
@@ -228,14 +234,16 @@ fn table4_with_oustaloup_approximations() {
                 for order in [1, 2] {
                     let gp = canalid_design::pade::with_pade(&g, order).unwrap();
                     let (_, m) =
-                        closed_loop_metrics(&gp, &pi_tf(kp, ki), 40.0, 0.01, 0.05).unwrap();
+                        closed_loop_metrics(&gp, &pi_tf(kp, ki).unwrap(), 40.0, 0.01, 0.05)
+                            .unwrap();
                     println!(
                         "PI ({kp}, {ki}) exact s^0.91, Pade-{order} delay: settling {:.4} s, peak {:.5}",
                         m.settling_time_s.unwrap(),
                         m.peak
                     );
                 }
-                let (_, e) = closed_loop_metrics(&g, &pi_tf(kp, ki), 40.0, 0.01, 0.05).unwrap();
+                let (_, e) =
+                    closed_loop_metrics(&g, &pi_tf(kp, ki).unwrap(), 40.0, 0.01, 0.05).unwrap();
                 assert!((m.peak - e.peak).abs() < 1e-3);
             }
         }

@@ -22,7 +22,7 @@ fn g11_set() -> Vec<(String, Tf)> {
 fn eq17_and_eq18_over_the_operating_points() {
     let set = g11_set();
     for (label, kp, ki) in [("eq17", 1.401, 0.2223), ("eq18", 1.051, 0.3175)] {
-        let c = pi_tf(kp, ki);
+        let c = pi_tf(kp, ki).unwrap();
         let r = evaluate(&c, &set, 80.0, 0.05).unwrap();
         for m in &r.members {
             println!(
@@ -69,7 +69,7 @@ fn eq17_and_eq18_over_the_operating_points() {
 fn an_unstable_member_makes_the_set_unstable() {
     let mut set = g11_set();
     set.push(("high gain".into(), Tf::fopdt(20.0, 1.0, 1.05).unwrap()));
-    let r = evaluate(&pi_tf(1.401, 0.2223), &set, 80.0, 0.05).unwrap();
+    let r = evaluate(&pi_tf(1.401, 0.2223).unwrap(), &set, 80.0, 0.05).unwrap();
     assert!(!r.worst.all_stable);
     assert!(r.members.last().unwrap().rhp_poles > 0);
     assert_eq!(r.members.last().unwrap().settling_time_s, None);
@@ -89,7 +89,7 @@ mod sets {
     #[test]
     fn a_one_member_set_gives_the_single_loop_metrics() {
         let g = parse("2.056/(1+4.0*s^0.91)*exp(-1.05*s)").unwrap();
-        let c = pi_tf(1.051, 0.3175);
+        let c = pi_tf(1.051, 0.3175).unwrap();
         let r = evaluate(&c, &[("g".into(), g.clone())], 40.0, 0.05).unwrap();
         let (_, m) = closed_loop_metrics(&g, &c, 40.0, 40.0 / 2000.0, 0.05).unwrap();
         let mg = margins(&c.mul(&g)).unwrap();

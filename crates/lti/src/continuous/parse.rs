@@ -107,8 +107,24 @@ fn lex(expr: &str) -> Result<Lexed, ModelError> {
     Ok(Lexed { toks })
 }
 
+/// The deepest nesting of brackets, signs and powers the parser follows. Each level is a few
+/// stack frames of the recursive descent; 200 levels is far beyond any model written by hand
+/// and keeps the stack of the smallest thread well within bounds.
+pub const MAX_NESTING: usize = 200;
+
+/// The largest exponent of `s` (in magnitude) a model may hold. The exact simulation stops at
+/// order [`super::sim::MAX_COMMENSURATE_DEGREE`] anyway; beyond this bound the coefficient
+/// vectors and matrices built from the exponent would not fit in memory (`s^1e308`).
+pub const MAX_POWER: f64 = 1000.0;
+
+/// The most terms a model's numerator and denominator may hold together: products of sums
+/// grow multiplicatively, and a few thousand terms is already far beyond a canal model.
+pub const MAX_TERMS: usize = 4096;
+
 /// What the parser computes with: [`Tf`] for [`parse`], [`QuasiTf`] for [`parse_quasi`].
 trait Value: Sized + Clone {
+    /// The largest |exponent of s| and the number of terms (numerator and denominator).
+    fn size(&self) -> (f64, usize);
     fn from_tf(g: Tf) -> Self;
     /// The value as one `N/D e^{-tau s}`, when it is one.
     fn as_tf(&self) -> Option<Tf>;
@@ -120,6 +136,11 @@ trait Value: Sized + Clone {
 }
 
 impl Value for Tf {
+    fn size(&self) -> (f64, usize) {
+        let terms = self.num.terms().iter().chain(self.den.terms());
+        let power = terms.clone().map(|t| t.power.abs()).fold(0.0, f64::max);
+        (power, terms.count())
+    }
     fn from_tf(g: Tf) -> Self {
         g
     }
@@ -151,6 +172,11 @@ impl Value for Tf {
 }
 
 impl Value for QuasiTf {
+    fn size(&self) -> (f64, usize) {
+        let terms = self.num.terms().iter().chain(self.den.terms());
+        let power = terms.clone().map(|t| t.power.abs()).fold(0.0, f64::max);
+        (power, terms.count())
+    }
     fn from_tf(g: Tf) -> Self {
         QuasiTf::from_tf(&g)
     }
@@ -184,7 +210,31 @@ struct Parser<'a, V> {
     expr: &'a str,
     toks: Vec<(Tok, usize)>,
     pos: usize,
+    /// Current nesting (see [`MAX_NESTING`]).
+    depth: usize,
     _value: std::marker::PhantomData<V>,
+}
+
+/// Refuses a value beyond [`MAX_POWER`] or [`MAX_TERMS`], pointing at `at`.
+fn bounded<V: Value>(expr: &str, at: usize, v: V) -> Result<V, ModelError> {
+    let (power, terms) = v.size();
+    if power > MAX_POWER {
+        return Err(err(
+            expr,
+            at,
+            format!(
+                "this makes a power of s of {power:e}; powers up to s^{MAX_POWER} are supported"
+            ),
+        ));
+    }
+    if terms > MAX_TERMS {
+        return Err(err(
+            expr,
+            at,
+            format!("this makes a model of {terms} terms; at most {MAX_TERMS} are supported"),
+        ));
+    }
+    Ok(v)
 }
 
 impl<V: Value> Parser<'_, V> {
@@ -228,6 +278,7 @@ impl<V: Value> Parser<'_, V> {
                     let rhs = self.term()?;
                     let rhs = if op == Tok::Op('-') { rhs.neg() } else { rhs };
                     v = v.add(&rhs).map_err(|e| err(self.expr, at, e.reason()))?;
+                    v = bounded(self.expr, at, v)?;
                 }
                 _ => return Ok(v),
             }
@@ -246,18 +297,20 @@ impl<V: Value> Parser<'_, V> {
         loop {
             match self.peek() {
                 Tok::Op('*') => {
-                    self.bump();
+                    let (_, at) = self.bump();
                     let rhs = self.unary()?;
-                    v = v.mul(&rhs);
+                    v = bounded(self.expr, at, v.mul(&rhs))?;
                 }
                 Tok::Op('/') => {
                     let (_, at) = self.bump();
                     let rhs = self.unary()?;
                     v = v.div(&rhs).map_err(|e| err(self.expr, at, e.reason()))?;
+                    v = bounded(self.expr, at, v)?;
                 }
                 _ if self.starts_atom() => {
+                    let at = self.at();
                     let rhs = self.unary()?;
-                    v = v.mul(&rhs);
+                    v = bounded(self.expr, at, v.mul(&rhs))?;
                 }
                 _ => return Ok(v),
             }
@@ -265,6 +318,22 @@ impl<V: Value> Parser<'_, V> {
     }
 
     fn unary(&mut self) -> Result<V, ModelError> {
+        // Every level of brackets, signs and exponents passes here: the one place to bound
+        // the recursion.
+        if self.depth >= MAX_NESTING {
+            return Err(err(
+                self.expr,
+                self.at(),
+                format!("the model is nested more than {MAX_NESTING} levels deep here"),
+            ));
+        }
+        self.depth += 1;
+        let v = self.unary_inner();
+        self.depth -= 1;
+        v
+    }
+
+    fn unary_inner(&mut self) -> Result<V, ModelError> {
         match self.peek() {
             Tok::Op('-') => {
                 self.bump();
@@ -298,7 +367,8 @@ impl<V: Value> Parser<'_, V> {
             })?;
             return raise(&base, q)
                 .map(V::from_tf)
-                .map_err(|m| err(self.expr, if m.1 { base_at } else { at }, m.0));
+                .map_err(|m| err(self.expr, if m.1 { base_at } else { at }, m.0))
+                .and_then(|v| bounded(self.expr, at, v));
         }
         Ok(base)
     }
@@ -354,7 +424,9 @@ impl<V: Value> Parser<'_, V> {
                         }
                     }
                     self.expect(')')?;
-                    g.feedback(&h, positive).map_err(|e| err(self.expr, at, e.reason()))
+                    g.feedback(&h, positive)
+                        .map_err(|e| err(self.expr, at, e.reason()))
+                        .and_then(|v| bounded(self.expr, at, v))
                 }
                 "e" => {
                     if self.peek() != &Tok::Op('^') {
@@ -399,11 +471,14 @@ impl<V: Value> Parser<'_, V> {
         loop {
             match self.peek() {
                 Tok::Op('*') => {
-                    self.bump();
-                    v = v.mul(&self.atom()?);
+                    let (_, at) = self.bump();
+                    let rhs = self.atom()?;
+                    v = bounded(self.expr, at, v.mul(&rhs))?;
                 }
                 Tok::Ident(n) if n == "s" => {
-                    v = v.mul(&self.atom()?);
+                    let at = self.at();
+                    let rhs = self.atom()?;
+                    v = bounded(self.expr, at, v.mul(&rhs))?;
                 }
                 _ => break,
             }
@@ -451,6 +526,13 @@ fn raise(base: &Tf, q: f64) -> Result<Tf, (String, bool)> {
         if c < 0.0 && !whole {
             return Err((format!("a negative number raised to {q} is not real"), true));
         }
+        let power = (n.power - d.power) * q;
+        if power.abs() > MAX_POWER {
+            return Err((
+                format!("this makes a power of s of {power:e}; powers up to s^{MAX_POWER} are supported"),
+                false,
+            ));
+        }
         let coef = if whole { c.powi(q as i32) } else { c.powf(q) };
         return Tf::new(
             FracPoly::monomial(coef, (n.power - d.power) * q),
@@ -468,6 +550,13 @@ fn raise(base: &Tf, q: f64) -> Result<Tf, (String, bool)> {
     let mut acc = Tf::gain(1.0);
     for _ in 0..(q.abs() as usize) {
         acc = acc.mul(base);
+        let (power, terms) = acc.size();
+        if power > MAX_POWER || terms > MAX_TERMS {
+            return Err((
+                format!("this power makes a model beyond s^{MAX_POWER} or {MAX_TERMS} terms"),
+                false,
+            ));
+        }
     }
     if q < 0.0 {
         acc = Tf::gain(1.0).div(&acc).map_err(|e| (e.reason(), true))?;
@@ -544,6 +633,7 @@ fn parse_as<V: Value>(expr: &str) -> Result<V, ModelError> {
         expr,
         toks,
         pos: 0,
+        depth: 0,
         _value: std::marker::PhantomData,
     };
     let g = p.expr()?;
@@ -634,6 +724,34 @@ mod tests {
         // s divided out of numerator and denominator: s/(s^2+s) = 1/(s+1).
         let g = parse("s/(s^2+s)").unwrap();
         assert_eq!(g.den, FracPoly::new(&[(1.0, 0.0), (1.0, 1.0)]));
+    }
+
+    #[test]
+    fn hostile_models_are_refused_with_a_caret() {
+        // Nesting beyond MAX_NESTING (4400 brackets overflowed the stack before).
+        let deep = format!("{}1{}", "(".repeat(4400), ")".repeat(4400));
+        let e = parse(&deep).unwrap_err().to_string();
+        assert!(e.contains("nested more than 200"), "{e}");
+        let fb = format!("{}1{}", "feedback(".repeat(3000), ",1)".repeat(3000));
+        let e = parse_quasi(&fb).unwrap_err().to_string();
+        assert!(e.contains("nested more than 200"), "{e}");
+        let signs = format!("{}1", "-".repeat(100_000));
+        assert!(parse(&signs).is_err());
+        // 199 levels still parse: the bound is not lower than it says.
+        let ok = format!("{}2{}", "(".repeat(190), ")".repeat(190));
+        assert_eq!(parse(&ok).unwrap().static_gain(), 2.0);
+        // Huge powers: refused at the `^`, not a 2^64 index or an 80 GB allocation.
+        for m in ["1/s^1e308", "1/(1+s^1e5)", "s^1001", "((1+s)^64)^64"] {
+            let e = parse(m).unwrap_err();
+            assert!(e.to_string().contains("power"), "{m}: {e}");
+        }
+        assert!(parse("1/(1+s^1000)").is_ok());
+        // Products of sums grow multiplicatively; bounded in terms as well.
+        // (1 + four incommensurate powers)^64 has C(68, 4) = 814 385 distinct terms.
+        match parse("(1+s^0.1+s^0.1414+s^0.1732+s^0.2236)^64") {
+            Ok(g) => panic!("accepted with {} terms", g.num.terms().len()),
+            Err(e) => assert!(e.to_string().contains("terms"), "{e}"),
+        }
     }
 
     #[test]

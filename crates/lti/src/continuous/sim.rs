@@ -184,7 +184,8 @@ pub fn simulate(
         }
     }
     let t: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
-    let d = d as usize;
+    // A delay longer than the horizon: the response is zero over the whole horizon.
+    let d = (d as usize).min(n);
     let m = n.saturating_sub(d);
     let kind = match excitation {
         Excitation::Impulse => Kind::Impulse,
@@ -217,6 +218,16 @@ pub fn simulate(
                     .into(),
             );
         }
+    }
+    if let Some(k) = y.iter().position(|v| !v.is_finite()) {
+        // An unstable model over a long horizon, or a realisation beyond double precision:
+        // a response with an infinity or NaN in it is not a result.
+        return Err(ModelError::Unsupported {
+            reason: format!(
+                "the response overflows double precision at t = {:.6e} s (sample {k}); simulate a shorter horizon, or a model whose coefficients are not this large",
+                t[k]
+            ),
+        });
     }
     Ok(Simulation {
         t,
@@ -317,6 +328,17 @@ impl StateSpace {
             }
             c
         };
+        // The realisation has the order of the denominator; refuse it before allocating an
+        // order x order matrix for a degree no root finder or matrix exponential handles.
+        let degree = |p: &FracPoly| p.leading().map(|t| t.power - low).unwrap_or(0.0);
+        let order = degree(&g.den).max(degree(&g.num));
+        if order > MAX_COMMENSURATE_DEGREE as f64 {
+            return Err(ModelError::Unsupported {
+                reason: format!(
+                    "the model has order {order}; orders above {MAX_COMMENSURATE_DEGREE} are not simulated (their poles are not reliable)"
+                ),
+            });
+        }
         let mut a = coeffs(&g.den);
         let mut b = coeffs(&g.num);
         let n = a.len() - 1;
@@ -928,6 +950,61 @@ mod tests {
             // Printed to 12 significant digits.
             assert!((r2.y[k] - b).abs() < 1e-9 * b, "t={t}: {} vs {b}", r2.y[k]);
         }
+    }
+
+    #[test]
+    fn a_delay_longer_than_the_horizon_gives_zero() {
+        // exp(-2 s)/(s+1) over 1 s: nothing has arrived yet (this panicked before).
+        let g = parse("exp(-2*s)/(s+1)").unwrap();
+        for ex in [Excitation::Step, Excitation::Impulse] {
+            let r = simulate(&g, ex, 1.0, &opts(0.01)).unwrap();
+            assert_eq!(r.y.len(), 101);
+            assert!(r.y.iter().all(|&v| v == 0.0));
+        }
+        let u = vec![1.0; 101];
+        let r = simulate(&g, Excitation::Input(&u), 1.0, &opts(0.01)).unwrap();
+        assert!(r.y.iter().all(|&v| v == 0.0));
+        // A delay of exactly the horizon: only the last sample could differ, and the step
+        // response there is 1 - e^0 = 0.
+        let g = parse("exp(-1*s)/(s+1)").unwrap();
+        let r = simulate(&g, Excitation::Step, 1.0, &opts(0.01)).unwrap();
+        assert!(r.y.iter().all(|&v| v.abs() < 1e-12));
+        // The fractional one of paper 001 over 1 s with its 1.05 s delay.
+        let g = Tf::fractional_fopdt(2.056, 4.0, 0.91, 1.05).unwrap();
+        let r = simulate(&g, Excitation::Step, 1.0, &opts(0.001)).unwrap();
+        assert!(r.y.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn a_sum_over_one_denominator_keeps_it() {
+        // 100 equal lags: 100 (1 - e^{-t}), not the (s+1)^100 that simulated to 1e71.
+        let text = format!("{}0", "1/(s+1)+".repeat(100));
+        let g = parse(&text).unwrap();
+        assert_eq!(g.den.terms().len(), 2);
+        let r = simulate(&g, Excitation::Step, 5.0, &opts(0.01)).unwrap();
+        for (t, y) in r.t.iter().zip(&r.y) {
+            assert!((y - 100.0 * (1.0 - (-t).exp())).abs() < 1e-9, "t {t}: {y}");
+        }
+    }
+
+    #[test]
+    fn an_overflowing_response_is_an_error() {
+        // e^{700 t} passes 1.8e308 near t = 1.014 s.
+        let g = parse("1/(s-700)").unwrap();
+        let e = simulate(&g, Excitation::Step, 2.0, &opts(0.01)).unwrap_err();
+        assert!(e.to_string().contains("overflows"), "{e}");
+    }
+
+    #[test]
+    fn orders_beyond_the_limit_are_refused_before_allocating() {
+        // 1/(1+s^3000) ran 43 s and 1/(1+s^100000) tried to allocate 80 GB.
+        for d in [401u32, 1000] {
+            let g = Tf::from_pairs(&[(1.0, 0.0)], &[(1.0, 0.0), (1.0, d as f64)], 0.0).unwrap();
+            let e = simulate(&g, Excitation::Step, 1.0, &opts(0.01)).unwrap_err();
+            assert!(e.to_string().contains("400"), "{e}");
+        }
+        let g = Tf::from_pairs(&[(1.0, 0.0)], &[(1.0, 0.0), (1.0, 20.0)], 0.0).unwrap();
+        assert!(simulate(&g, Excitation::Step, 1.0, &opts(0.01)).is_ok());
     }
 
     #[test]

@@ -406,6 +406,18 @@ impl Tf {
                 ),
             });
         }
+        // Terms over the same denominator add over it: N1/D + N2/D = (N1 + N2)/D. Multiplying
+        // the denominators instead would turn a sum of 100 equal lags into (s+1)^100, whose
+        // coefficients (up to 1e29) no simulation can use.
+        if self.den == other.den {
+            let mut g = Tf {
+                num: self.num.add(&other.num),
+                den: self.den.clone(),
+                delay: self.delay,
+            };
+            g.cancel_common_power();
+            return Ok(g);
+        }
         let mut g = Tf {
             num: self.num.mul(&other.den).add(&other.num.mul(&self.den)),
             den: self.den.mul(&other.den),

@@ -1,0 +1,200 @@
+//! Regression tests for the reproducers found by mutation fuzzing of the release binary: each
+//! one panicked (exit 101), aborted (134) or ran without bound before. Each now ends quickly
+//! with a precise message (exit 1 or 2), or succeeds where the result is defined (the zero
+//! response before a delay).
+
+mod common;
+
+use common::*;
+
+fn run(args: &[&str]) -> assert_cmd::Command {
+    let mut c = canalid();
+    c.args(args);
+    // A bound on each case: a regression to unbounded work fails the test instead of hanging.
+    c.timeout(std::time::Duration::from_secs(60));
+    c
+}
+
+#[test]
+fn a_delay_longer_than_the_horizon_is_a_zero_response() {
+    let (out, _) = expect_success(&mut run(&[
+        "simulate",
+        "--model",
+        "exp(-2*s)/(s+1)",
+        "--step",
+        "--t-end",
+        "1",
+        "--json",
+        "-",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let y = v["y"].as_array().unwrap();
+    assert!(!y.is_empty());
+    assert!(y.iter().all(|x| x.as_f64() == Some(0.0)));
+}
+
+#[test]
+fn a_closed_loop_shorter_than_its_delay_says_so() {
+    // The paper-001 loop over 1 s (its delay is 1.05 s): nothing settles, which is exit 1.
+    expect_failure(
+        &mut run(&[
+            "step",
+            "--plant",
+            "2.056/(1+4.0*s^0.91)*exp(-1.05*s)",
+            "--controller",
+            "(1.051*s+0.3175)/s",
+            "--t-end",
+            "1",
+            "--band",
+            "0.05",
+        ]),
+        1,
+        &["--t-end"],
+    );
+}
+
+#[test]
+fn huge_powers_point_at_the_power() {
+    for m in ["1/s^1e308", "1/(1+s^1e5)", "1/(1+s^3000)"] {
+        expect_failure(
+            &mut run(&["simulate", "--model", m, "--step", "--t-end", "1"]),
+            2,
+            &["--model", "power of s", "^"],
+        );
+    }
+}
+
+#[test]
+fn deep_nesting_is_refused_not_a_stack_overflow() {
+    let deep = format!("{}1{}", "(".repeat(4400), ")".repeat(4400));
+    expect_failure(
+        &mut run(&["simulate", "--model", &deep, "--step", "--t-end", "1"]),
+        2,
+        &["nested more than 200"],
+    );
+    let fb = format!("{}1{}", "feedback(".repeat(3000), ",1)".repeat(3000));
+    expect_failure(
+        &mut run(&["freq", "--model", &fb]),
+        2,
+        &["nested more than 200"],
+    );
+}
+
+#[test]
+fn a_plant_gain_near_underflow_is_an_error() {
+    expect_failure(
+        &mut run(&[
+            "tune",
+            "pi",
+            "--plant",
+            "1e-200/(s+1)",
+            "--phase-margin",
+            "60",
+            "--band",
+            "0.05",
+            "--wc",
+            "0.2..1.2",
+            "--wc-step",
+            "0.01",
+        ]),
+        2,
+        &["rescale the plant"],
+    );
+}
+
+#[test]
+fn unrepresentable_canal_geometry_is_refused() {
+    let base = [
+        "--length",
+        "8000",
+        "--bottom-width",
+        "15",
+        "--side-slope",
+        "2",
+        "--manning",
+        "0.025",
+        "--bed-slope",
+        "5e-5",
+        "--downstream-depth",
+        "3.5",
+        "--flow",
+        "20",
+    ];
+    let with = |flag: &str, value: &str| -> Vec<String> {
+        let mut v: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+        let i = v.iter().position(|x| x == flag).unwrap();
+        v[i + 1] = value.into();
+        v
+    };
+    for (cmd, flag, value) in [
+        ("steady", "--flow", "5e-324"),
+        ("steady", "--length", "1e308"),
+        ("idz", "--manning", "5e-324"),
+        ("idz", "--bottom-width", "1e-300"),
+    ] {
+        let mut args = vec!["canal".to_string(), cmd.to_string()];
+        args.extend(with(flag, value));
+        if cmd == "steady" {
+            args.extend(["--dx".into(), "100".into()]);
+        }
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let e = expect_failure(&mut run(&refs), 2, &[flag, "must be between"]);
+        // The value is printed short, not as 324 decimals.
+        assert!(e.lines().next().unwrap().len() < 300, "{e}");
+    }
+    let mut args: Vec<String> = vec!["canal".into(), "steady".into()];
+    args.extend(with("--flow", "20"));
+    args.extend(["--dx".into(), "5e-324".into()]);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    expect_failure(&mut run(&refs), 2, &["--dx", "cells"]);
+}
+
+#[test]
+fn slowly_rolling_off_loops_with_long_delays_are_bounded() {
+    for (plant, controller) in [("exp(-2.05*s)", "1/s^0.5"), ("1/(s+1)", "exp(-1e9*s)")] {
+        expect_failure(
+            &mut run(&["loop", "--plant", plant, "--controller", controller]),
+            2,
+            &["roll off"],
+        );
+    }
+}
+
+#[test]
+fn a_canal_run_of_a_billion_seconds_is_refused_up_front() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("x.csv");
+    expect_failure(
+        &mut run(&[
+            "canal",
+            "simulate",
+            "--scenario",
+            "bocal",
+            "--step",
+            "0.1",
+            "--duration",
+            "1e9",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        2,
+        &["--duration", "solver steps"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_sum_of_a_hundred_lags_is_their_sum() {
+    let model = format!("{}0", "1/(s+1)+".repeat(100));
+    let (out, _) = expect_success(&mut run(&[
+        "simulate", "--model", &model, "--step", "--t-end", "5", "--json", "-",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let y = v["y"].as_array().unwrap();
+    let last = y.last().unwrap().as_f64().unwrap();
+    // 100 (1 - e^-5) = 99.326
+    assert!(
+        (last - 100.0 * (1.0 - (-5.0f64).exp())).abs() < 1e-6,
+        "{last}"
+    );
+}
