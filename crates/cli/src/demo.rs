@@ -1,9 +1,10 @@
 //! `canalid demo`: the embedded example of paper 000.
 
 use crate::bad_input;
-use crate::identify_cmd::{best_per_structure, figures, render_search, Prepared};
+use crate::identify_cmd::{best_per_structure, figures, render_search};
 use crate::output::{check_writable, emit_json, write_atomic};
 use anyhow::{Context, Result};
+use canalid_data::Prepared;
 use canalid_data::{write_csv, Dataset};
 use canalid_ident::synthetic::{
     bocal_experiment, paper000_eq17, paper000_operating_point, paper000_prbs, simulate_with_noise,

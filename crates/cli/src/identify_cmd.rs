@@ -3,7 +3,9 @@
 use crate::bad_input;
 use crate::output::{check_plot_path, check_writable, emit_json, sibling};
 use anyhow::{Context, Result};
-use canalid_data::{check_excitation, read_csv, split_index, CsvOptions, DataError, Split};
+use canalid_data::{
+    prepare, read_csv, split_index, CsvOptions, DataError, Detrend, PrepareOptions, Prepared, Split,
+};
 use canalid_ident::error::IdentError;
 use canalid_ident::model::MAX_ORDER;
 use canalid_ident::validate::simulate_segment;
@@ -173,19 +175,7 @@ pub(crate) fn data_error(e: DataError) -> anyhow::Error {
     bad_input(e.to_string())
 }
 
-/// The prepared record: deviations, split, and what was removed.
-pub struct Prepared {
-    pub y: Vec<f64>,
-    pub u: Vec<f64>,
-    pub time_s: Vec<f64>,
-    pub n_estimation: usize,
-    pub sample_time_s: f64,
-    pub y_offset: Vec<f64>,
-    /// What was removed from the input (the operating point or trend), per sample.
-    pub u_offset: Vec<f64>,
-}
-
-fn prepare(a: &IdentifyArgs) -> Result<Prepared> {
+fn read_and_prepare(a: &IdentifyArgs) -> Result<Prepared> {
     let opts = csv_options(a)?;
     let ds = read_csv(&a.data, &opts).map_err(data_error)?;
     prepare_from(a, &ds)
@@ -216,59 +206,52 @@ pub(crate) fn csv_options(a: &IdentifyArgs) -> Result<CsvOptions> {
     Ok(opts)
 }
 
-/// The record of `a` from its data set `ds`: split, excitation check, detrending.
-pub(crate) fn prepare_from(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Result<Prepared> {
-    let mut u = ds.channel(&a.input).map_err(data_error)?.to_vec();
-    let mut y = ds.channel(&a.output).map_err(data_error)?.to_vec();
+/// The preparation `a` asks for (channels, split, detrending, operating points).
+pub(crate) fn prepare_options(a: &IdentifyArgs) -> Result<PrepareOptions> {
     let split: Split = a
         .split
         .parse()
         .map_err(|e: DataError| bad_input(format!("--split {}: {e}", a.split)))?;
-    let n = y.len();
-    let ne = split_index(n, split).map_err(|e| {
-        bad_input(format!(
-            "--split {} on {} ({n} samples): {e}",
+    let detrend: Detrend = a
+        .detrend
+        .parse()
+        .map_err(|e: DataError| bad_input(format!("--detrend {}: {e}", a.detrend)))?;
+    Ok(PrepareOptions {
+        input: a.input.clone(),
+        output: a.output.clone(),
+        split,
+        detrend,
+        u0: a.u0,
+        y0: a.y0,
+    })
+}
+
+/// The record of `a` from its data set `ds`: split, excitation check, detrending
+/// ([`canalid_data::prepare`]), with the flags and the file in the messages.
+pub(crate) fn prepare_from(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Result<Prepared> {
+    let opts = prepare_options(a)?;
+    prepare(ds, &opts).map_err(|e| match &e {
+        DataError::InvalidSplit { .. } | DataError::SplitOutOfRange { .. } => bad_input(format!(
+            "--split {} on {} ({} samples): {e}",
             a.split,
-            a.data.display()
-        ))
-    })?;
-    check_excitation(&a.input, &u[..ne]).map_err(|e| {
-        bad_input(format!(
-            "{} (file {}, estimation part: samples 1..{ne})",
-            e,
-            a.data.display()
-        ))
-    })?;
-    let remove = |x: &mut Vec<f64>, given: Option<f64>| -> Vec<f64> {
-        let offset: Vec<f64> = match (given, a.detrend.as_str()) {
-            (Some(v), _) => vec![v; n],
-            (None, "none") => vec![0.0; n],
-            (None, "linear") => {
-                // Line fitted on the estimation part, extended over the record.
-                let mut est = x[..ne].to_vec();
-                let (c0, c1) = canalid_data::detrend_linear(&mut est);
-                (0..n).map(|k| c0 + c1 * k as f64).collect()
-            }
-            _ => {
-                let m = x[..ne].iter().sum::<f64>() / ne as f64;
-                vec![m; n]
-            }
-        };
-        for (xi, oi) in x.iter_mut().zip(&offset) {
-            *xi -= oi;
+            a.data.display(),
+            ds.len()
+        )),
+        DataError::NoExcitation { .. }
+        | DataError::EmptyChannel { .. }
+        | DataError::NonFiniteValue { .. } => {
+            // The split succeeded before the excitation was checked.
+            let ne = split_index(ds.len(), opts.split).unwrap_or(0);
+            bad_input(format!(
+                "{e} (file {}, estimation part: samples 1..{ne})",
+                a.data.display()
+            ))
         }
-        offset
-    };
-    let u_offset = remove(&mut u, a.u0);
-    let y_offset = remove(&mut y, a.y0);
-    Ok(Prepared {
-        time_s: ds.time_s(),
-        y,
-        u,
-        n_estimation: ne,
-        sample_time_s: ds.sample_time_s,
-        y_offset,
-        u_offset,
+        DataError::InvalidOperatingPoint { channel, .. } => {
+            let flag = if *channel == a.input { "u0" } else { "y0" };
+            bad_input(format!("--{flag}: {e}"))
+        }
+        _ => data_error(e),
     })
 }
 
@@ -348,7 +331,7 @@ pub(crate) fn grid(a: &IdentifyArgs) -> Result<Grid> {
 pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     let g = grid(a)?;
     let opts = options(a);
-    let p = prepare(a)?;
+    let p = read_and_prepare(a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -427,7 +410,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     }
     let opts = options(&a);
-    let p = prepare(&a)?;
+    let p = read_and_prepare(&a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,

@@ -4,9 +4,7 @@ use crate::bad_input;
 use crate::identify_cmd::{compute_best, IdentifyArgs};
 use crate::output::{check_writable, emit_json};
 use anyhow::Result;
-use canalid_ident::continuous::ContinuousReport;
-use canalid_ident::ModelReport;
-use serde::Serialize;
+use canalid_ident::modelset::{self, OperatingPoint};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `canalid modelset`.
@@ -81,37 +79,6 @@ pub struct ModelsetArgs {
     pub json: Option<String>,
 }
 
-/// One operating point of the set.
-#[derive(Serialize)]
-pub(crate) struct Member {
-    pub(crate) label: String,
-    pub(crate) data: String,
-    pub(crate) gain: f64,
-    pub(crate) t1_s: f64,
-    pub(crate) t2_s: Option<f64>,
-    pub(crate) delay_s: f64,
-    pub(crate) model: ModelReport,
-}
-
-/// `[low, high]` of a parameter over the set.
-#[derive(Debug, Serialize)]
-pub struct Ranges {
-    pub(crate) gain: [f64; 2],
-    pub(crate) t1_s: [f64; 2],
-    pub(crate) t2_s: Option<[f64; 2]>,
-    pub(crate) delay_s: [f64; 2],
-}
-
-/// The model set and its members, the JSON of `canalid modelset`.
-#[derive(Serialize)]
-pub(crate) struct ModelSet {
-    pub(crate) schema_version: u32,
-    pub(crate) confidence: f64,
-    pub(crate) definition: String,
-    pub(crate) members: Vec<Member>,
-    pub(crate) ranges: Ranges,
-}
-
 pub fn run(a: ModelsetArgs) -> Result<()> {
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {
         check_writable(Path::new(j), "--json")?;
@@ -172,16 +139,21 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             max_iterations: 100,
         };
         let m = compute_best(&args)?;
-        let Some(c) = m.continuous.clone() else {
+        if m.continuous.is_none() {
             return Err(bad_input(format!(
                 "{}: the identified model has no continuous equivalent ({}); choose other orders",
                 file.display(),
                 m.warnings.join("; ")
             )));
-        };
-        members.push((label.clone(), file.display().to_string(), c, m));
+        }
+        members.push(OperatingPoint {
+            label: label.clone(),
+            data: file.display().to_string(),
+            model: m,
+        });
     }
-    let set = build(a.confidence, members);
+    // The confidence and every continuous reading are checked above.
+    let set = modelset::build(a.confidence, members).map_err(|e| bad_input(e.to_string()))?;
     if a.json.as_deref() != Some("-") {
         for m in &set.members {
             say!(
@@ -213,71 +185,4 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
         emit_json(j, &set)?;
     }
     Ok(())
-}
-
-/// The model set of eq. (20) from one identified model per operating point, each with its
-/// continuous reading `(label, data file, continuous reading, model)`: the ranges are the
-/// least and largest estimate -/+ z sd over the points (z the two-sided normal quantile of
-/// `confidence`), the delay from (nk - 1) Ts to nk Ts.
-pub(crate) fn build(
-    confidence: f64,
-    members: Vec<(String, String, ContinuousReport, ModelReport)>,
-) -> ModelSet {
-    let z = statrs_z(confidence);
-    let mut lo = [f64::INFINITY; 4];
-    let mut hi = [f64::NEG_INFINITY; 4];
-    let mut has_t2 = true;
-    let mut out = Vec::new();
-    for (label, data, c, m) in members {
-        let sd = c.std.clone();
-        let t1 = c.pole_time_constants_s.first().copied().unwrap_or(f64::NAN);
-        let t2 = c.pole_time_constants_s.get(1).copied();
-        has_t2 &= t2.is_some();
-        let sds = [
-            sd.as_ref().map_or(0.0, |s| s.gain),
-            sd.as_ref()
-                .and_then(|s| s.pole_time_constants_s.first().copied())
-                .unwrap_or(0.0),
-            sd.as_ref()
-                .and_then(|s| s.pole_time_constants_s.get(1).copied())
-                .unwrap_or(0.0),
-        ];
-        let vals = [c.gain, t1, t2.unwrap_or(f64::NAN)];
-        for i in 0..3 {
-            lo[i] = lo[i].min(vals[i] - z * sds[i]);
-            hi[i] = hi[i].max(vals[i] + z * sds[i]);
-        }
-        // The discrete delay nk Ts bounds the continuous one: between (nk-1) Ts and nk Ts.
-        lo[3] = lo[3].min(c.delay_s);
-        hi[3] = hi[3].max(c.delay_s + m.sample_time_s);
-        out.push(Member {
-            label,
-            data,
-            gain: c.gain,
-            t1_s: t1,
-            t2_s: t2,
-            delay_s: c.delay_s,
-            model: m,
-        });
-    }
-    ModelSet {
-        schema_version: 1,
-        confidence,
-        definition: format!(
-            "ranges: min and max over the operating points of estimate -/+ {z:.3} sd (gain, T1, T2); delay from (nk-1) Ts to nk Ts"
-        ),
-        ranges: Ranges {
-            gain: [lo[0], hi[0]],
-            t1_s: [lo[1], hi[1]],
-            t2_s: has_t2.then_some([lo[2], hi[2]]),
-            delay_s: [lo[3], hi[3]],
-        },
-        members: out,
-    }
-}
-
-/// Two-sided normal quantile for a confidence level.
-fn statrs_z(confidence: f64) -> f64 {
-    use statrs::distribution::{ContinuousCDF, Normal};
-    Normal::standard().inverse_cdf(0.5 + confidence / 2.0)
 }

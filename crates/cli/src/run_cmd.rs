@@ -20,12 +20,12 @@ use crate::bad_input;
 use crate::design_loop_cmd::margins_json;
 use crate::identify_cmd::{
     attach_continuous, best_per_structure, csv_options, figures, grid, options, prepare_from,
-    rank_by, IdentifyArgs, Prepared,
+    rank_by, IdentifyArgs,
 };
 use crate::output::{check_writable, emit_json, write_atomic};
 use crate::study::{self, ControllerSpec, ExperimentSpec, Study};
 use anyhow::{Context, Result};
-use canalid_data::{read_csv, split_index, DataError, Dataset, Split};
+use canalid_data::{read_csv, split_index, DataError, Dataset, Prepared, Split};
 use canalid_design::closed_loop::closed_loop_step;
 use canalid_design::margins::margins;
 use canalid_design::robust::{
@@ -33,6 +33,7 @@ use canalid_design::robust::{
     SopdtBox, Worst,
 };
 use canalid_design::tune::{tune_pi, SweepPoint};
+use canalid_ident::modelset::{self, OperatingPoint};
 use canalid_ident::search::Candidate;
 use canalid_ident::uncertainty::{uncertainty, UncertaintyReport};
 use canalid_ident::{search_ranked, ModelReport, Record};
@@ -305,7 +306,7 @@ pub struct ModelSetResult {
     pub members: Vec<SetMember>,
     /// `[low, high]` of `gain`, `t1_s`, `t2_s` (null for first-order models), `delay_s`,
     /// as `canalid modelset --json` writes them.
-    pub ranges: crate::modelset_cmd::Ranges,
+    pub ranges: canalid_ident::modelset::Ranges,
     /// The set in the `canalid modelset --json` schema, relative to the report folder.
     pub file: String,
 }
@@ -1030,15 +1031,24 @@ fn model_set(
         failures.push(format!("model set: {reason}"));
         return Ok((Outcome::Skipped { reason }, None));
     }
-    let members = experiments
+    let points = experiments
         .iter()
         .filter_map(|e| {
-            let m = e.model.clone()?;
-            let c = m.continuous.clone()?;
-            Some((e.name.clone(), e.data_path.clone(), c, m))
+            Some(OperatingPoint {
+                label: e.name.clone(),
+                data: e.data_path.clone(),
+                model: e.model.clone()?,
+            })
         })
         .collect();
-    let set = crate::modelset_cmd::build(study.uncertainty.confidence, members);
+    let set = match modelset::build(study.uncertainty.confidence, points) {
+        Ok(set) => set,
+        Err(err) => {
+            let reason = err.to_string();
+            failures.push(format!("model set: {reason}"));
+            return Ok((Outcome::Failed { reason }, None));
+        }
+    };
     let path = out.join("models").join("modelset.json");
     emit_json(path.to_string_lossy().as_ref(), &set)?;
     files.models.push(rel(out, &path));
@@ -1078,12 +1088,7 @@ fn model_set(
             None
         }
     };
-    let ranges = crate::modelset_cmd::Ranges {
-        gain: r.gain,
-        t1_s: r.t1_s,
-        t2_s: r.t2_s,
-        delay_s: r.delay_s,
-    };
+    let ranges = *r;
     Ok((
         Outcome::Ok(ModelSetResult {
             confidence: set.confidence,

@@ -348,6 +348,25 @@ pub enum DataError {
         reason: String,
     },
 
+    /// A detrending mode could not be read.
+    #[error("invalid detrending `{text}`: give `mean`, `linear` or `none`")]
+    InvalidDetrend {
+        /// The text given.
+        text: String,
+    },
+
+    /// An operating point to subtract is NaN or infinite.
+    #[error(
+        "the operating point {value} of `{channel}` is not a finite number; give it in the \
+         units of the channel"
+    )]
+    InvalidOperatingPoint {
+        /// The channel it belongs to.
+        channel: String,
+        /// The value given.
+        value: f64,
+    },
+
     /// A split leaves one of the two parts empty.
     #[error(
         "the split gives {estimation} estimation and {validation} validation samples out of \

@@ -11,6 +11,8 @@
 //! - [`csvio`]: [`read_csv`] / [`write_csv`], options in [`CsvOptions`].
 //! - [`prep`]: [`Split`], [`split_index`], [`remove_mean`],
 //!   [`detrend_linear`], [`check_excitation`].
+//! - [`prepare`](mod@prepare): [`prepare()`] a record for identification (channels, split,
+//!   excitation, [`Detrend`] or a given operating point) into [`Prepared`] deviations.
 //! - [`signal`]: random-hold PRBS ([`PrbsSpec`]) and maximum-length
 //!   shift-register PRBS ([`Prbs`]).
 //! - [`rng`]: the deterministic random number generator behind them.
@@ -50,6 +52,7 @@ pub mod csvio;
 mod dataset;
 pub mod error;
 pub mod prep;
+pub mod prepare;
 pub mod rng;
 pub mod signal;
 pub mod timefmt;
@@ -58,4 +61,5 @@ pub use csvio::{parse_csv, read_csv, write_csv, CsvOptions, TimeSpec};
 pub use dataset::{Dataset, MEMORY_SOURCE};
 pub use error::DataError;
 pub use prep::{check_excitation, detrend_linear, remove_mean, split_index, Split};
+pub use prepare::{prepare, Detrend, PrepareOptions, Prepared};
 pub use signal::{power_spectrum, prbs_holds, Prbs, PrbsSpec};

@@ -88,6 +88,26 @@ pub enum IdentError {
         /// What is wrong and what to do.
         message: String,
     },
+    /// A confidence level outside (0, 1).
+    #[error(
+        "the confidence level {value} is not a probability strictly between 0 and 1 (e.g. 0.95)"
+    )]
+    InvalidConfidence {
+        /// The value given.
+        value: f64,
+    },
+    /// A model set without any operating point.
+    #[error("a model set needs at least one operating point")]
+    EmptyModelSet,
+    /// An operating point of a model set whose model has no continuous reading.
+    #[error(
+        "the model of the operating point `{label}` has no continuous reading, which the ranges \
+         of the model set need; choose other orders"
+    )]
+    NoContinuousReading {
+        /// The operating point.
+        label: String,
+    },
     /// A search over candidates produced no model.
     #[error("no candidate model could be estimated: {reason}")]
     NoCandidate {

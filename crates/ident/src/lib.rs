@@ -17,6 +17,8 @@
 //! * [`identify()`]: estimate, then FIT % by simulation and k-step prediction, residual tests,
 //!   information criteria, warnings; see [`validate`] for every definition.
 //! * [`search()`]: all candidates of a grid in parallel, ranked.
+//! * [`modelset::build`]: the model set of paper 000's eq. (20), the ranges of K, T1, T2 and
+//!   the delay over the operating points.
 //!
 //! ```
 //! use canalid_ident::{identify, IdentifyOptions, Orders, PolyModel, Record, Structure};
@@ -84,6 +86,7 @@ pub mod identify;
 pub mod lm;
 pub mod lsq;
 pub mod model;
+pub mod modelset;
 pub mod search;
 pub mod steptest;
 pub mod synthetic;
