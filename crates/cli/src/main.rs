@@ -22,6 +22,7 @@ mod output;
 mod robust_cmd;
 mod run_cmd;
 mod run_report;
+mod shell_cmd;
 mod steptest_cmd;
 mod study;
 mod tito_cmd;
@@ -35,7 +36,7 @@ use std::process::ExitCode;
 /// validated model with its uncertainty.
 #[derive(Parser, Debug)]
 #[command(name = "canalid", version, about, long_about = None)]
-struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
     command: Command,
 }
@@ -92,6 +93,13 @@ enum Command {
     /// the paper's search, the ranking and the figures; then the embedded study (two more
     /// synthetic operating points, the model set, a PI checked on it) and its report.
     Demo(demo::DemoArgs),
+    /// Write a commented study template (`canalid init study.toml`), the input of `canalid
+    /// run`.
+    Init(shell_cmd::InitArgs),
+    /// Print a shell completion script (`source <(canalid completions bash)`).
+    Completions(shell_cmd::CompletionsArgs),
+    /// Print the manual page (roff) of canalid and its subcommands (`canalid man | man -l -`).
+    Man(shell_cmd::ManArgs),
 }
 
 /// An error caused by the user's input or usage (exit code 2), as opposed to an analysis
@@ -132,6 +140,9 @@ fn main() -> ExitCode {
         Command::Tune(a) => design_loop_cmd::run_tune(*a),
         Command::Robust(a) => robust_cmd::run(*a),
         Command::Tito(a) => tito_cmd::run_tito(*a),
+        Command::Init(a) => shell_cmd::run_init(a),
+        Command::Completions(a) => shell_cmd::run_completions(a),
+        Command::Man(a) => shell_cmd::run_man(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

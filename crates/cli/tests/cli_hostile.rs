@@ -198,3 +198,40 @@ fn a_sum_of_a_hundred_lags_is_their_sum() {
         "{last}"
     );
 }
+
+#[test]
+fn init_writes_a_template_whose_every_key_is_valid_and_keeps_a_file() {
+    let d = tempfile::tempdir().unwrap();
+    let f = d.path().join("study.toml");
+    expect_success(&mut run(&["init", f.to_str().unwrap()]));
+    let text = std::fs::read_to_string(&f).unwrap();
+    // Running it fails only on the data files it names, i.e. every key was read.
+    expect_failure(
+        &mut run(&[
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            d.path().join("r").to_str().unwrap(),
+        ]),
+        2,
+        &["key `data`", "does not exist"],
+    );
+    // A second init keeps the file.
+    std::fs::write(&f, "# edited\n").unwrap();
+    expect_failure(&mut run(&["init", f.to_str().unwrap()]), 2, &["--force"]);
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), "# edited\n");
+    expect_success(&mut run(&["init", f.to_str().unwrap(), "--force"]));
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), text);
+}
+
+#[test]
+fn completions_and_man_page() {
+    let (bash, _) = expect_success(&mut run(&["completions", "bash"]));
+    assert!(bash.contains("_canalid()") && bash.contains("identify"));
+    let (man, _) = expect_success(&mut run(&["man"]));
+    assert!(man.starts_with(".ie") || man.contains(".TH canalid 1"));
+    assert_eq!(man.matches(".TH ").count(), 1, "one header");
+    for sub in ["canalid\\-identify", "canalid\\-run", "canalid\\-tune"] {
+        assert!(man.contains(sub), "{sub} missing from the man page");
+    }
+}
