@@ -29,7 +29,7 @@ mod tito_cmd;
 mod tito_fit_cmd;
 mod uncertainty_cmd;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Identification for control of irrigation canals: from an experiment on a canal pool to a
@@ -120,8 +120,81 @@ pub fn bad_input(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(BadInput(msg.into()))
 }
 
+/// Whether the argument `id` names a file the command writes.
+fn is_output_arg(id: &str) -> bool {
+    matches!(id, "json" | "out" | "write_model" | "nyquist" | "bode") || id.starts_with("plot")
+}
+
+/// Where `p` leads after symlinks: the file itself when it exists, else its folder's real
+/// path joined with its name (a file about to be created).
+fn resolved(p: &std::path::Path) -> Option<std::path::PathBuf> {
+    if let Ok(r) = std::fs::canonicalize(p) {
+        return Some(r);
+    }
+    let name = p.file_name()?;
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    std::fs::canonicalize(dir).ok().map(|d| d.join(name))
+}
+
+/// Refuses, before any work, an output path of the command line that resolves to one of its
+/// inputs (any other argument naming an existing file): `identify --data d.csv --json d.csv`
+/// would replace the data with the model.
+fn check_outputs_are_not_inputs(m: &clap::ArgMatches) -> anyhow::Result<()> {
+    let mut m = m;
+    while let Some((_, sub)) = m.subcommand() {
+        m = sub;
+    }
+    let mut inputs = Vec::new();
+    let mut outputs = Vec::new();
+    for id in m.ids() {
+        let id = id.as_str();
+        let Ok(Some(values)) = m.try_get_raw(id) else {
+            continue;
+        };
+        for v in values {
+            let p = std::path::Path::new(v);
+            if is_output_arg(id) {
+                if v != "-" && !p.is_dir() {
+                    outputs.push((id.replace('_', "-"), p.to_path_buf()));
+                }
+            } else if p.is_file() {
+                if let Some(r) = resolved(p) {
+                    inputs.push((id.replace('_', "-"), r));
+                }
+            }
+        }
+    }
+    for (flag, out) in &outputs {
+        let Some(r) = resolved(out) else { continue };
+        if let Some((input, _)) = inputs.iter().find(|(_, i)| *i == r) {
+            let what = if input == "study" || input == "file" {
+                input.clone()
+            } else {
+                format!("--{input}")
+            };
+            return Err(bad_input(format!(
+                "--{flag} {}: this is the input {what} of the same command; writing there would \
+                 destroy it. Choose another output path",
+                out.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    if let Err(e) = check_outputs_are_not_inputs(&matches) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Identify(a) => identify_cmd::run(*a),
         Command::Demo(a) => demo::run(a),

@@ -77,15 +77,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let mut f =
-        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    f.write_all(bytes)
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    f.sync_all().ok();
-    drop(f);
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot move the result into {}", path.display()))?;
-    Ok(())
+    let written = (|| -> Result<()> {
+        let mut f = std::fs::File::create(&tmp)
+            .with_context(|| format!("cannot create {}", tmp.display()))?;
+        f.write_all(bytes)
+            .with_context(|| format!("cannot write {}", tmp.display()))?;
+        f.sync_all()
+            .with_context(|| format!("cannot write {}", tmp.display()))?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move the result into {}", path.display()))
+    })();
+    if written.is_err() {
+        // A full disk or a failed rename leaves no temporary file behind; the previous file
+        // at `path`, if any, is untouched.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// Writes to standard output; a closed pipe (`canalid ... | head`) ends the output quietly

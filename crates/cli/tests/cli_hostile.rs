@@ -235,3 +235,70 @@ fn completions_and_man_page() {
         assert!(man.contains(sub), "{sub} missing from the man page");
     }
 }
+
+#[test]
+fn an_output_that_is_an_input_is_refused_and_the_input_kept() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("d.csv");
+    std::fs::copy(demo_csv(), &data).unwrap();
+    let before = std::fs::read(&data).unwrap();
+    let link = d.path().join("link.csv");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&data, &link).unwrap();
+    let identify = |flag: &str, out: &std::path::Path| {
+        let mut c = run(&[
+            "identify",
+            "--input",
+            "gate_cm",
+            "--output",
+            "level",
+            "--time",
+            "time_s",
+            "--structure",
+            "arx",
+            "--na",
+            "2",
+            "--nb",
+            "2",
+            "--nk",
+            "6",
+        ]);
+        c.arg("--data").arg(&data).arg(flag).arg(out);
+        c
+    };
+    expect_failure(
+        &mut identify("--json", &data),
+        2,
+        &["--json", "input --data"],
+    );
+    #[cfg(unix)]
+    expect_failure(&mut identify("--json", &link), 2, &["input --data"]);
+    expect_failure(
+        &mut identify("--plot", &data),
+        2,
+        &["--plot", "input --data"],
+    );
+    assert_eq!(std::fs::read(&data).unwrap(), before);
+    // The canal's input file.
+    let input = d.path().join("in.csv");
+    std::fs::write(&input, "u\n0\n0.1\n0.1\n0\n").unwrap();
+    let mut c = run(&["canal", "simulate", "--scenario", "bocal", "--ts", "60"]);
+    c.arg("--input-csv")
+        .arg(&input)
+        .arg("--input-column")
+        .arg("u")
+        .arg("--out")
+        .arg(&input);
+    expect_failure(&mut c, 2, &["--out", "input --input-csv"]);
+    assert_eq!(
+        std::fs::read_to_string(&input).unwrap(),
+        "u\n0\n0.1\n0.1\n0\n"
+    );
+    // The study file of `run`.
+    let study = d.path().join("study.toml");
+    std::fs::write(&study, "name = \"x\"\n").unwrap();
+    let mut c = run(&["run"]);
+    c.arg(&study).arg("--json").arg(&study);
+    expect_failure(&mut c, 2, &["--json", "input study"]);
+    assert_eq!(std::fs::read_to_string(&study).unwrap(), "name = \"x\"\n");
+}
