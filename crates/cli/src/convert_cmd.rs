@@ -217,11 +217,10 @@ pub fn render_continuous(c: &ContinuousReport) -> String {
         )
     ));
     s.push_str(&format!("  delay {} s\n", c.delay_s));
-    let tf = &c.transfer_function;
-    s.push_str(&format!(
-        "  G(s) = ({:?}) / ({:?}) e^(-{} s), descending powers of s\n",
-        tf.num, tf.den, tf.delay_s
-    ));
+    match c.transfer_function.to_tf() {
+        Ok(g) => s.push_str(&format!("  G(s) = {g}\n")),
+        Err(e) => s.push_str(&format!("  G(s): {e}\n")),
+    }
     if let Some(p) = &c.sopdt {
         s.push_str(&format!(
             "  closest SOPDT: {:.5} e^(-{:.1} s) / (({:.2} s + 1)({:.2} s + 1)), RMS step error {:.2} % of the gain\n",

@@ -335,13 +335,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
                 say!("control peak       {u:.5}");
             }
             if let Some(mg) = &mg {
-                say!(
-                    "margins            GM {:?}, PM {:?} deg, DM {:?} s, Ms {:.4}",
-                    mg.gain_margin,
-                    mg.phase_margin_deg,
-                    mg.delay_margin_s,
-                    mg.ms
-                );
+                say!("margins            {}", margins_text(mg));
             }
             say!(
                 "dt {:.3e} s, error estimate {:.2e} (max |y_dt - y_dt/2|)",
@@ -456,13 +450,7 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
                 say!("control peak       {u:.5}");
             }
             if let Some(mg) = &mg {
-                say!(
-                    "margins            GM {:?}, PM {:?} deg, DM {:?} s, Ms {:.4}",
-                    mg.gain_margin,
-                    mg.phase_margin_deg,
-                    mg.delay_margin_s,
-                    mg.ms
-                );
+                say!("margins            {}", margins_text(mg));
             }
             say!("dt {:.3e} s, error estimate {:.2e}", r.dt, r.error_estimate);
         }
@@ -504,6 +492,21 @@ const PADE_KEYS: [&str; 9] = [
     "ise",
     "control_peak",
 ];
+
+/// `GM 2.89, PM 70.5 deg, DM 0.435 s, Ms 1.3` ("none" for a margin that does not exist).
+pub(crate) fn margins_text(m: &Margins) -> String {
+    let opt = |v: Option<f64>, unit: &str| match v {
+        Some(x) => format!("{}{unit}", crate::output::num(x)),
+        None => "none".into(),
+    };
+    format!(
+        "GM {}, PM {}, DM {}, Ms {}",
+        opt(m.gain_margin, ""),
+        opt(m.phase_margin_deg, " deg"),
+        opt(m.delay_margin_s, " s"),
+        crate::output::num(m.ms)
+    )
+}
 
 fn fmt_num(v: &serde_json::Value) -> String {
     v.as_f64()

@@ -180,6 +180,9 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             r.delay_s[0],
             r.delay_s[1]
         );
+        for w in &set.warnings {
+            say!("warning: {w}");
+        }
     }
     if let Some(j) = &a.json {
         emit_json(j, &set)?;

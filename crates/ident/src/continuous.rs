@@ -87,6 +87,24 @@ impl ContinuousTf {
     pub fn static_gain(&self) -> f64 {
         self.num.last().copied().unwrap_or(0.0) / self.den.last().copied().unwrap_or(1.0)
     }
+
+    /// The same transfer function as a [`canalid_lti::continuous::Tf`] (for the loop tools:
+    /// margins, closed-loop steps, tuning on the identified model itself, zero and delay
+    /// included).
+    ///
+    /// Errors: [`canalid_lti::continuous::ModelError`] for a zero or non-finite denominator.
+    pub fn to_tf(
+        &self,
+    ) -> Result<canalid_lti::continuous::Tf, canalid_lti::continuous::ModelError> {
+        let pairs = |p: &[f64]| -> Vec<(f64, f64)> {
+            let n = p.len();
+            p.iter()
+                .enumerate()
+                .map(|(k, v)| (*v, (n - 1 - k) as f64))
+                .collect()
+        };
+        canalid_lti::continuous::Tf::from_pairs(&pairs(&self.num), &pairs(&self.den), self.delay_s)
+    }
 }
 
 /// A strictly proper part in residue form plus a feedthrough.

@@ -108,6 +108,20 @@ pub enum IdentError {
         /// The operating point.
         label: String,
     },
+    /// An operating point of a model set whose continuous reading is not a number (an
+    /// unstable or degenerate model): it cannot bound the ranges.
+    #[error(
+        "the model of the operating point `{label}` has a {parameter} of {value}, which cannot \
+         bound the ranges of the model set; choose other orders or check that experiment"
+    )]
+    NonFiniteReading {
+        /// The operating point.
+        label: String,
+        /// Which parameter (`gain`, `T1`, `T2`, their sd, the delay).
+        parameter: String,
+        /// Its value.
+        value: f64,
+    },
     /// A search over candidates produced no model.
     #[error("no candidate model could be estimated: {reason}")]
     NoCandidate {

@@ -103,6 +103,10 @@ pub struct ModelSet {
     pub members: Vec<Member>,
     /// The ranges of eq. (20).
     pub ranges: Ranges,
+    /// What the ranges had to be told: an interval of a time constant cut at its floor, a
+    /// gain range that contains zero.
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// The model set of eq. (20) from one identified model per operating point: the ranges are
@@ -124,6 +128,7 @@ pub fn build(confidence: f64, points: Vec<OperatingPoint>) -> Result<ModelSet, I
     let mut hi = [f64::NEG_INFINITY; 4];
     let mut has_t2 = true;
     let mut out = Vec::new();
+    let mut warnings = Vec::new();
     for OperatingPoint { label, data, model } in points {
         let Some(c) = model.continuous.clone() else {
             return Err(IdentError::NoContinuousReading { label });
@@ -142,9 +147,52 @@ pub fn build(confidence: f64, points: Vec<OperatingPoint>) -> Result<ModelSet, I
                 .unwrap_or(0.0),
         ];
         let vals = [c.gain, t1, t2.unwrap_or(f64::NAN)];
+        let names = ["gain", "T1", "T2"];
         for i in 0..3 {
-            lo[i] = lo[i].min(vals[i] - z * sds[i]);
-            hi[i] = hi[i].max(vals[i] + z * sds[i]);
+            if i == 2 && t2.is_none() {
+                continue;
+            }
+            // A NaN would be skipped by min/max and the set would silently lose a member.
+            for (what, v) in [
+                (names[i].to_string(), vals[i]),
+                (format!("sd of {}", names[i]), sds[i]),
+            ] {
+                if !v.is_finite() {
+                    return Err(IdentError::NonFiniteReading {
+                        label,
+                        parameter: what,
+                        value: v,
+                    });
+                }
+            }
+            let (mut a, b) = (vals[i] - z * sds[i], vals[i] + z * sds[i]);
+            if i > 0 {
+                // A time constant is positive: an interval reaching below zero says that the
+                // estimate is not significant, not that the pool has a negative time
+                // constant. It is cut at Ts/100 (below that the samples do not resolve it),
+                // or at the estimate itself when that is smaller.
+                let floor = (0.01 * model.sample_time_s).min(vals[i]);
+                if a < floor {
+                    warnings.push(format!(
+                        "{}: the {:.0} % interval of {} reaches {a:.4} s; cut at {floor:.4} s (the estimate {:.4} +/- {:.4} s is not significant)",
+                        label,
+                        100.0 * confidence,
+                        names[i],
+                        vals[i],
+                        sds[i]
+                    ));
+                    a = floor;
+                }
+            }
+            lo[i] = lo[i].min(a);
+            hi[i] = hi[i].max(b);
+        }
+        if !c.delay_s.is_finite() {
+            return Err(IdentError::NonFiniteReading {
+                label,
+                parameter: "delay".into(),
+                value: c.delay_s,
+            });
         }
         // The discrete delay nk Ts bounds the continuous one: between (nk-1) Ts and nk Ts.
         lo[3] = lo[3].min(c.delay_s);
@@ -172,6 +220,15 @@ pub fn build(confidence: f64, points: Vec<OperatingPoint>) -> Result<ModelSet, I
             delay_s: [lo[3], hi[3]],
         },
         members: out,
+        warnings: {
+            if lo[0] <= 0.0 && hi[0] >= 0.0 {
+                warnings.push(format!(
+                    "the gain range [{:.4e}, {:.4e}] contains 0: the sign of the plant is not known over the set, and no controller can be checked on it",
+                    lo[0], hi[0]
+                ));
+            }
+            warnings
+        },
     })
 }
 
@@ -239,6 +296,30 @@ mod tests {
         // nk = 5 and 6 at 60 s: from 4 Ts to 6 Ts.
         assert_eq!(r.delay_s, [240.0, 360.0]);
         assert!(set.definition.contains("1.960 sd"), "{}", set.definition);
+    }
+
+    #[test]
+    fn time_constant_intervals_stay_positive_and_nan_members_are_errors() {
+        // T2 with an sd larger than itself: the interval is cut at Ts/100, with a warning,
+        // so that `robust --modelset` can read the set it is given.
+        let mut p = point("nominal", 1.0, 1.0, 6);
+        let c = p.model.continuous.as_mut().unwrap();
+        let t2 = c.pole_time_constants_s[1];
+        c.std.as_mut().unwrap().pole_time_constants_s[1] = 2.0 * t2;
+        let set = build(0.95, vec![p]).unwrap();
+        let [lo, hi] = set.ranges.t2_s.unwrap();
+        assert_eq!(lo, 0.6, "cut at Ts/100 = 0.6 s");
+        assert!((hi - (t2 + 1.959964 * 2.0 * t2)).abs() < 1e-3 * hi);
+        assert_eq!(set.warnings.len(), 1);
+        assert!(set.warnings[0].contains("T2"), "{}", set.warnings[0]);
+        // A NaN gain would be skipped by min/max: an error naming the point.
+        let mut p = point("nominal", 1.0, 1.0, 6);
+        p.model.continuous.as_mut().unwrap().gain = f64::NAN;
+        let e = build(0.95, vec![p, point("faster", 0.8, 0.8, 5)]).unwrap_err();
+        assert!(
+            matches!(&e, IdentError::NonFiniteReading { label, parameter, .. } if label == "nominal" && parameter == "gain"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -111,6 +111,10 @@ impl StepFit {
     }
 }
 
+/// The largest magnitude of a sample the step analysis accepts: beyond it (about the square
+/// root of the largest double divided by the number of samples) sums of squares overflow.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
 /// Analyses a step test given times `t_s`, input `u` and output `y`.
 pub fn analyse_step(t_s: &[f64], u: &[f64], y: &[f64]) -> Result<StepAnalysis, IdentError> {
     let n = y.len();
@@ -165,8 +169,25 @@ pub fn analyse_step(t_s: &[f64], u: &[f64], y: &[f64]) -> Result<StepAnalysis, I
     } else {
         0.0
     };
+    // Values whose squares overflow make every least-squares number meaningless (K = -inf).
+    for (name, x) in [("input", u), ("output", y)] {
+        if let Some(v) = x.iter().find(|v| !v.is_finite() || v.abs() > MAX_MAGNITUDE) {
+            return Err(bad(format!(
+                "the {name} reaches {v:e}; values beyond {MAX_MAGNITUDE:e} overflow the sums of squares: rescale the {name} (e.g. to metres or to a deviation from its mean)"
+            )));
+        }
+    }
     let tail = (n - kstep).clamp(1, 5);
     let y_end = y[n - tail..].iter().sum::<f64>() / tail as f64;
+    // An output that does not move (constant, or changing by rounding only) has no step
+    // response: its "fit" would be 100 % with a gain of 1e-18 and infinite deviations.
+    let scale = y0.abs().max(y_end.abs());
+    let change = (y_end - y0).abs();
+    if !(change > noise_std && change > 1e-9 * scale) {
+        return Err(bad(format!(
+            "the output does not respond to the step: it changes by {change:.3e} from {y0:.6e}, within its noise (sd {noise_std:.3e}) or its rounding; check that the output column is the level that the input moves"
+        )));
+    }
     let band = (4.0 * noise_std).max(0.02 * (y_end - y0).abs());
     let first_out = (kstep..n)
         .find(|&k| (y[k] - y0).abs() > band)
@@ -290,6 +311,40 @@ pub fn analyse_step(t_s: &[f64], u: &[f64], y: &[f64]) -> Result<StepAnalysis, I
 mod tests {
     use super::*;
     use canalid_data::rng::Rng;
+
+    #[test]
+    fn an_output_that_does_not_move_or_overflows_is_refused() {
+        let n = 200;
+        let t: Vec<f64> = (0..n).map(|k| 60.0 * k as f64).collect();
+        let u: Vec<f64> = (0..n).map(|k| if k < 20 { 0.0 } else { 10.0 }).collect();
+        // Constant, and constant up to rounding (0.1 + 0.2 is not 0.3).
+        for y in [
+            vec![1.0; n],
+            (0..n)
+                .map(|k| if k % 2 == 0 { 0.3 } else { 0.1 + 0.2 })
+                .collect(),
+        ] {
+            let e = analyse_step(&t, &u, &y).unwrap_err().to_string();
+            assert!(e.contains("does not respond"), "{e}");
+        }
+        let y: Vec<f64> = (0..n)
+            .map(|k| if k % 2 == 0 { 1e308 } else { -1e308 })
+            .collect();
+        let e = analyse_step(&t, &u, &y).unwrap_err().to_string();
+        assert!(e.contains("rescale the output"), "{e}");
+        // A small but clean response (1e-6 on a level of 100) is still a step.
+        let y: Vec<f64> = (0..n)
+            .map(|k| {
+                100.0
+                    + if k < 20 {
+                        0.0
+                    } else {
+                        1e-6 * (1.0 - (-((k - 20) as f64) / 10.0).exp())
+                    }
+            })
+            .collect();
+        assert!(analyse_step(&t, &u, &y).is_ok());
+    }
 
     /// A simulated SOPDT step test with the Bocal's dynamics (K = 0.04 per cm, T1 = 880 s,
     /// T2 = 81 s, tau = 330 s — a delay off the 60-s grid), a 100-cm step at 600 s, 4 h at
