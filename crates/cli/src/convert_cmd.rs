@@ -4,7 +4,7 @@ use crate::bad_input;
 use crate::output::{check_writable, emit_json};
 use anyhow::Result;
 use canalid_ident::continuous::{continuous_report, ContinuousReport};
-use canalid_ident::{Orders, PolyModel, Structure};
+use canalid_ident::{PolyModel, Structure};
 use nalgebra::DMatrix;
 use std::path::{Path, PathBuf};
 
@@ -69,115 +69,24 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     }
 }
 
-/// Reads a model JSON (identify schema, or a search with `best`). Missing or `null`
-/// covariance entries give no covariance.
+/// Reads a model JSON (identify schema, or a search with `best`) through
+/// [`canalid_ident::model_file::read_model_json`]; an absent or `null` covariance gives none.
 pub fn load_model(path: &Path) -> Result<(PolyModel, Option<DMatrix<f64>>)> {
+    if path.is_dir() {
+        return Err(bad_input(format!(
+            "`{}` is a folder: give the model file (the output of `canalid identify --json`)",
+            path.display()
+        )));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| {
         bad_input(format!(
             "cannot read `{}`: {e}; check the path",
             path.display()
         ))
     })?;
-    let root: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-        bad_input(format!(
-            "`{}` line {} column {}: not valid JSON ({e}); give the output of `canalid identify --json`",
-            path.display(),
-            e.line(),
-            e.column()
-        ))
-    })?;
-    let v = if root.get("best").is_some() {
-        &root["best"]
-    } else {
-        &root
-    };
-    let file = path.display().to_string();
-    let missing = |key: &str| {
-        bad_input(format!("`{file}`: key `{key}` is missing or malformed; give the output of `canalid identify --json`"))
-    };
-    let structure: Structure = v
-        .get("structure")
-        .and_then(|s| s.as_str())
-        .ok_or_else(|| missing("structure"))?
-        .parse()
-        .map_err(|e: String| bad_input(format!("`{file}`: key `structure`: {e}")))?;
-    let ts = v
-        .get("sample_time_s")
-        .and_then(|x| x.as_f64())
-        .filter(|t| *t > 0.0 && t.is_finite())
-        .ok_or_else(|| missing("sample_time_s"))?;
-    let arr = |key: &str| -> Result<Vec<f64>> {
-        v.get(key)
-            .and_then(|a| a.as_array())
-            .ok_or_else(|| missing(key))?
-            .iter()
-            .map(|x| x.as_f64().ok_or_else(|| missing(key)))
-            .collect()
-    };
-    let order = |key: &str| -> Result<usize> {
-        v.get("orders")
-            .and_then(|o| o.get(key))
-            .and_then(|x| x.as_u64())
-            .map(|x| x as usize)
-            .ok_or_else(|| missing(&format!("orders.{key}")))
-    };
-    let o = Orders {
-        na: order("na")?,
-        nb: order("nb")?,
-        nc: order("nc")?,
-        nd: order("nd")?,
-        nf: order("nf")?,
-        nk: order("nk")?,
-    };
-    let (a, b, c, d, f) = (arr("A")?, arr("B")?, arr("C")?, arr("D")?, arr("F")?);
-    let check = |key: &str, p: &[f64], n: usize, monic: bool| -> Result<()> {
-        if p.len() != n || (monic && p.first() != Some(&1.0)) {
-            return Err(bad_input(format!(
-                "`{file}`: key `{key}` has {} coefficients, the orders say {n}{}",
-                p.len(),
-                if monic { " (with the leading 1)" } else { "" }
-            )));
-        }
-        Ok(())
-    };
-    check("A", &a, o.na + 1, true)?;
-    check("B", &b, o.nb, false)?;
-    check("C", &c, o.nc + 1, true)?;
-    check("D", &d, o.nd + 1, true)?;
-    check("F", &f, o.nf + 1, true)?;
-    o.validate(structure)
-        .map_err(|e| bad_input(format!("`{file}`: {e}")))?;
-    let m = PolyModel {
-        structure,
-        orders: o,
-        sample_time_s: ts,
-        a,
-        b,
-        c,
-        d,
-        f,
-    };
-    let p = o.n_params();
-    let cov = v
-        .get("covariance")
-        .and_then(|c| c.as_array())
-        .and_then(|rows| {
-            if rows.len() != p {
-                return None;
-            }
-            let mut mat = DMatrix::<f64>::zeros(p, p);
-            for (i, r) in rows.iter().enumerate() {
-                let r = r.as_array()?;
-                if r.len() != p {
-                    return None;
-                }
-                for (j, x) in r.iter().enumerate() {
-                    mat[(i, j)] = x.as_f64()?;
-                }
-            }
-            Some(mat)
-        });
-    Ok((m, cov))
+    let m = canalid_ident::model_file::read_model_json(&text, &path.display().to_string())
+        .map_err(|e| bad_input(e.to_string()))?;
+    Ok((m.model, m.covariance))
 }
 
 fn list(v: &[f64], sd: Option<&[f64]>) -> String {

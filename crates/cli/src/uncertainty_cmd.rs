@@ -92,6 +92,14 @@ pub fn run(a: UncertaintyArgs) -> Result<()> {
             a.model.display()
         )));
     };
+    if !m.is_stable() {
+        // Its step grows without bound (4.9e60 over the horizon) and the bands of its samples
+        // are not defined: an analysis that cannot be done, not numbers.
+        return Err(anyhow::anyhow!(
+            "{}: the model is unstable (a root of A F lies on or outside the unit circle): its step response has no final value, so the model set has no step or gain bands; identify a stable model (see `canalid identify --search`)",
+            a.model.display()
+        ));
+    }
     let names = m.parameter_names();
     let mut pairs = Vec::new();
     for p in &a.pair {

@@ -86,6 +86,7 @@ pub mod identify;
 pub mod lm;
 pub mod lsq;
 pub mod model;
+pub mod model_file;
 pub mod modelset;
 pub mod search;
 pub mod steptest;
