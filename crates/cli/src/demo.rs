@@ -1,7 +1,7 @@
 //! `canalid demo`: the embedded example of paper 000.
 
 use crate::bad_input;
-use crate::identify_cmd::{best_per_structure, figures, render_search};
+use crate::identify_cmd::{figures, render_search};
 use crate::output::{check_writable, emit_json, write_atomic};
 use anyhow::{Context, Result};
 use canalid_data::Prepared;
@@ -10,6 +10,7 @@ use canalid_ident::synthetic::{
     bocal_experiment, paper000_eq17, paper000_operating_point, paper000_prbs, simulate_with_noise,
 };
 use canalid_ident::{search, IdentifyOptions, Record, SearchSpace, Structure};
+use canalid_study::figures::best_per_structure;
 use std::path::PathBuf;
 
 /// Arguments of `canalid demo`.

@@ -8,11 +8,11 @@ use canalid_data::{
 };
 use canalid_ident::error::IdentError;
 use canalid_ident::model::MAX_ORDER;
-use canalid_ident::validate::simulate_segment;
 use canalid_ident::{
     identify, search_ranked, IdentifyOptions, InitialCondition, ModelReport, Orders, RankBy,
     Record, SearchReport, SearchSpace, Structure,
 };
+use canalid_study::figures::best_per_structure;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 
@@ -456,42 +456,11 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
 /// Adds the continuous reading; a model without a continuous equivalent keeps a warning that
 /// says why (and no `continuous` key).
 pub(crate) fn attach_continuous(r: ModelReport) -> ModelReport {
-    let backup = r.clone();
-    match r.with_continuous() {
-        Ok(r) => r,
-        Err(e) => {
-            let mut b = backup;
-            b.warnings.push(format!("--continuous: {e}"));
-            b
-        }
-    }
+    r.with_continuous_or_warning()
 }
 
-/// The best model of each structure in a search, for the comparison figure (Figs. 4-6 of
-/// paper 000 in one).
-pub fn best_per_structure(
-    rec: &Record<'_>,
-    structures: &[Structure],
-    report: &SearchReport,
-    opts: &IdentifyOptions,
-) -> Vec<ModelReport> {
-    let mut out = Vec::new();
-    for s in structures {
-        if let Some(c) = report
-            .candidates
-            .iter()
-            .find(|c| c.structure == *s && c.error.is_none())
-        {
-            let o = c.orders;
-            if let Ok(r) = identify(rec, *s, o, opts) {
-                out.push(r);
-            }
-        }
-    }
-    out
-}
-
-/// The compare figure and the residual figure.
+/// The compare figure and the residual figure ([`canalid_study::figures::comparison`]),
+/// written to `path` and its `-residuals` sibling (SVG or PNG by the extension).
 pub fn figures(
     path: &Path,
     p: &Prepared,
@@ -499,56 +468,11 @@ pub fn figures(
     models: &[ModelReport],
     main: &ModelReport,
 ) -> Result<()> {
-    let n = rec.y.len();
-    let (seg, what) = if rec.n_estimation < n {
-        (rec.n_estimation..n, "validation")
-    } else {
-        (0..n, "estimation")
-    };
-    let t: Vec<f64> = p.time_s[seg.clone()].to_vec();
-    let measured: Vec<f64> = seg.clone().map(|k| rec.y[k] + p.y_offset[k]).collect();
-    let mut sims = Vec::new();
-    for m in models {
-        let sim = simulate_segment(
-            &m.model(),
-            rec.y,
-            rec.u,
-            seg.clone(),
-            m.fit_percent.initial_condition,
-        );
-        // The figure's legend adds the FIT of each curve.
-        let label = format!(
-            "{} {}",
-            m.structure.name().to_uppercase(),
-            m.model().orders.label(m.structure)
-        );
-        let shifted: Vec<f64> = sim
-            .iter()
-            .zip(seg.clone())
-            .map(|(s, k)| s + p.y_offset[k])
-            .collect();
-        sims.push((label, shifted));
-    }
-    let title = format!("Measured and simulated output on the {what} data");
-    canalid_report::compare_plot(path, &title, &t, &measured, &sims)
+    let (compare, residuals) = canalid_study::figures::comparison(p, rec, models, main);
+    canalid_report::save(path, &compare)
         .with_context(|| format!("cannot draw {}", path.display()))?;
-    let rt = &main.residual_tests;
-    let panels = [
-        canalid_report::CorrelationPlot {
-            title: format!("Residual autocorrelation ({} data, 99 % bound)", rt.data),
-            lags: rt.whiteness.lags.clone(),
-            values: rt.whiteness.values.clone(),
-            bound: rt.whiteness.bound,
-        },
-        canalid_report::CorrelationPlot {
-            title: "Residual-input cross-correlation (99 % bound for coloured signals)".into(),
-            lags: rt.independence.lags.clone(),
-            values: rt.independence.values.clone(),
-            bound: rt.independence.bound,
-        },
-    ];
     let rpath = sibling(path, "residuals");
-    canalid_report::correlation_plots(&rpath, &panels)
+    canalid_report::save(&rpath, &residuals)
         .with_context(|| format!("cannot draw {}", rpath.display()))?;
     eprintln!("wrote {} and {}", path.display(), rpath.display());
     Ok(())

@@ -51,6 +51,9 @@ impl Default for IdentifyOptions {
     }
 }
 
+/// The start of the warning of [`ModelReport::with_continuous_or_warning`].
+pub const NO_CONTINUOUS_WARNING: &str = "no continuous reading: ";
+
 /// One named parameter.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Parameter {
@@ -184,13 +187,25 @@ impl ModelReport {
 
     /// Adds the continuous reading with standard deviations from the covariance.
     pub fn with_continuous(mut self) -> Result<Self, IdentError> {
+        self.continuous = Some(self.continuous_reading()?);
+        Ok(self)
+    }
+
+    /// As [`ModelReport::with_continuous`], but a model without a continuous equivalent is
+    /// kept as it is, without `continuous` and with a warning that starts with
+    /// [`NO_CONTINUOUS_WARNING`] and says why.
+    pub fn with_continuous_or_warning(mut self) -> Self {
+        match self.continuous_reading() {
+            Ok(c) => self.continuous = Some(c),
+            Err(e) => self.warnings.push(format!("{NO_CONTINUOUS_WARNING}{e}")),
+        }
+        self
+    }
+
+    fn continuous_reading(&self) -> Result<crate::continuous::ContinuousReport, IdentError> {
         let cov = self.covariance_matrix();
         let has_cov = cov.iter().all(|v| v.is_finite()) && cov.nrows() == self.parameters.len();
-        self.continuous = Some(crate::continuous::continuous_report(
-            &self.model(),
-            has_cov.then_some(&cov),
-        )?);
-        Ok(self)
+        crate::continuous::continuous_report(&self.model(), has_cov.then_some(&cov))
     }
 
     /// The model itself.

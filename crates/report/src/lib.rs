@@ -33,6 +33,9 @@
 //! * [`compare_plot`]: measured against simulated outputs, with the
 //!   normalised-RMSE fit ([`fit_percent`]) in the legend, as MATLAB's `compare`.
 //!
+//! Each of them is also a [`Figure`] value: [`render_svg`] renders it in memory (for a
+//! page that inlines it, or a caller that writes files itself), [`save`] writes it.
+//!
 //! The HTML report ([`html`]): sections of text, tables and these figures inlined as SVG,
 //! in one self-contained file.
 //!
@@ -351,6 +354,18 @@ pub fn compare_plot_sized(
         )?;
     }
 
+    let (plot, styles) = compare_series(title, t_s, measured, simulated);
+    let figure = LineFigure::new(&plot, styles)?;
+    render(path, size, &figure)
+}
+
+/// The line plot of [`compare_plot`] and the styles of its curves.
+fn compare_series(
+    title: &str,
+    t_s: &[f64],
+    measured: &[f64],
+    simulated: &[(String, Vec<f64>)],
+) -> (LinePlot, Vec<CurveStyle>) {
     let mut series = Vec::with_capacity(simulated.len() + 1);
     let mut styles = Vec::with_capacity(simulated.len() + 1);
     series.push(Series {
@@ -385,8 +400,135 @@ pub fn compare_plot_sized(
         series,
         vlines: Vec::new(),
     };
-    let figure = LineFigure::new(&plot, styles)?;
-    render(path, size, &figure)
+    (plot, styles)
+}
+
+/// The measured output against simulated ones, the data of [`compare_plot`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ComparePlot {
+    /// Caption above the axes.
+    pub title: String,
+    /// Time of each sample, s.
+    pub t_s: Vec<f64>,
+    /// The measured output, as many samples as `t_s`.
+    pub measured: Vec<f64>,
+    /// `(model name, simulated output)`, each as many samples as `t_s`.
+    pub simulated: Vec<(String, Vec<f64>)>,
+}
+
+/// A figure as data: what one of the drawing functions of this crate draws, kept so that
+/// it can be rendered in memory ([`render_svg`]) or written ([`save`]) by the caller.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Figure {
+    /// As [`line_plot`].
+    Line(LinePlot),
+    /// As [`stacked_line_plots`].
+    Stacked(Vec<LinePlot>),
+    /// As [`line_plot_equal_axes`].
+    EqualAxes(LinePlot),
+    /// As [`correlation_plots`].
+    Correlation(Vec<CorrelationPlot>),
+    /// As [`compare_plot`].
+    Compare(ComparePlot),
+}
+
+impl Figure {
+    /// The size the drawing function of the variant uses, pixels.
+    pub fn default_size(&self) -> (u32, u32) {
+        match self {
+            Figure::Line(_) | Figure::Compare(_) => DEFAULT_SIZE,
+            Figure::Stacked(p) => stacked_size(p.len()),
+            Figure::EqualAxes(_) => EQUAL_AXES_SIZE,
+            Figure::Correlation(p) => correlation_size(p.len()),
+        }
+    }
+}
+
+/// Shown as the path of a figure rendered in memory, in errors.
+const IN_MEMORY: &str = "<in memory>";
+
+/// Where a figure goes: a file, or an SVG string.
+enum Output<'p> {
+    File(&'p Path),
+    Svg,
+}
+
+/// Draws `figure` at [`Figure::default_size`] to `out`; the SVG text when `out` is
+/// [`Output::Svg`].
+fn emit(figure: &Figure, out: Output<'_>) -> Result<Option<String>, ReportError> {
+    let size = figure.default_size();
+    macro_rules! go {
+        ($drawable:expr) => {
+            match out {
+                Output::File(path) => render(path, size, &$drawable).map(|()| None),
+                Output::Svg => render_string(size, &$drawable).map(Some),
+            }
+        };
+    }
+    let styled = |plot: &LinePlot| -> Vec<CurveStyle> {
+        (0..plot.series.len())
+            .map(|i| CurveStyle {
+                color: palette(i),
+                width: 2,
+            })
+            .collect()
+    };
+    match figure {
+        Figure::Line(plot) => go!(LineFigure::new(plot, styled(plot))?),
+        Figure::EqualAxes(plot) => {
+            let mut f = LineFigure::new(plot, styled(plot))?;
+            f.equal_axes = true;
+            go!(f)
+        }
+        Figure::Stacked(panels) => {
+            if panels.is_empty() {
+                return Err(ReportError::EmptySeries {
+                    what: "the panel list".into(),
+                });
+            }
+            let panels = panels
+                .iter()
+                .map(|plot| LineFigure::new(plot, styled(plot)))
+                .collect::<Result<Vec<_>, _>>()?;
+            go!(StackedFigure { panels })
+        }
+        Figure::Correlation(panels) => go!(CorrelationFigure::new(panels)?),
+        Figure::Compare(c) => {
+            if c.t_s.is_empty() {
+                return Err(ReportError::EmptySeries {
+                    what: "compare time axis".into(),
+                });
+            }
+            check_len("compare measured output", c.t_s.len(), c.measured.len())?;
+            for (name, sim) in &c.simulated {
+                check_len(
+                    &format!("compare simulation '{name}'"),
+                    c.t_s.len(),
+                    sim.len(),
+                )?;
+            }
+            let (plot, styles) = compare_series(&c.title, &c.t_s, &c.measured, &c.simulated);
+            go!(LineFigure::new(&plot, styles)?)
+        }
+    }
+}
+
+/// Renders `figure` as an SVG document, in memory: the text that [`save`] writes to a
+/// `.svg` file. The caller decides where it goes (a file, an HTML page).
+///
+/// # Errors
+/// As the drawing function of the variant ([`line_plot`], [`compare_plot`], ...), without
+/// the file errors.
+pub fn render_svg(figure: &Figure) -> Result<String, ReportError> {
+    emit(figure, Output::Svg).map(Option::unwrap_or_default)
+}
+
+/// Writes `figure` to `path` (`.svg` or `.png`, atomically) at [`Figure::default_size`].
+///
+/// # Errors
+/// As the drawing function of the variant.
+pub fn save(path: &Path, figure: &Figure) -> Result<(), ReportError> {
+    emit(figure, Output::File(path)).map(|_| ())
 }
 
 /// Normalised-RMSE fit in percent, as reported by MATLAB's `compare`:
@@ -497,7 +639,7 @@ fn ensure_font() -> Result<(), ReportError> {
 /// Anything that can draw itself on a plotters drawing area of any backend.
 /// A trait (rather than a closure) because the draw code must be generic over
 /// the backend, which closures cannot be.
-trait Figure {
+trait Drawable {
     fn draw<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -541,7 +683,7 @@ fn temp_path(path: &Path, format: Format) -> PathBuf {
     path.with_file_name(format!(".{name}.{}-{n}.tmp.{ext}", std::process::id()))
 }
 
-fn render(path: &Path, size: (u32, u32), figure: &impl Figure) -> Result<(), ReportError> {
+fn render(path: &Path, size: (u32, u32), figure: &impl Drawable) -> Result<(), ReportError> {
     let format = format_of(path)?;
     ensure_font()?;
     let tmp = temp_path(path, format);
@@ -563,7 +705,7 @@ fn write_temp(
     tmp: &Path,
     format: Format,
     size: (u32, u32),
-    figure: &impl Figure,
+    figure: &impl Drawable,
 ) -> Result<(), ReportError> {
     let io_err = |source| ReportError::Io {
         path: path.to_path_buf(),
@@ -600,9 +742,23 @@ fn write_temp(
     Ok(())
 }
 
+/// Renders `figure` at `size` into an SVG document in memory.
+fn render_string(size: (u32, u32), figure: &impl Drawable) -> Result<String, ReportError> {
+    ensure_font()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw_and_present(&root, figure).map_err(|message| ReportError::Draw {
+            path: PathBuf::from(IN_MEMORY),
+            message,
+        })?;
+    }
+    Ok(svg)
+}
+
 fn draw_and_present<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    figure: &impl Figure,
+    figure: &impl Drawable,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     figure.draw(root).map_err(|e| e.to_string())?;
@@ -1029,7 +1185,7 @@ impl<'a> LineFigure<'a> {
     }
 }
 
-impl Figure for LineFigure<'_> {
+impl Drawable for LineFigure<'_> {
     fn draw<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -1183,7 +1339,7 @@ struct StackedFigure<'a> {
     panels: Vec<LineFigure<'a>>,
 }
 
-impl Figure for StackedFigure<'_> {
+impl Drawable for StackedFigure<'_> {
     fn draw<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -1265,7 +1421,7 @@ impl<'a> CorrelationFigure<'a> {
     }
 }
 
-impl Figure for CorrelationFigure<'_> {
+impl Drawable for CorrelationFigure<'_> {
     fn draw<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -1410,6 +1566,26 @@ mod tests {
         assert!((ux / uy - 1.0).abs() < 0.02, "{ux} vs {uy}");
         // The data stay inside.
         assert!(xr.start <= -4.0 && xr.end >= 4.0 && yr.start <= -0.5 && yr.end >= 0.5);
+    }
+
+    #[test]
+    fn render_svg_is_the_text_save_writes() {
+        let dir = tempfile::tempdir().unwrap();
+        let fig = Figure::Compare(ComparePlot {
+            title: "level".into(),
+            t_s: vec![0.0, 60.0, 120.0],
+            measured: vec![1.0, 2.0, 1.5],
+            simulated: vec![("ARX".into(), vec![1.1, 1.9, 1.4])],
+        });
+        let svg = render_svg(&fig).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("level"), "{svg}");
+        let path = dir.path().join("c.svg");
+        save(&path, &fig).unwrap();
+        assert_eq!(fs::read_to_string(&path).unwrap(), svg);
+        assert!(matches!(
+            render_svg(&Figure::Stacked(vec![])),
+            Err(ReportError::EmptySeries { .. })
+        ));
     }
 
     #[test]

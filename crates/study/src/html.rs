@@ -1,9 +1,9 @@
-//! The report of `canalid run`: the HTML page and the text summary, rendered from the
-//! [`RunReport`] that `report.json` holds (compute and render are separate).
+//! The rendering of a [`StudyReport`]: the HTML page ([`render`]: one self-contained file,
+//! style and SVG figures inline) and a text summary ([`summary`]), both functions of the
+//! report alone (compute and render are separate).
 
-use crate::run_cmd::{ControllerResult, Evaluation, ExperimentResult, Outcome, RunReport};
+use crate::report::{ControllerResult, Evaluation, ExperimentResult, Outcome, StudyReport};
 use canalid_report::html::{render as render_html, Block, Cell, Document, Section, Table, Tone};
-use std::path::Path;
 
 /// A number with four significant digits (scientific outside 1e-3..1e6).
 fn num(x: f64) -> String {
@@ -58,9 +58,10 @@ fn failed_note<T>(what: &str, o: &Outcome<T>) -> Option<Block> {
     }
 }
 
-fn figure(out: &Path, file: &Option<String>, caption: String) -> Option<Block> {
+/// The figure `file` of the report, inlined; `None` when the run did not draw it.
+fn figure(r: &StudyReport, file: &Option<String>, caption: String) -> Option<Block> {
     let f = file.as_ref()?;
-    let svg = std::fs::read_to_string(out.join(f)).unwrap_or_default();
+    let svg = r.figure_svg(f)?.to_string();
     Some(Block::Figure {
         svg,
         caption: format!("{caption} ({f})"),
@@ -78,17 +79,17 @@ fn model_label(e: &ExperimentResult) -> String {
     }
 }
 
-/// The HTML page; figures are read from `out` and inlined.
-pub fn render(r: &RunReport, out: &Path) -> String {
+/// The HTML page of the report, with its figures inlined.
+pub fn render(r: &StudyReport) -> String {
     let sections = vec![
         summary_section(r),
         experiments_section(r),
         search_section(r),
-        models_section(r, out),
+        models_section(r),
         continuous_section(r),
-        uncertainty_section(r, out),
+        uncertainty_section(r),
         model_set_section(r),
-        controller_section(r, out),
+        controller_section(r),
         commands_section(r),
     ];
     render_html(&Document {
@@ -112,7 +113,7 @@ pub fn render(r: &RunReport, out: &Path) -> String {
     })
 }
 
-fn summary_section(r: &RunReport) -> Section {
+fn summary_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
     if r.failures.is_empty() {
         b.push(Block::Note(
@@ -208,7 +209,7 @@ fn summary_section(r: &RunReport) -> Section {
     }
 }
 
-fn experiments_section(r: &RunReport) -> Section {
+fn experiments_section(r: &StudyReport) -> Section {
     let rows = r
         .experiments
         .iter()
@@ -270,7 +271,7 @@ fn experiments_section(r: &RunReport) -> Section {
     }
 }
 
-fn search_section(r: &RunReport) -> Section {
+fn search_section(r: &StudyReport) -> Section {
     let mut b = vec![Block::Paragraph(
         "The search of `canalid identify --search` on each experiment: every structure, order and delay of the grid, estimated on the estimation part and ranked (the ten best shown; the full table is in report.json).".into(),
     )];
@@ -356,7 +357,7 @@ fn search_section(r: &RunReport) -> Section {
     }
 }
 
-fn models_section(r: &RunReport, out: &Path) -> Section {
+fn models_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
     for e in &r.experiments {
         b.push(Block::Heading(format!("{}: {}", e.name, model_label(e))));
@@ -458,9 +459,9 @@ fn models_section(r: &RunReport, out: &Path) -> Section {
         for w in &m.warnings {
             b.push(Block::Note(Tone::Warning, w.clone()));
         }
-        b.extend(figure(out, &e.figures.compare, format!("{}: measured and simulated output on the validation data (best model of each structure)", e.name)));
+        b.extend(figure(r, &e.figures.compare, format!("{}: measured and simulated output on the validation data (best model of each structure)", e.name)));
         b.extend(figure(
-            out,
+            r,
             &e.figures.residuals,
             format!(
                 "{}: residual correlations of the chosen model, 99 % bounds",
@@ -475,7 +476,7 @@ fn models_section(r: &RunReport, out: &Path) -> Section {
     }
 }
 
-fn continuous_section(r: &RunReport) -> Section {
+fn continuous_section(r: &StudyReport) -> Section {
     let mut b = vec![Block::Paragraph(
         "The exact zero-order-hold equivalent of each chosen model (as `identify --continuous` and `convert d2c`): static gain, pole and zero time constants with standard deviations (Gauss approximation from the covariance), delay (nk - 1) Ts, and the closest second-order-plus-delay model (eq. 18 form).".into(),
     )];
@@ -549,7 +550,7 @@ fn continuous_section(r: &RunReport) -> Section {
     }
 }
 
-fn uncertainty_section(r: &RunReport, out: &Path) -> Section {
+fn uncertainty_section(r: &StudyReport) -> Section {
     let mut b = vec![Block::Paragraph(format!(
         "The model set U_p of paper 000's eq. (2): (θ - θ̂)' P⁻¹ (θ - θ̂) <= ρ, ρ the chi-square quantile at probability {}; the band on the unit step holds the pointwise percentiles of {} parameter vectors drawn from N(θ̂, P) (seed {}).",
         r.study.uncertainty.confidence, r.study.uncertainty.samples, r.study.uncertainty.seed
@@ -601,7 +602,7 @@ fn uncertainty_section(r: &RunReport, out: &Path) -> Section {
     }));
     for e in &r.experiments {
         b.extend(figure(
-            out,
+            r,
             &e.figures.step_band,
             format!("{}: unit step response with its band", e.name),
         ));
@@ -613,7 +614,7 @@ fn uncertainty_section(r: &RunReport, out: &Path) -> Section {
     }
 }
 
-fn model_set_section(r: &RunReport) -> Section {
+fn model_set_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
     match &r.model_set {
         Outcome::Ok(s) => {
@@ -766,7 +767,7 @@ fn evaluation_table(ev: &Evaluation) -> Vec<Block> {
     })]
 }
 
-fn controller_section(r: &RunReport, out: &Path) -> Section {
+fn controller_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
     let c: &ControllerResult = match &r.controller {
         Outcome::Ok(c) => c,
@@ -861,7 +862,7 @@ fn controller_section(r: &RunReport, out: &Path) -> Section {
         } else {
             "Settling time of the nominal loop against the design crossover (paper 001, Fig. 10)"
         };
-        b.extend(figure(out, &Some(f.clone()), caption.into()));
+        b.extend(figure(r, &Some(f.clone()), caption.into()));
     }
     Section {
         id: "controller".into(),
@@ -870,7 +871,7 @@ fn controller_section(r: &RunReport, out: &Path) -> Section {
     }
 }
 
-fn commands_section(r: &RunReport) -> Section {
+fn commands_section(r: &StudyReport) -> Section {
     let text = r
         .commands
         .iter()
@@ -888,7 +889,7 @@ fn commands_section(r: &RunReport) -> Section {
 }
 
 /// The text printed at the end of `canalid run`.
-pub fn summary(r: &RunReport) -> String {
+pub fn summary(r: &StudyReport) -> String {
     let mut s = format!(
         "Study \"{}\" ({}): {} experiment(s)\n",
         r.study.name,

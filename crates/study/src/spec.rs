@@ -1,10 +1,11 @@
-//! The study file of `canalid run`: one canal's whole path, from its experiments to a
-//! controller checked on the model set (DESIGN.md, "The user's path").
+//! The study file: one canal's whole path, from its experiments to a controller checked on
+//! the model set.
 //!
 //! A study is a TOML file. Paths are relative to the study file's folder. Every key is
 //! checked before any data are read: an unknown key, a value of the wrong type, a missing
-//! required key or an impossible value is an error naming the study file, its line and the
-//! key (exit code 2). The complete reference, with an example, is `crates/cli/STUDY.md`.
+//! required key or an impossible value is a [`StudyError`] naming the study file, its line and
+//! the key. The complete reference, with an example, is `crates/cli/STUDY.md` of the
+//! canalid sources.
 //!
 //! ```toml
 //! name = "Bocal pool"                     # required
@@ -47,15 +48,19 @@
 //! design_pm_step = 5                      # with robust (default 5)
 //! ```
 
-use crate::bad_input;
-use crate::identify_cmd::IdentifyArgs;
-use anyhow::Result;
+use crate::error::StudyError;
+use canalid_data::{Detrend, Split};
 use canalid_ident::model::MAX_ORDER;
 use canalid_ident::search::MAX_CANDIDATES;
-use canalid_ident::{SearchSpace, Structure};
+use canalid_ident::{
+    IdentifyOptions, InitialCondition, PemOptions, RankBy, SearchSpace, Structure,
+};
+use serde::Serializer;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 use toml::de::{DeTable, DeValue};
+
+type Result<T> = std::result::Result<T, StudyError>;
 
 /// One experiment of the study.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -87,31 +92,130 @@ pub struct ExperimentSpec {
     pub key_lines: Vec<(&'static str, usize)>,
 }
 
-/// The `[identify]` table: the search of `canalid identify --search`.
+impl ExperimentSpec {
+    /// The line of the key `key` of this experiment (of its header when absent).
+    pub fn line_of(&self, key: &str) -> usize {
+        self.key_lines
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or(self.line, |(_, l)| *l)
+    }
+}
+
+/// The `[identify]` table: the search over structures, orders and delays (as `canalid
+/// identify --search`), and the preparation of the data.
+///
+/// It serialises as the study gave it, with its defaults: `structures` as the list
+/// `"arx,armax"`, each order as `"LO..HI"` (null when absent), `split`, `detrend` and
+/// `rank_by` by their names.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct IdentifySpec {
-    /// Structures, as the comma-separated list `identify --structure` takes.
-    pub structures: String,
-    /// Order ranges as `identify` takes them (`LO..HI`).
-    pub na: Option<String>,
-    /// Number of B coefficients.
-    pub nb: Option<String>,
-    /// Order of C.
-    pub nc: Option<String>,
-    /// Order of D.
-    pub nd: Option<String>,
-    /// Order of F.
-    pub nf: Option<String>,
-    /// Delay in samples.
-    pub nk: Option<String>,
-    /// Estimation part (`identify --split`).
-    pub split: String,
-    /// `mean`, `linear` or `none`.
-    pub detrend: String,
-    /// `fit`, `aic` or `mdl`.
-    pub rank_by: String,
+    /// The structures to try, without repetition.
+    #[serde(serialize_with = "structure_list")]
+    pub structures: Vec<Structure>,
+    /// Order of A, as given.
+    #[serde(serialize_with = "order_text")]
+    pub na: Option<RangeInclusive<usize>>,
+    /// Number of B coefficients, as given.
+    #[serde(serialize_with = "order_text")]
+    pub nb: Option<RangeInclusive<usize>>,
+    /// Order of C, as given.
+    #[serde(serialize_with = "order_text")]
+    pub nc: Option<RangeInclusive<usize>>,
+    /// Order of D, as given.
+    #[serde(serialize_with = "order_text")]
+    pub nd: Option<RangeInclusive<usize>>,
+    /// Order of F, as given.
+    #[serde(serialize_with = "order_text")]
+    pub nf: Option<RangeInclusive<usize>>,
+    /// Delay in samples, as given.
+    #[serde(serialize_with = "order_text")]
+    pub nk: Option<RangeInclusive<usize>>,
+    /// The grid searched: the orders above with the defaults of `identify` (OE and BJ take
+    /// `nf` from `na`, BJ `nd` from `nc`) and `0..=0` for the orders no structure uses.
+    #[serde(skip)]
+    pub space: SearchSpace,
+    /// Estimation part; the rest validates.
+    #[serde(serialize_with = "display")]
+    pub split: Split,
+    /// How the operating point is removed (on the estimation part).
+    #[serde(serialize_with = "display")]
+    pub detrend: Detrend,
+    /// The criterion that picks the model.
+    #[serde(serialize_with = "rank_name")]
+    pub rank_by: RankBy,
     /// Iteration limit of the prediction-error method.
     pub max_iterations: usize,
+}
+
+impl IdentifySpec {
+    /// The options of each estimate: the defaults of `canalid identify` (initial states
+    /// estimated, 1-step prediction, 25 lags of residual tests) with this iteration limit.
+    pub fn options(&self) -> IdentifyOptions {
+        IdentifyOptions {
+            pem: PemOptions {
+                max_iterations: self.max_iterations,
+                initial_condition: InitialCondition::Estimate,
+                ..Default::default()
+            },
+            initial_condition: InitialCondition::Estimate,
+            prediction_horizon: 1,
+            max_lag: 25,
+        }
+    }
+
+    /// The structures as the comma-separated list of `identify --structure`.
+    pub fn structure_list(&self) -> String {
+        join_structures(&self.structures)
+    }
+
+    /// The name of the ranking as the study and `identify --rank-by` give it.
+    pub fn rank_by_name(&self) -> &'static str {
+        rank_by_key(self.rank_by)
+    }
+}
+
+fn join_structures(s: &[Structure]) -> String {
+    s.iter().map(|s| s.name()).collect::<Vec<_>>().join(",")
+}
+
+/// `fit`, `aic` or `mdl`.
+fn rank_by_key(r: RankBy) -> &'static str {
+    match r {
+        RankBy::FitValidation => "fit",
+        RankBy::Aic => "aic",
+        RankBy::Mdl => "mdl",
+    }
+}
+
+/// `LO..HI`.
+pub(crate) fn range_text(r: &RangeInclusive<usize>) -> String {
+    format!("{}..{}", r.start(), r.end())
+}
+
+fn structure_list<S: Serializer>(v: &[Structure], s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(&join_structures(v))
+}
+
+fn order_text<S: Serializer>(
+    v: &Option<RangeInclusive<usize>>,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    match v {
+        Some(r) => s.serialize_str(&range_text(r)),
+        None => s.serialize_none(),
+    }
+}
+
+fn display<S: Serializer, T: std::fmt::Display>(
+    v: &T,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    s.collect_str(v)
+}
+
+fn rank_name<S: Serializer>(v: &RankBy, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(rank_by_key(*v))
 }
 
 /// The `[uncertainty]` table.
@@ -172,52 +276,25 @@ pub struct Study {
 }
 
 impl Study {
-    /// The `canalid identify --search --continuous` arguments of one experiment: the run
-    /// goes through the same code as the subcommand.
-    pub fn identify_args(&self, e: &ExperimentSpec) -> IdentifyArgs {
-        let i = &self.identify;
-        IdentifyArgs {
-            data: e.data.clone(),
-            input: e.input.clone(),
-            output: e.output.clone(),
-            time: e.time.clone(),
-            ts: e.ts,
-            structure: i.structures.clone(),
-            na: i.na.clone(),
-            nb: i.nb.clone(),
-            nc: i.nc.clone(),
-            nd: i.nd.clone(),
-            nf: i.nf.clone(),
-            nk: i.nk.clone(),
-            search: true,
-            split: i.split.clone(),
-            json: None,
-            plot: None,
-            detrend: i.detrend.clone(),
-            u0: None,
-            y0: None,
-            resample: e.resample,
-            ic: "estimate".into(),
-            estimation_ic: "estimate".into(),
-            horizon: 1,
-            rank_by: i.rank_by.clone(),
-            continuous: true,
-            max_iterations: i.max_iterations,
-        }
+    /// Reads and checks the study `file` (no data file is read: [`Study::run`] reads them
+    /// first, before the long work).
+    ///
+    /// Errors: [`StudyError::Read`], [`StudyError::Toml`], [`StudyError::Invalid`].
+    pub fn from_toml(file: impl AsRef<Path>) -> Result<Study> {
+        let file = file.as_ref();
+        let text = std::fs::read_to_string(file).map_err(|source| StudyError::Read {
+            file: file.display().to_string(),
+            source,
+        })?;
+        Study::parse(&text, file)
     }
 
-    /// The prefix of an error about experiment `e`'s key `key`.
-    pub fn at(&self, e: &ExperimentSpec, key: &str) -> String {
-        let line = e
-            .key_lines
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map_or(e.line, |(_, l)| *l);
-        format!(
-            "{} line {line}: [[experiment]] `{}`, key `{key}`",
-            self.file.display(),
-            e.name
-        )
+    /// Parses the study `text` of the file `file` (whose folder resolves the data paths;
+    /// the file itself is not read).
+    ///
+    /// Errors: [`StudyError::Toml`], [`StudyError::Invalid`].
+    pub fn parse(text: &str, file: impl AsRef<Path>) -> Result<Study> {
+        parse(text, file.as_ref())
     }
 }
 
@@ -233,13 +310,13 @@ impl Source<'_> {
         self.text[..end].matches('\n').count() + 1
     }
 
-    fn err(&self, span: std::ops::Range<usize>, what: &str, msg: impl AsRef<str>) -> anyhow::Error {
-        bad_input(format!(
-            "{} line {}: {what}: {}",
-            self.file,
-            self.line(span),
-            msg.as_ref()
-        ))
+    fn err(&self, span: std::ops::Range<usize>, what: &str, msg: impl AsRef<str>) -> StudyError {
+        StudyError::Invalid {
+            file: self.file.to_string(),
+            line: self.line(span),
+            at: what.to_string(),
+            message: msg.as_ref().to_string(),
+        }
     }
 }
 
@@ -330,7 +407,7 @@ impl<'a, 'i> Table<'a, 'i> {
         })
     }
 
-    fn wrong(&self, key: &str, v: Value<'_, '_>, expected: &str) -> anyhow::Error {
+    fn wrong(&self, key: &str, v: Value<'_, '_>, expected: &str) -> StudyError {
         self.src.err(
             v.span(),
             &self.what(key),
@@ -342,7 +419,7 @@ impl<'a, 'i> Table<'a, 'i> {
         )
     }
 
-    fn bad(&self, key: &str, v: Value<'_, '_>, msg: impl AsRef<str>) -> anyhow::Error {
+    fn bad(&self, key: &str, v: Value<'_, '_>, msg: impl AsRef<str>) -> StudyError {
         self.src.err(
             v.span(),
             &format!("{} `{key} = {}`", self.path, show(v.get_ref())),
@@ -351,7 +428,7 @@ impl<'a, 'i> Table<'a, 'i> {
     }
 
     /// [`Table::bad`] at the value of `key`, or at the table when it is absent.
-    fn bad_at(&self, key: &str, msg: impl AsRef<str>) -> anyhow::Error {
+    fn bad_at(&self, key: &str, msg: impl AsRef<str>) -> StudyError {
         match self.table.get(key) {
             Some(v) => self.bad(key, v, msg),
             None => self.src.err(self.span.clone(), &self.what(key), msg),
@@ -546,30 +623,18 @@ fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-/// Reads and checks the study `file` (no data file is read; [`crate::run_cmd`] reads them
-/// next, still before the long work).
-pub fn load(file: &Path) -> Result<Study> {
-    let shown = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|e| {
-        bad_input(format!(
-            "cannot read the study `{shown}`: {e}; check the path (see crates/cli/STUDY.md for the format)"
-        ))
-    })?;
-    parse(&text, file)
-}
-
 /// Parses the study text of `file` (whose folder resolves the data paths).
-pub fn parse(text: &str, file: &Path) -> Result<Study> {
+fn parse(text: &str, file: &Path) -> Result<Study> {
     let shown = file.display().to_string();
     let doc = DeTable::parse(text).map_err(|e| {
         let line = e
             .span()
             .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-        bad_input(format!(
-            "{shown}{}: not valid TOML: {}",
-            line.map(|l| format!(" line {l}")).unwrap_or_default(),
-            e.message()
-        ))
+        StudyError::Toml {
+            file: shown.clone(),
+            line,
+            message: e.message().to_string(),
+        }
     })?;
     let src = Source { file: &shown, text };
     let mut top = Table::new(&src, doc.get_ref(), "the top level".into(), 0..0);
@@ -876,7 +941,7 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
         ));
     }
     let split = match t.get("split") {
-        None => "0.7".to_string(),
+        None => Split::Fraction(0.7),
         Some(v) => {
             let text = match v.get_ref() {
                 DeValue::String(s) => s.to_string(),
@@ -884,9 +949,8 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
                 DeValue::Float(f) => f.to_string(),
                 _ => return Err(t.wrong("split", v, "a sample count (300) or a fraction (0.7)")),
             };
-            text.parse::<canalid_data::Split>()
-                .map_err(|e| t.bad("split", v, e.to_string()))?;
-            text
+            text.parse::<Split>()
+                .map_err(|e| t.bad("split", v, e.to_string()))?
         }
     };
     let choice = |t: &mut Table<'_, '_>, key: &'static str, allowed: &[&str], default: &str| match t
@@ -901,19 +965,26 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
             _ => Err(t.wrong(key, v, &format!("one of {}", allowed.join(", ")))),
         },
     };
-    let detrend = choice(&mut t, "detrend", &["mean", "linear", "none"], "mean")?;
-    let rank_by = choice(&mut t, "rank_by", &["fit", "aic", "mdl"], "fit")?;
+    let detrend: Detrend = choice(&mut t, "detrend", &["mean", "linear", "none"], "mean")?
+        .parse()
+        .unwrap_or_default();
+    let rank_by = match choice(&mut t, "rank_by", &["fit", "aic", "mdl"], "fit")?.as_str() {
+        "aic" => RankBy::Aic,
+        "mdl" => RankBy::Mdl,
+        _ => RankBy::FitValidation,
+    };
     let max_iterations = t.count("max_iterations", 1, 100_000)?.unwrap_or(100) as usize;
     t.finish()?;
-    let text = |r: Option<(RangeInclusive<usize>, String)>| r.map(|(_, s)| s);
+    let given = |r: Option<(RangeInclusive<usize>, String)>| r.map(|(r, _)| r);
     Ok(IdentifySpec {
-        structures: list,
-        na: text(na),
-        nb: text(nb),
-        nc: text(nc),
-        nd: text(nd),
-        nf: text(nf),
-        nk: text(nk),
+        structures,
+        na: given(na),
+        nb: given(nb),
+        nc: given(nc),
+        nd: given(nd),
+        nf: given(nf),
+        nk: given(nk),
+        space,
         split,
         detrend,
         rank_by,
@@ -1050,18 +1121,25 @@ wc_step = 0.0005
 "#;
 
     fn err(text: &str) -> String {
-        parse(text, Path::new("s/study.toml"))
-            .unwrap_err()
-            .to_string()
+        Study::parse(text, "s/study.toml").unwrap_err().to_string()
     }
 
     #[test]
     fn a_good_study_reads_with_defaults() {
-        let s = parse(GOOD, Path::new("s/study.toml")).unwrap();
+        let s = Study::parse(GOOD, "s/study.toml").unwrap();
         assert_eq!(s.experiments[0].data, Path::new("s/a.csv"));
-        assert_eq!(s.identify.structures, "arx,armax");
-        assert_eq!(s.identify.nb.as_deref(), Some("2..2"));
-        assert_eq!(s.identify.detrend, "mean");
+        assert_eq!(s.identify.structure_list(), "arx,armax");
+        assert_eq!(s.identify.nb, Some(2..=2));
+        assert_eq!(s.identify.space.nk, 5..=6);
+        assert_eq!(s.identify.split, Split::Count(300));
+        assert_eq!(s.identify.detrend, Detrend::Mean);
+        let json = serde_json::to_value(&s.identify).unwrap();
+        assert_eq!(json["structures"], "arx,armax");
+        assert_eq!(json["na"], "1..2");
+        assert_eq!(json["nd"], serde_json::Value::Null);
+        assert_eq!(json["split"], "300");
+        assert_eq!(json["detrend"], "mean");
+        assert_eq!(json["rank_by"], "fit");
         let c = s.controller.unwrap();
         assert_eq!(c.wcs, vec![0.001, 0.0015, 0.002]);
         assert!((s.uncertainty.confidence - 0.95).abs() < 1e-15);
@@ -1109,14 +1187,14 @@ wc_step = 0.0005
 
     #[test]
     fn the_example_of_study_md_reads() {
-        let md = include_str!("../STUDY.md");
+        let md = include_str!("../../cli/STUDY.md");
         let block = &md[md.find("## A complete example").expect("the section")..];
         let start = block.find("```toml\n").expect("a TOML block") + "```toml\n".len();
         let len = block[start..].find("```").expect("its end");
-        let s = parse(&block[start..start + len], Path::new("study.toml")).unwrap();
+        let s = Study::parse(&block[start..start + len], "study.toml").unwrap();
         assert_eq!(s.experiments.len(), 3);
         assert_eq!(s.experiments[2].ts, Some(60.0));
-        assert_eq!(s.identify.rank_by, "mdl");
+        assert_eq!(s.identify.rank_by, RankBy::Mdl);
         assert!(s.controller.unwrap().robust);
     }
 }

@@ -1,0 +1,1112 @@
+//! The run of a study: every step of the user's path, from the data files to the
+//! controller checked on the model set, computed in memory.
+//!
+//! Each step calls the library code that the matching `canalid` subcommand calls, so that
+//! its numbers are those the subcommand prints on the same files: the search of `identify
+//! --search --continuous` per experiment ([`canalid_ident::search_ranked`], the continuous
+//! reading), `uncertainty` (eq. 2 of paper 000, [`canalid_ident::uncertainty`]), `modelset`
+//! (eq. 20, [`canalid_ident::modelset::build`]), `tune pi` on the nominal (first)
+//! experiment's closest SOPDT ([`canalid_design::tune::tune_pi`]), `tune pi --robust
+//! --modelset` ([`canalid_design::robust::robust_tune_pi`]) and `robust` for the evaluation
+//! of each controller over the set ([`canalid_design::robust::evaluate`]).
+//!
+//! Everything the user gave is checked before the long work: the study file (by
+//! [`Study::from_toml`]) and every data file (columns, split, excitation), with errors that
+//! name the study's keys. A step that fails later (a search without any model, a model
+//! without a continuous equivalent, a tuning without a feasible PI) is written into the
+//! report as failed, with its reason, and the steps that need it are marked as such.
+
+use crate::figures::{best_per_structure, comparison};
+use crate::html::pi_text;
+use crate::observe::{Event, Observe};
+use crate::report::*;
+use crate::spec::{range_text, ControllerSpec, ExperimentSpec, Study};
+use crate::StudyError;
+use canalid_data::{
+    prepare, read_csv, split_index, CsvOptions, DataError, Dataset, PrepareOptions, Prepared,
+};
+use canalid_design::closed_loop::closed_loop_step;
+use canalid_design::robust::{
+    box_members, evaluate, robust_tune_pi, sopdt, CandidateStatus, RobustTuneOptions, SopdtBox,
+};
+use canalid_design::tune::tune_pi;
+use canalid_ident::identify::NO_CONTINUOUS_WARNING;
+use canalid_ident::modelset::{self, OperatingPoint};
+use canalid_ident::uncertainty::{uncertainty, UncertaintyReport};
+use canalid_ident::{search_ranked, ModelReport, Record};
+use canalid_lti::continuous::Tf;
+use canalid_report::{render_svg, Figure, LinePlot, Series};
+use std::path::{Path, PathBuf};
+
+/// How [`Study::run`] runs.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// The folder the report will be written to ([`StudyReport::write`]): `report.json`
+    /// names it, and the command lines of [`StudyReport::commands`] name the model files in
+    /// it. Nothing is written by the run.
+    pub out_dir: PathBuf,
+}
+
+/// One experiment read and prepared.
+struct Loaded {
+    spec: ExperimentSpec,
+    ds: Dataset,
+    prepared: Prepared,
+}
+
+/// What the steps collect besides their own results.
+#[derive(Default)]
+struct Acc {
+    failures: Vec<String>,
+    warnings: Vec<String>,
+    files: Files,
+    artifacts: Vec<Artifact>,
+}
+
+impl Acc {
+    /// Renders `figure` to `path` (relative to the report folder); a figure that cannot be
+    /// drawn is a warning `what` of `who`.
+    fn figure(&mut self, path: String, figure: &Figure) -> Result<String, String> {
+        match render_svg(figure) {
+            Ok(svg) => {
+                self.files.figures.push(path.clone());
+                self.artifacts.push(Artifact {
+                    path: path.clone(),
+                    content: ArtifactContent::Svg(svg),
+                });
+                Ok(path)
+            }
+            Err(e) => Err(e.to_string()),
+        }
+    }
+
+    /// Keeps a JSON model file at `path` (relative to the report folder).
+    fn json<T: serde::Serialize>(&mut self, path: String, value: &T) -> Result<String, StudyError> {
+        let text = serde_json::to_string_pretty(value).map_err(|e| StudyError::Serialize {
+            what: path.clone(),
+            message: e.to_string(),
+        })?;
+        self.files.models.push(path.clone());
+        self.artifacts.push(Artifact {
+            path: path.clone(),
+            content: ArtifactContent::Json(format!("{text}\n")),
+        });
+        Ok(path)
+    }
+}
+
+impl Study {
+    /// Runs the study: reads and checks every data file, then identifies each experiment,
+    /// builds the model set, tunes and evaluates the controllers, and returns the report.
+    /// Nothing is written: [`StudyReport::write`] does that. `observer` hears of each step.
+    ///
+    /// Errors: a data file that does not fit the study ([`StudyError::MissingDataFile`],
+    /// [`StudyError::Data`], [`StudyError::Split`]), before any long work. A step that fails
+    /// is not an error: it is in [`StudyReport::failures`].
+    pub fn run(
+        &self,
+        options: &RunOptions,
+        observer: &mut impl Observe,
+    ) -> Result<StudyReport, StudyError> {
+        let loaded = load_experiments(self)?;
+        observer.event(&Event::Checked {
+            study: self.file.clone(),
+            experiments: loaded.len(),
+        });
+        execute(self, &loaded, &options.out_dir, observer)
+    }
+}
+
+/// How the data file of `e` is read: time column or sample time, the required channels.
+fn csv_options(e: &ExperimentSpec) -> CsvOptions {
+    match (&e.time, e.ts) {
+        (Some(col), _) => CsvOptions::with_time_column(col.clone()),
+        (None, Some(ts)) => CsvOptions::with_sample_time(ts),
+        // The parser asks for one of the two.
+        (None, None) => CsvOptions::default(),
+    }
+    .require([e.input.clone(), e.output.clone()])
+    .with_resample(e.resample)
+}
+
+/// Reads every data file of the study, with errors naming the study file and key.
+fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
+    let file = study.file.display().to_string();
+    let mut out = Vec::new();
+    for e in &study.experiments {
+        let data_error =
+            |key: &'static str, estimation: Option<(String, usize)>, source| StudyError::Data {
+                file: file.clone(),
+                line: e.line_of(key),
+                experiment: e.name.clone(),
+                key,
+                estimation,
+                source: Box::new(source),
+            };
+        if !e.data.is_file() {
+            return Err(StudyError::MissingDataFile {
+                file: file.clone(),
+                line: e.line_of("data"),
+                experiment: e.name.clone(),
+                path: e.data.display().to_string(),
+            });
+        }
+        let ds = read_csv(&e.data, &csv_options(e)).map_err(|err| {
+            let key = match &err {
+                DataError::MissingColumn { name, .. } if *name == e.input => "input",
+                DataError::MissingColumn { name, .. } if *name == e.output => "output",
+                DataError::MissingColumn { name, .. } if Some(name) == e.time.as_ref() => "time",
+                DataError::InvalidTime { .. } => "time",
+                _ => "data",
+            };
+            data_error(key, None, err)
+        })?;
+        let split = study.identify.split;
+        let split_error = |source| StudyError::Split {
+            file: file.clone(),
+            split: split.to_string(),
+            data: e.data.display().to_string(),
+            samples: ds.len(),
+            experiment: e.name.clone(),
+            source: Box::new(source),
+        };
+        let ne = split_index(ds.len(), split).map_err(split_error)?;
+        let opts = PrepareOptions {
+            input: e.input.clone(),
+            output: e.output.clone(),
+            split,
+            detrend: study.identify.detrend,
+            u0: None,
+            y0: None,
+        };
+        let prepared = prepare(&ds, &opts).map_err(|err| match err {
+            DataError::InvalidSplit { .. } | DataError::SplitOutOfRange { .. } => split_error(err),
+            DataError::NoExcitation { .. }
+            | DataError::EmptyChannel { .. }
+            | DataError::NonFiniteValue { .. } => {
+                data_error("input", Some((e.data.display().to_string(), ne)), err)
+            }
+            _ => data_error("input", None, err),
+        })?;
+        out.push(Loaded {
+            spec: e.clone(),
+            ds,
+            prepared,
+        });
+    }
+    Ok(out)
+}
+
+/// A file name from an experiment name.
+fn slug(name: &str, taken: &mut Vec<String>) -> String {
+    let base: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    let mut s = base.clone();
+    let mut k = 2;
+    while taken.contains(&s) {
+        s = format!("{base}-{k}");
+        k += 1;
+    }
+    taken.push(s.clone());
+    s
+}
+
+fn execute(
+    study: &Study,
+    loaded: &[Loaded],
+    out: &Path,
+    observer: &mut impl Observe,
+) -> Result<StudyReport, StudyError> {
+    let mut acc = Acc {
+        files: Files {
+            report_html: "report.html".into(),
+            report_json: "report.json".into(),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut taken = Vec::new();
+    let mut experiments = Vec::new();
+    let n = loaded.len();
+    for (i, l) in loaded.iter().enumerate() {
+        let s = slug(&l.spec.name, &mut taken);
+        observer.event(&Event::ExperimentStarted {
+            index: i + 1,
+            total: n,
+            name: l.spec.name.clone(),
+            data: l.spec.data.clone(),
+        });
+        let r = experiment(study, l, &s, &mut acc)?;
+        observer.event(&Event::ExperimentFinished {
+            index: i + 1,
+            total: n,
+            name: l.spec.name.clone(),
+            model: r.model.as_ref().map(model_label),
+        });
+        experiments.push(r);
+    }
+    observer.event(&Event::Step {
+        name: format!("model set over {n} experiment(s)"),
+    });
+    let (model_set, set_members) = model_set(study, &experiments, &mut acc)?;
+    let controller = match &study.controller {
+        None => Outcome::Skipped {
+            reason: "no [controller] in the study".into(),
+        },
+        Some(spec) => {
+            observer.event(&Event::Step {
+                name: "controller: PI by phase margin on the nominal SOPDT".into(),
+            });
+            controller(
+                spec,
+                &experiments,
+                &model_set,
+                set_members.as_deref(),
+                &mut acc,
+                observer,
+            )
+        }
+    };
+    let commands = commands(study, loaded, &experiments, &model_set, &controller, out);
+    Ok(StudyReport {
+        schema_version: SCHEMA_VERSION,
+        canalid_version: env!("CARGO_PKG_VERSION"),
+        study: StudyInfo {
+            name: study.name.clone(),
+            description: study.description.clone(),
+            file: study.file.display().to_string(),
+            out_dir: out.display().to_string(),
+            identify: study.identify.clone(),
+            uncertainty: study.uncertainty.clone(),
+            controller: study.controller.clone(),
+        },
+        experiments,
+        model_set,
+        controller,
+        failures: acc.failures,
+        warnings: acc.warnings,
+        files: acc.files,
+        commands,
+        artifacts: acc.artifacts,
+    })
+}
+
+/// `ARMAX na=2 nb=2 nc=2 nk=6`.
+fn model_label(m: &ModelReport) -> String {
+    format!(
+        "{} {}",
+        m.structure.name().to_uppercase(),
+        m.orders.label(m.structure)
+    )
+}
+
+fn experiment(
+    study: &Study,
+    l: &Loaded,
+    slug: &str,
+    acc: &mut Acc,
+) -> Result<ExperimentResult, StudyError> {
+    let e = &l.spec;
+    let p = &l.prepared;
+    let file = study.file.display().to_string();
+    let channel = |key: &'static str, name: &str| {
+        l.ds.channel(name).map_err(|source| StudyError::Data {
+            file: file.clone(),
+            line: e.line_of(key),
+            experiment: e.name.clone(),
+            key,
+            estimation: None,
+            source: Box::new(source),
+        })
+    };
+    let raw_u = channel("input", &e.input)?;
+    let raw_y = channel("output", &e.output)?;
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len().max(1) as f64;
+    let summary = DataSummary {
+        samples: p.y.len(),
+        sample_time_s: p.sample_time_s,
+        duration_s: (p.y.len().saturating_sub(1)) as f64 * p.sample_time_s,
+        n_estimation: p.n_estimation,
+        n_validation: p.y.len() - p.n_estimation,
+        detrend: study.identify.detrend.name().to_string(),
+        input: Stats::of(raw_u),
+        output: Stats::of(raw_y),
+        input_offset: mean(&p.u_offset),
+        output_offset: mean(&p.y_offset),
+    };
+    let mut r = ExperimentResult {
+        name: e.name.clone(),
+        operating_point: e.operating_point.clone(),
+        flow_m3s: e.flow_m3s,
+        data: e.data_text.clone(),
+        data_path: e.data.display().to_string(),
+        input: e.input.clone(),
+        output: e.output.clone(),
+        summary,
+        search: Outcome::Skipped {
+            reason: String::new(),
+        },
+        model: None,
+        continuous: Outcome::Skipped {
+            reason: "the search failed".into(),
+        },
+        uncertainty: Outcome::Skipped {
+            reason: "the search failed".into(),
+        },
+        figures: ExperimentFigures::default(),
+        model_file: None,
+    };
+    let rec = Record {
+        y: &p.y,
+        u: &p.u,
+        n_estimation: p.n_estimation,
+        sample_time_s: p.sample_time_s,
+    };
+    let spec = &study.identify;
+    let opts = spec.options();
+    let mut sr = match search_ranked(&rec, &spec.space, &opts, spec.rank_by) {
+        Ok(sr) => sr,
+        Err(err) => {
+            let reason = err.to_string();
+            acc.failures.push(format!(
+                "experiment `{}`: the search failed: {reason}",
+                e.name
+            ));
+            r.search = Outcome::Failed { reason };
+            return Ok(r);
+        }
+    };
+    // As `identify --search --continuous`.
+    sr.best = sr.best.with_continuous_or_warning();
+    let model = sr.best.clone();
+    r.search = Outcome::Ok(SearchResult {
+        ranked_by: sr.ranked_by.clone(),
+        n_candidates: sr.candidates.len(),
+        n_failed: sr.candidates.iter().filter(|c| c.error.is_some()).count(),
+        candidates: sr.candidates.clone(),
+    });
+    let label = format!(
+        "{} {}",
+        model.structure.name().to_uppercase(),
+        model.orders.label(model.structure)
+    );
+    if !model.estimation.converged {
+        acc.warnings.push(format!(
+            "experiment `{}`: the estimate of the chosen {label} did not converge ({})",
+            e.name, model.estimation.stop_description
+        ));
+    }
+    if !model.residual_tests.pass {
+        acc.warnings.push(format!(
+            "experiment `{}`: the chosen {label} fails the residual tests (whiteness {}, independence {})",
+            e.name,
+            if model.residual_tests.whiteness.pass { "pass" } else { "fail" },
+            if model.residual_tests.independence.pass { "pass" } else { "fail" }
+        ));
+    }
+    for w in &model.warnings {
+        acc.warnings.push(format!("experiment `{}`: {w}", e.name));
+    }
+    r.continuous = if model.continuous.is_some() {
+        Outcome::Ok(Done {})
+    } else {
+        let reason = model
+            .warnings
+            .iter()
+            .find_map(|w| w.strip_prefix(NO_CONTINUOUS_WARNING))
+            .unwrap_or("no continuous equivalent")
+            .to_string();
+        acc.failures.push(format!(
+            "experiment `{}`: the chosen {label} has no continuous equivalent: {reason}",
+            e.name
+        ));
+        Outcome::Failed { reason }
+    };
+    // The figures of `identify --plot`.
+    let per = best_per_structure(&rec, &spec.structures, &sr, &opts);
+    let (compare, residuals) = comparison(p, &rec, &per, &model);
+    match render_svg(&compare).and_then(|c| Ok((c, render_svg(&residuals)?))) {
+        Ok((c, res)) => {
+            for (path, svg) in [
+                (format!("figures/compare-{slug}.svg"), c),
+                (format!("figures/compare-{slug}-residuals.svg"), res),
+            ] {
+                acc.files.figures.push(path.clone());
+                acc.artifacts.push(Artifact {
+                    path,
+                    content: ArtifactContent::Svg(svg),
+                });
+            }
+            r.figures.compare = Some(format!("figures/compare-{slug}.svg"));
+            r.figures.residuals = Some(format!("figures/compare-{slug}-residuals.svg"));
+        }
+        Err(err) => acc.warnings.push(format!(
+            "experiment `{}`: no comparison figure: {err}",
+            e.name
+        )),
+    }
+    // As `canalid uncertainty --model`: the covariance must be finite and positive definite.
+    let u = &study.uncertainty;
+    let cov = model.covariance_matrix();
+    r.uncertainty = if !(cov.iter().all(|v| v.is_finite()) && cov.nrows() == model.parameters.len())
+    {
+        Outcome::Failed {
+            reason: "the model has no finite covariance (some parameters not identifiable), so no model set".into(),
+        }
+    } else {
+        let pm = model.model();
+        let horizon = (40.0 * pm.sample_time_s).max(14_400.0);
+        match uncertainty(&pm, &cov, u.confidence, u.samples, horizon, &[], u.seed) {
+            None => Outcome::Failed {
+                reason: "the covariance is not positive definite".into(),
+            },
+            Some(ur) => {
+                match acc.figure(
+                    format!("figures/step-band-{slug}.svg"),
+                    &band_figure(&ur, &e.name),
+                ) {
+                    Ok(path) => r.figures.step_band = Some(path),
+                    Err(err) => acc.warnings.push(format!(
+                        "experiment `{}`: no step-band figure: {err}",
+                        e.name
+                    )),
+                }
+                if ur.unstable_samples > 0 {
+                    acc.warnings.push(format!(
+                        "experiment `{}`: {} of {} parameter vectors drawn from the ellipsoid give an unstable model (left out of the band)",
+                        e.name, ur.unstable_samples, ur.samples
+                    ));
+                }
+                Outcome::Ok(ur)
+            }
+        }
+    };
+    if let Outcome::Failed { reason } = &r.uncertainty {
+        acc.failures
+            .push(format!("experiment `{}`: no uncertainty: {reason}", e.name));
+    }
+    r.model_file = Some(acc.json(format!("models/{slug}.json"), &model)?);
+    r.model = Some(model);
+    Ok(r)
+}
+
+/// The unit step of a model with its confidence band (as `canalid uncertainty --plot`).
+fn band_figure(r: &UncertaintyReport, name: &str) -> Figure {
+    let pct = (100.0 * r.probability).round();
+    let x = &r.step.x;
+    let s = |label: &str, y: &[f64]| Series {
+        label: label.into(),
+        x: x.clone(),
+        y: y.to_vec(),
+    };
+    Figure::Line(LinePlot {
+        title: format!("{name}: unit step response with its {pct} % band"),
+        x_label: "Time (s)".into(),
+        y_label: "Output per unit input".into(),
+        series: vec![
+            s("nominal step", &r.step.nominal),
+            s("lower bound", &r.step.lower),
+            s("upper bound", &r.step.upper),
+        ],
+        vlines: vec![],
+    })
+}
+
+/// The model set of `canalid modelset` and the members of its box (centre and corners, as
+/// `robust --modelset` takes them).
+#[allow(clippy::type_complexity)]
+fn model_set(
+    study: &Study,
+    experiments: &[ExperimentResult],
+    acc: &mut Acc,
+) -> Result<(Outcome<ModelSetResult>, Option<Vec<(String, Tf)>>), StudyError> {
+    let missing: Vec<&str> = experiments
+        .iter()
+        .filter(|e| e.model.as_ref().is_none_or(|m| m.continuous.is_none()))
+        .map(|e| e.name.as_str())
+        .collect();
+    if !missing.is_empty() {
+        let reason = format!(
+            "no continuous reading for the experiment(s) {}: the ranges need every operating point",
+            missing.join(", ")
+        );
+        acc.failures.push(format!("model set: {reason}"));
+        return Ok((Outcome::Skipped { reason }, None));
+    }
+    let points = experiments
+        .iter()
+        .filter_map(|e| {
+            Some(OperatingPoint {
+                label: e.name.clone(),
+                data: e.data_path.clone(),
+                model: e.model.clone()?,
+            })
+        })
+        .collect();
+    let set = match modelset::build(study.uncertainty.confidence, points) {
+        Ok(set) => set,
+        Err(err) => {
+            let reason = err.to_string();
+            acc.failures.push(format!("model set: {reason}"));
+            return Ok((Outcome::Failed { reason }, None));
+        }
+    };
+    let file = acc.json("models/modelset.json".into(), &set)?;
+    let members: Vec<SetMember> = set
+        .members
+        .iter()
+        .zip(experiments)
+        .map(|(m, e)| {
+            let sd = m.model.continuous.as_ref().and_then(|c| c.std.as_ref());
+            SetMember {
+                experiment: e.name.clone(),
+                operating_point: e.operating_point.clone(),
+                flow_m3s: e.flow_m3s,
+                gain: m.gain,
+                gain_std: sd.map(|s| s.gain),
+                t1_s: m.t1_s,
+                t1_std_s: sd.and_then(|s| s.pole_time_constants_s.first().copied()),
+                t2_s: m.t2_s,
+                t2_std_s: sd.and_then(|s| s.pole_time_constants_s.get(1).copied()),
+                delay_s: m.delay_s,
+            }
+        })
+        .collect();
+    let r = &set.ranges;
+    let b = SopdtBox {
+        gain: r.gain,
+        t1: r.t1_s,
+        t2: r.t2_s,
+        delay: r.delay_s,
+    };
+    let box_set = match box_members(&b, None) {
+        Ok(v) => Some(v),
+        Err(err) => {
+            acc.failures.push(format!(
+                "model set: its ranges are not a box of K e^(-tau s)/((T1 s+1)(T2 s+1)) models: {err}"
+            ));
+            None
+        }
+    };
+    let ranges = *r;
+    Ok((
+        Outcome::Ok(ModelSetResult {
+            confidence: set.confidence,
+            definition: set.definition.clone(),
+            members,
+            ranges,
+            file,
+        }),
+        box_set,
+    ))
+}
+
+/// `N(s)/D(s) e^{-tau s}` from descending coefficients.
+fn tf_of(c: &canalid_ident::continuous::ContinuousTf) -> Option<Tf> {
+    let pairs = |p: &[f64]| -> Vec<(f64, f64)> {
+        let n = p.len();
+        p.iter()
+            .enumerate()
+            .map(|(k, v)| (*v, (n - 1 - k) as f64))
+            .collect()
+    };
+    Tf::from_pairs(&pairs(&c.num), &pairs(&c.den), c.delay_s).ok()
+}
+
+/// A horizon rounded up to two significant digits (so that it can be typed again).
+fn round_up(t: f64) -> f64 {
+    if !(t.is_finite() && t > 0.0) {
+        return t;
+    }
+    let unit = 10f64.powf(t.log10().floor() - 1.0);
+    (t / unit).ceil() * unit
+}
+
+fn controller(
+    spec: &ControllerSpec,
+    experiments: &[ExperimentResult],
+    model_set: &Outcome<ModelSetResult>,
+    set: Option<&[(String, Tf)]>,
+    acc: &mut Acc,
+    observer: &mut impl Observe,
+) -> Outcome<ControllerResult> {
+    let first = &experiments[0];
+    let Some(sop) = first
+        .model
+        .as_ref()
+        .and_then(|m| m.continuous.as_ref())
+        .and_then(|c| c.sopdt.clone())
+    else {
+        let reason = format!(
+            "the nominal experiment `{}` has no closest SOPDT (its search or its continuous reading failed, or the model is not stable with real dominant poles)",
+            first.name
+        );
+        acc.failures.push(format!("controller: {reason}"));
+        return Outcome::Failed { reason };
+    };
+    let [t1, t2] = sop.time_constants_s;
+    let g0 = match sopdt(sop.gain, t1, Some(t2), sop.delay_s) {
+        Ok(g) => g,
+        Err(err) => {
+            let reason = format!("the nominal SOPDT is not a valid model: {err}");
+            acc.failures.push(format!("controller: {reason}"));
+            return Outcome::Failed { reason };
+        }
+    };
+    let nominal_plant = NominalPlant {
+        experiment: first.name.clone(),
+        gain: sop.gain,
+        time_constants_s: sop.time_constants_s,
+        delay_s: sop.delay_s,
+        fit_error: sop.fit_error,
+        expression: g0.to_expression(),
+    };
+    let band = spec.band;
+    // `canalid tune pi`.
+    let nominal_pi = match tune_pi(&g0, spec.phase_margin_deg, band, &spec.wcs) {
+        Ok(t) => Outcome::Ok(PiResult {
+            kp: t.best.kp,
+            ki: t.best.ki,
+            wc: t.best.wc,
+            controller: t.best.tf().to_expression(),
+            settling_time_s: t.metrics.settling_time_s,
+            peak: t.metrics.peak,
+            overshoot_percent: t.metrics.overshoot_percent,
+            control_peak: t.metrics.control_peak,
+            error_estimate: t.error_estimate,
+            margins: LoopMargins::of(&t.best.tf().mul(&g0)),
+            sweep: t.sweep,
+        }),
+        Err(err) => {
+            let reason = format!("no PI on the nominal plant: {err}");
+            acc.failures.push(format!("controller: {reason}"));
+            Outcome::Failed { reason }
+        }
+    };
+    // `canalid tune pi --robust --modelset`.
+    if spec.robust && set.is_some() {
+        observer.event(&Event::Step {
+            name: format!(
+                "controller: robust PI, {} candidates on {} members",
+                spec.wcs.len() * spec.design_pms_deg.len(),
+                set.map_or(0, |s| s.len())
+            ),
+        });
+    }
+    let robust_pi = if !spec.robust {
+        Outcome::Skipped {
+            reason: "robust = false in the study".into(),
+        }
+    } else if let Some(set) = set {
+        let opts = RobustTuneOptions {
+            phase_margin_deg: spec.phase_margin_deg,
+            gain_margin: spec.gain_margin,
+            band,
+            wcs: spec.wcs.clone(),
+            design_pms_deg: spec.design_pms_deg.clone(),
+        };
+        match robust_tune_pi(&g0, set, &opts) {
+            Ok(t) => Outcome::Ok(RobustPiResult {
+                kp: t.best.kp,
+                ki: t.best.ki,
+                wc: t.best.wc,
+                design_pm_deg: t.design_pm_deg,
+                worst_settling_time_s: t.worst_settling_time_s,
+                peak: t.report.worst.peak,
+                controller: t.best.tf().to_expression(),
+                gain_margin: spec.gain_margin,
+                n_candidates: t.candidates.len(),
+                n_feasible: t
+                    .candidates
+                    .iter()
+                    .filter(|c| c.status == CandidateStatus::Ok)
+                    .count(),
+                candidates: t.candidates,
+            }),
+            Err(err) => {
+                let reason = format!("no robust PI over the model set: {err}");
+                acc.failures.push(format!("controller: {reason}"));
+                Outcome::Failed { reason }
+            }
+        }
+    } else {
+        let reason = format!(
+            "the model set is not available ({})",
+            model_set.reason().unwrap_or("its ranges are not a box")
+        );
+        acc.failures
+            .push(format!("controller: robust PI skipped: {reason}"));
+        Outcome::Skipped { reason }
+    };
+    // Each controller on the box of the ranges and on the operating points.
+    let operating: Vec<(String, Tf)> = experiments
+        .iter()
+        .filter_map(|e| {
+            let c = e.model.as_ref()?.continuous.as_ref()?;
+            Some((e.name.clone(), tf_of(&c.transfer_function)?))
+        })
+        .collect();
+    let mut controllers: Vec<(String, [f64; 2], f64, f64)> = Vec::new();
+    if let Some(p) = nominal_pi.ok() {
+        controllers.push((
+            "nominal PI".into(),
+            [p.kp, p.ki],
+            p.wc,
+            p.settling_time_s.unwrap_or(0.0),
+        ));
+    }
+    if let Some(p) = robust_pi.ok() {
+        controllers.push((
+            "robust PI".into(),
+            [p.kp, p.ki],
+            p.wc,
+            p.worst_settling_time_s,
+        ));
+    }
+    observer.event(&Event::Step {
+        name: "controller: evaluation over the model set and the operating points".into(),
+    });
+    let mut evaluations = Vec::new();
+    let mut panels = Vec::new();
+    for (cname, [kp, ki], wc, settling) in &controllers {
+        let c = &canalid_design::tune::pi_tf(*kp, *ki);
+        let mut sets: Vec<(&str, &[(String, Tf)])> = Vec::new();
+        if let Some(s) = set {
+            sets.push(("model set", s));
+        }
+        if !operating.is_empty() {
+            sets.push(("operating points", operating.as_slice()));
+        }
+        let tau_max = sets
+            .iter()
+            .flat_map(|(_, s)| s.iter().map(|(_, g)| g.delay))
+            .fold(0.0f64, f64::max);
+        let t_end =
+            round_up((6.0 * (tau_max + 2.0 * std::f64::consts::PI / wc)).max(3.0 * settling));
+        for (what, members) in &sets {
+            let result = match evaluate(c, members, t_end, band) {
+                Ok(r) => {
+                    let n_unstable = r.members.iter().filter(|m| m.rhp_poles != 0).count();
+                    if n_unstable > 0 {
+                        acc.warnings.push(format!(
+                            "the {cname} is unstable on {n_unstable} of the {} members of the {what}",
+                            members.len()
+                        ));
+                    } else if !r.worst.all_settled {
+                        acc.warnings.push(format!(
+                            "with the {cname}, some member of the {what} has not settled within {t_end} s"
+                        ));
+                    }
+                    Outcome::Ok(EvalResult {
+                        members: r
+                            .members
+                            .iter()
+                            .map(|m| EvaluatedMember {
+                                member: m.clone(),
+                                stable: m.rhp_poles == 0,
+                            })
+                            .collect(),
+                        worst: r.worst.clone(),
+                        n_unstable,
+                    })
+                }
+                Err(err) => {
+                    let reason = err.to_string();
+                    acc.failures
+                        .push(format!("controller: the {cname} on the {what}: {reason}"));
+                    Outcome::Failed { reason }
+                }
+            };
+            evaluations.push(Evaluation {
+                controller_name: cname.clone(),
+                controller: c.to_expression(),
+                kp: *kp,
+                ki: *ki,
+                set: what.to_string(),
+                t_end_s: t_end,
+                band,
+                names: members.iter().map(|(n, _)| n.clone()).collect(),
+                plants: members.iter().map(|(_, g)| g.to_expression()).collect(),
+                result,
+            });
+        }
+        let title = format!("{cname} {}", pi_text(*kp, *ki));
+        panels.push(step_panel(&title, c, set, &operating, t_end));
+    }
+    observer.event(&Event::Step {
+        name: "controller: figures".into(),
+    });
+    let mut figs = Vec::new();
+    if !panels.is_empty() {
+        match acc.figure("figures/closed-loop.svg".into(), &Figure::Stacked(panels)) {
+            Ok(path) => figs.push(path),
+            Err(err) => acc.warnings.push(format!("no closed-loop figure: {err}")),
+        }
+    }
+    if let Some(p) = nominal_pi.ok() {
+        let pts: Vec<(f64, f64)> = p
+            .sweep
+            .iter()
+            .filter_map(|s| s.settling_time_s.map(|v| (s.wc, v)))
+            .collect();
+
+        let plot = LinePlot {
+            title: format!(
+                "settling time ({} % band) against w_c, PM {}° on the nominal SOPDT",
+                100.0 * band,
+                spec.phase_margin_deg
+            ),
+            x_label: "w_c (rad/s)".into(),
+            y_label: "settling time (s)".into(),
+            series: vec![Series {
+                label: String::new(),
+                x: pts.iter().map(|p| p.0).collect(),
+                y: pts.iter().map(|p| p.1).collect(),
+            }],
+            vlines: vec![(p.wc, "optimum".into())],
+        };
+        match acc.figure("figures/tune-sweep.svg".into(), &Figure::Line(plot)) {
+            Ok(path) => figs.push(path),
+            Err(err) => acc.warnings.push(format!("no tuning-sweep figure: {err}")),
+        }
+    }
+    Outcome::Ok(ControllerResult {
+        phase_margin_deg: spec.phase_margin_deg,
+        band,
+        wc: spec.wc,
+        wc_step: spec.wc_step,
+        nominal_plant,
+        nominal_pi,
+        robust_pi,
+        evaluations,
+        figures: figs,
+    })
+}
+
+/// The unit steps of every member under one controller: the box members unlabelled but
+/// the centre, the operating points by name; unstable loops are left out and counted in
+/// the title.
+fn step_panel(
+    cname: &str,
+    c: &Tf,
+    set: Option<&[(String, Tf)]>,
+    operating: &[(String, Tf)],
+    t_end: f64,
+) -> LinePlot {
+    let mut series = Vec::new();
+    let mut unstable = 0;
+    let mut add = |label: String, g: &Tf| match closed_loop_step(g, c, t_end, t_end / 1000.0) {
+        Ok(r) => series.push(Series {
+            label,
+            x: r.t,
+            y: r.y,
+        }),
+        Err(_) => unstable += 1,
+    };
+    for (name, g) in set.unwrap_or(&[]) {
+        let label = if name == "centre" {
+            "model set: centre".to_string()
+        } else {
+            String::new()
+        };
+        add(label, g);
+    }
+    for (name, g) in operating {
+        add(format!("operating point: {name}"), g);
+    }
+    let n = set.map_or(0, |s| s.len());
+    LinePlot {
+        title: format!(
+            "{cname}: {n} model-set members, {} operating points{}",
+            operating.len(),
+            if unstable > 0 {
+                format!(" ({unstable} unstable, not drawn)")
+            } else {
+                String::new()
+            }
+        ),
+        x_label: "t (s)".into(),
+        y_label: "y (unit reference step)".into(),
+        series,
+        vlines: vec![],
+    }
+}
+
+fn quote(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./:=,+".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+/// The subcommands that redo each step on the same files.
+fn commands(
+    study: &Study,
+    loaded: &[Loaded],
+    experiments: &[ExperimentResult],
+    model_set: &Outcome<ModelSetResult>,
+    controller: &Outcome<ControllerResult>,
+    out: &Path,
+) -> Vec<CommandLine> {
+    let i = &study.identify;
+    let orders = |flags: &mut Vec<String>| {
+        for (flag, v) in [
+            ("--na", &i.na),
+            ("--nb", &i.nb),
+            ("--nc", &i.nc),
+            ("--nd", &i.nd),
+            ("--nf", &i.nf),
+            ("--nk", &i.nk),
+        ] {
+            if let Some(v) = v {
+                flags.push(format!("{flag} {}", range_text(v)));
+            }
+        }
+    };
+    let time = |e: &ExperimentSpec| match (&e.time, e.ts) {
+        (Some(t), _) => format!("--time {}", quote(t)),
+        (None, Some(ts)) => format!("--ts {ts}"),
+        _ => String::new(),
+    };
+    let mut v = Vec::new();
+    for (l, r) in loaded.iter().zip(experiments) {
+        let e = &l.spec;
+        let mut f = vec![
+            format!(
+                "canalid identify --data {}",
+                quote(&e.data.to_string_lossy())
+            ),
+            format!(
+                "--input {} --output {} {}",
+                quote(&e.input),
+                quote(&e.output),
+                time(e)
+            ),
+            format!("--structure {}", i.structure_list()),
+        ];
+        orders(&mut f);
+        f.push(format!(
+            "--search --split {} --detrend {} --rank-by {} --max-iterations {}{} --continuous",
+            i.split,
+            i.detrend,
+            i.rank_by_name(),
+            i.max_iterations,
+            if e.resample { " --resample" } else { "" }
+        ));
+        v.push(CommandLine {
+            step: format!("identify `{}`", e.name),
+            command: f.join(" "),
+        });
+        if let Some(m) = &r.model_file {
+            let u = &study.uncertainty;
+            v.push(CommandLine {
+                step: format!("uncertainty `{}`", e.name),
+                command: format!(
+                    "canalid uncertainty --model {} --probability {} --samples {} --seed {}",
+                    quote(&out.join(m).to_string_lossy()),
+                    u.confidence,
+                    u.samples,
+                    u.seed
+                ),
+            });
+        }
+    }
+    // `modelset` takes one set of columns for every file.
+    let e0 = &study.experiments[0];
+    let same = study.experiments.iter().all(|e| {
+        e.input == e0.input
+            && e.output == e0.output
+            && e.time == e0.time
+            && e.ts == e0.ts
+            && !e.resample
+    });
+    if same && model_set.ok().is_some() {
+        let mut f = vec!["canalid modelset".to_string()];
+        for e in &study.experiments {
+            f.push(format!("--data {}", quote(&e.data.to_string_lossy())));
+        }
+        let labels: Vec<&str> = study.experiments.iter().map(|e| e.name.as_str()).collect();
+        f.push(format!(
+            "--label {} --input {} --output {} {} --structure {}",
+            quote(&labels.join(",")),
+            quote(&e0.input),
+            quote(&e0.output),
+            time(e0),
+            i.structure_list()
+        ));
+        orders(&mut f);
+        f.push(format!(
+            "--search --split {} --detrend {} --rank-by {} --confidence {}",
+            i.split,
+            i.detrend,
+            i.rank_by_name(),
+            study.uncertainty.confidence
+        ));
+        v.push(CommandLine {
+            step: "model set".into(),
+            command: f.join(" "),
+        });
+    }
+    if let Some(c) = controller.ok() {
+        let grid = format!(
+            "--band {} --wc {}..{} --wc-step {}",
+            c.band, c.wc[0], c.wc[1], c.wc_step
+        );
+        let plant = quote(&c.nominal_plant.expression);
+        if c.nominal_pi.ok().is_some() {
+            v.push(CommandLine {
+                step: "nominal PI".into(),
+                command: format!(
+                    "canalid tune pi --plant {plant} --phase-margin {} {grid}",
+                    c.phase_margin_deg
+                ),
+            });
+        }
+        let set_file = model_set
+            .ok()
+            .map(|m| quote(&out.join(&m.file).to_string_lossy()));
+        if let (Some(_), Some(set_file), Some(spec)) =
+            (c.robust_pi.ok(), &set_file, study.controller.as_ref())
+        {
+            v.push(CommandLine {
+                step: "robust PI".into(),
+                command: format!(
+                    "canalid tune pi --robust --modelset {set_file} --plant {plant} --phase-margin {}{} --design-pm {}..{} --design-pm-step {} {grid}",
+                    c.phase_margin_deg,
+                    spec.gain_margin.map(|g| format!(" --gain-margin {g}")).unwrap_or_default(),
+                    spec.design_pm[0],
+                    spec.design_pm[1],
+                    spec.design_pm_step
+                ),
+            });
+        }
+        for ev in &c.evaluations {
+            let set = match (ev.set.as_str(), &set_file) {
+                ("model set", Some(f)) => format!("--modelset {f}"),
+                _ => format!("--plants {}", quote(&ev.plants.join(";"))),
+            };
+            v.push(CommandLine {
+                step: format!("{} on the {}", ev.controller_name, ev.set),
+                command: format!(
+                    "canalid robust --controller {} {set} --t-end {} --band {}",
+                    quote(&ev.controller),
+                    ev.t_end_s,
+                    ev.band
+                ),
+            });
+        }
+    }
+    v
+}
