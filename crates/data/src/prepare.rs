@@ -9,7 +9,7 @@
 //!
 //! - [`Detrend::Mean`] removes the mean of the estimation part;
 //! - [`Detrend::Linear`] removes the least-squares line `a + b k` of the estimation part
-//!   ([`detrend_linear`](crate::detrend_linear)), extended over the record;
+//!   ([`detrend_linear`]), extended over the record;
 //! - with [`Detrend::None`] nothing is removed.
 //!
 //! A given operating point ([`PrepareOptions::u0`], [`PrepareOptions::y0`]) replaces the
