@@ -64,8 +64,8 @@ struct Acc {
 }
 
 impl Acc {
-    /// Renders `figure` to `path` (relative to the report folder); a figure that cannot be
-    /// drawn is a warning `what` of `who`.
+    /// Renders `figure` as the file `path` of the report (relative to its folder) and
+    /// returns the path; a figure that cannot be drawn gives the reason, for a warning.
     fn figure(&mut self, path: String, figure: &Figure) -> Result<String, String> {
         match render_svg(figure) {
             Ok(svg) => {
