@@ -277,7 +277,8 @@ mod tests {
         let (r, text) = written();
         let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
         let p = r.covariance.len();
-        let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+        type Mutation = Box<dyn Fn(&mut serde_json::Value)>;
+        let cases: Vec<(&str, Mutation)> = vec![
             (
                 "covariance",
                 Box::new(|v| v["covariance"][0][0] = (-1.0).into()),
