@@ -26,9 +26,29 @@ pub struct DemoArgs {
     /// study (report.html). For scripts and tests that only need the data.
     #[arg(long)]
     pub no_study: bool,
+    /// Write into an --out folder that holds files the demo did not write, or that were
+    /// edited since (an edited study.toml): without it such a folder is refused.
+    #[arg(long)]
+    pub force: bool,
 }
 
+/// The files the demo writes itself (the study's report adds its own).
+const DEMO_FILES: [&str; 9] = [
+    "bocal-prbs.csv",
+    "search.json",
+    "compare.svg",
+    "compare.png",
+    "compare-residuals.svg",
+    "compare-residuals.png",
+    "study.toml",
+    "bocal-slower.csv",
+    "bocal-faster.csv",
+];
+
 pub fn run(a: DemoArgs) -> Result<()> {
+    let mut own: Vec<&str> = DEMO_FILES.to_vec();
+    own.extend(canalid_study::report::REPORT_NAMES);
+    crate::run_cmd::check_folder(&a.out, &own, a.force, "--out")?;
     std::fs::create_dir_all(&a.out).map_err(|e| {
         bad_input(format!(
             "--out {}: cannot create the folder ({e})",
@@ -145,6 +165,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
         a.out.display()
     );
     if a.no_study {
+        // The manifest of what was written (the report of an earlier full demo, which no
+        // longer matches these data, is removed).
+        canalid_report::folder::write_folder(&a.out, &[], &DEMO_FILES[..6], 0)?;
         return Ok(());
     }
     study(&a, &ds)
@@ -207,6 +230,21 @@ fn study(a: &DemoArgs, nominal: &Dataset) -> Result<()> {
         study_file.display(),
         a.out.display()
     );
-    let report = crate::run_cmd::run_study(&study_file, &a.out, None, false)?;
+    let report = crate::run_cmd::run_study(&study_file, &a.out, None, false, &DEMO_FILES)?;
     crate::run_cmd::finish(&report, &a.out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_manifest_names_every_data_file_of_the_study() {
+        for (name, ..) in OPERATING_POINTS {
+            assert!(
+                DEMO_FILES.contains(&format!("bocal-{name}.csv").as_str()),
+                "{name}"
+            );
+        }
+    }
 }

@@ -69,31 +69,11 @@ fn parent_dir(path: &Path) -> PathBuf {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename
+/// ([`canalid_report::folder::write_atomic`]: a full disk or a failed rename leaves no
+/// temporary file behind, and the previous file at `path` untouched).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = parent_dir(path);
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let written = (|| -> Result<()> {
-        let mut f = std::fs::File::create(&tmp)
-            .with_context(|| format!("cannot create {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        f.sync_all()
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("cannot move the result into {}", path.display()))
-    })();
-    if written.is_err() {
-        // A full disk or a failed rename leaves no temporary file behind; the previous file
-        // at `path`, if any, is untouched.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
+    canalid_report::folder::write_atomic(path, bytes, 0).map_err(anyhow::Error::new)
 }
 
 /// Writes to standard output; a closed pipe (`canalid ... | head`) ends the output quietly

@@ -37,6 +37,10 @@ pub struct RunArgs {
     /// Also write report.json to FILE, or to standard output with `-`.
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
+    /// Write into an --out folder that holds files canalid did not write (or edited since):
+    /// without it such a folder is refused, so that nothing of the user's is replaced.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Checks that `dir` is, or can become, a writable folder, without creating anything.
@@ -91,8 +95,21 @@ fn study_error(e: StudyError) -> anyhow::Error {
 pub fn run(a: RunArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| default_out(&a.study));
     let quiet = a.json.as_deref() == Some("-");
-    let report = run_study(&a.study, &out, a.json.as_deref(), quiet)?;
+    check_folder(&out, &canalid_study::report::REPORT_NAMES, a.force, "--out")?;
+    let report = run_study(&a.study, &out, a.json.as_deref(), quiet, &[])?;
     finish(&report, &out)
+}
+
+/// [`canalid_report::folder::check_folder`] with the flag's name and the way out.
+pub(crate) fn check_folder(dir: &Path, own: &[&str], force: bool, flag: &str) -> Result<()> {
+    use canalid_report::folder::FolderError;
+    canalid_report::folder::check_folder(dir, own, force).map_err(|e| match e {
+        FolderError::NotAFolder { .. } => bad_input(format!(
+            "{flag} {}: is a file, not a folder, so canalid cannot create the folder there; choose another path",
+            dir.display()
+        )),
+        e => bad_input(format!("{flag} {}: {e} (--force)", dir.display())),
+    })
 }
 
 /// `<stem>-report` in the current folder.
@@ -143,6 +160,7 @@ pub(crate) fn run_study(
     out: &Path,
     json: Option<&str>,
     quiet: bool,
+    also_own: &[&str],
 ) -> Result<StudyReport> {
     check_out_dir(out)?;
     if let Some(j) = json.filter(|j| *j != "-") {
@@ -155,7 +173,7 @@ pub(crate) fn run_study(
     };
     let report = study.run(&options, &mut Progress).map_err(study_error)?;
     progress("writing the report");
-    report.write(out).map_err(study_error)?;
+    report.write_owning(out, also_own).map_err(study_error)?;
     if let Some(j) = json {
         emit_json(j, &report)?;
     }

@@ -302,3 +302,39 @@ fn an_output_that_is_an_input_is_refused_and_the_input_kept() {
     expect_failure(&mut c, 2, &["--json", "input study"]);
     assert_eq!(std::fs::read_to_string(&study).unwrap(), "name = \"x\"\n");
 }
+
+#[test]
+fn output_folders_keep_what_the_user_put_there() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let demo = |extra: &[&str]| {
+        let mut c = run(&["demo", "--no-study", "--out", out.to_str().unwrap()]);
+        c.args(extra);
+        c
+    };
+    expect_success(&mut demo(&[]));
+    // Its own, unchanged output: a second run may replace it.
+    expect_success(&mut demo(&[]));
+    // An edited data file is kept.
+    let data = out.join("bocal-prbs.csv");
+    std::fs::write(&data, "time_s,gate_cm,level\n0,1,2\n").unwrap();
+    expect_failure(&mut demo(&[]), 2, &["--out", "edited", "--force"]);
+    assert_eq!(
+        std::fs::read_to_string(&data).unwrap(),
+        "time_s,gate_cm,level\n0,1,2\n"
+    );
+    expect_success(&mut demo(&["--force"]));
+    // A user's file in the folder of a run.
+    let study = d.path().join("s.toml");
+    std::fs::write(&study, "name = \"x\"\n").unwrap();
+    let rep = d.path().join("rep");
+    std::fs::create_dir_all(&rep).unwrap();
+    std::fs::write(rep.join("notes.txt"), "mine").unwrap();
+    let mut c = run(&["run"]);
+    c.arg(&study).arg("--out").arg(&rep);
+    expect_failure(&mut c, 2, &["notes.txt", "--force"]);
+    assert_eq!(
+        std::fs::read_to_string(rep.join("notes.txt")).unwrap(),
+        "mine"
+    );
+}

@@ -310,9 +310,12 @@ fn demo_writes_its_files() {
     let d = tmp();
     let dir = d.path().join("new").join("demo");
     let (stdout, _) = expect_success(canalid().args(["demo", "--out"]).arg(&dir));
+    // The manifest records what the demo wrote, so that a later run into the folder can
+    // tell its own files from a user's (see canalid_report::folder).
     assert_eq!(
         listing(&dir),
         [
+            ".canalid-manifest",
             "bocal-faster.csv",
             "bocal-prbs.csv",
             "bocal-slower.csv",

@@ -62,6 +62,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod folder;
 pub mod html;
 
 use std::fs::{self, File};

@@ -16,8 +16,7 @@ use canalid_ident::uncertainty::UncertaintyReport;
 use canalid_ident::ModelReport;
 use canalid_lti::continuous::Tf;
 use serde::Serialize;
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Version of the `report.json` schema.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -519,61 +518,61 @@ impl StudyReport {
     }
 
     /// Writes the report into the folder `dir` (created if missing): `report.json`,
-    /// `report.html`, `figures/*.svg` and `models/*.json`. Every file is written atomically
-    /// (a temporary file in the same folder, then a rename), so that a reader never sees
-    /// half a file.
+    /// `report.html`, `figures/*.svg` and `models/*.json`, through
+    /// [`canalid_report::folder::write_folder`]: every file atomically (a temporary file in
+    /// the same folder, then a rename), the old `report.json` and `report.html` removed first
+    /// and the new ones written last (a killed run leaves no old report beside new models),
+    /// the figures and models of a previous run that this one does not write (an experiment
+    /// no longer in the study) removed, and a manifest of what was written, so that the next
+    /// run into `dir` can tell its own files from a user's
+    /// ([`canalid_report::folder::check_folder`], which the caller runs first).
     ///
     /// Errors: [`StudyError::Write`] for a folder or a file that cannot be created;
     /// [`StudyError::Serialize`].
     pub fn write(&self, dir: impl AsRef<Path>) -> Result<(), StudyError> {
+        self.write_owning(dir, &[])
+    }
+
+    /// [`StudyReport::write`], with `also_own`: files the caller wrote into `dir` itself
+    /// (the demo's data and `study.toml`), recorded in the manifest with the report's.
+    ///
+    /// Errors: as [`StudyReport::write`].
+    pub fn write_owning(&self, dir: impl AsRef<Path>, also_own: &[&str]) -> Result<(), StudyError> {
         let dir = dir.as_ref();
-        for d in [dir.to_path_buf(), dir.join("figures"), dir.join("models")] {
-            std::fs::create_dir_all(&d).map_err(|source| StudyError::Write {
-                path: d.display().to_string(),
+        let mut files: Vec<(String, Vec<u8>)> = self
+            .artifacts
+            .iter()
+            .map(|a| (a.path.clone(), a.content.text().as_bytes().to_vec()))
+            .collect();
+        files.push((self.files.report_json.clone(), self.to_json()?.into_bytes()));
+        files.push((self.files.report_html.clone(), self.to_html().into_bytes()));
+        canalid_report::folder::write_folder(dir, &files, also_own, 2).map_err(|e| match e {
+            canalid_report::folder::FolderError::Io { path, source } => StudyError::Write {
+                path: path.display().to_string(),
                 source,
-            })?;
-        }
-        for a in &self.artifacts {
-            write_atomic(&dir.join(&a.path), a.content.text().as_bytes())?;
-        }
-        write_atomic(
-            &dir.join(&self.files.report_json),
-            self.to_json()?.as_bytes(),
-        )?;
-        write_atomic(
-            &dir.join(&self.files.report_html),
-            self.to_html().as_bytes(),
-        )?;
-        Ok(())
+            },
+            other => StudyError::Write {
+                path: dir.display().to_string(),
+                source: std::io::Error::other(other.to_string()),
+            },
+        })
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
+/// The names a study report holds in its folder, for
+/// [`canalid_report::folder::check_folder`] on an output written before manifests existed.
+pub const REPORT_NAMES: [&str; 4] = ["report.json", "report.html", "figures", "models"];
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename
+/// ([`canalid_report::folder::write_atomic`]; no temporary file is left on a failure).
 ///
 /// Errors: [`StudyError::Write`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let err = |p: &Path| {
-        let p = p.display().to_string();
-        move |source| StudyError::Write { path: p, source }
-    };
-    let mut f = std::fs::File::create(&tmp).map_err(err(&tmp))?;
-    f.write_all(bytes).map_err(err(&tmp))?;
-    f.sync_all().ok();
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        StudyError::Write {
-            path: path.display().to_string(),
-            source,
-        }
+    canalid_report::folder::write_atomic(path, bytes, 0).map_err(|e| StudyError::Write {
+        path: path.display().to_string(),
+        source: match e {
+            canalid_report::folder::FolderError::Io { source, .. } => source,
+            other => std::io::Error::other(other.to_string()),
+        },
     })
 }
