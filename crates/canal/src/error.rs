@@ -10,7 +10,7 @@
 #[non_exhaustive]
 pub enum CanalError {
     /// A parameter is out of its physical range (negative length, zero width, NaN, ...).
-    #[error("{name} = {value}: {reason}")]
+    #[error("{name} = {}: {reason}", canalid_data::fmt::short(*.value))]
     InvalidParameter {
         /// Name of the parameter, with its unit (`bottom_width_m`).
         name: String,

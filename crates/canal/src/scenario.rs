@@ -542,12 +542,17 @@ pub fn from_toml(text: &str, file: &str) -> Result<Scenario, CanalError> {
     let mut bed = 0.0;
     for (k, p) in f.pool.iter().enumerate() {
         let name = p.name.clone().unwrap_or_else(|| format!("pool {}", k + 1));
-        let reach = Reach::new(
-            p.length_m,
-            Section::trapezoid(p.bottom_width_m, p.side_slope.unwrap_or(0.0))?,
-            p.bed_slope,
-            p.manning_n,
-        )?;
+        // A value out of range names the file and the pool, not only the parameter.
+        let in_pool = |e: CanalError| match e {
+            CanalError::InvalidParameter { .. } => CanalError::Scenario {
+                scenario: format!("{} (file {file})", f.name.as_deref().unwrap_or(file)),
+                reason: format!("[[pool]] `{name}`: {e}"),
+            },
+            other => other,
+        };
+        let reach = Section::trapezoid(p.bottom_width_m, p.side_slope.unwrap_or(0.0))
+            .and_then(|s| Reach::new(p.length_m, s, p.bed_slope, p.manning_n))
+            .map_err(in_pool)?;
         let up_bed = p.upstream_bed_elevation_m.unwrap_or(bed);
         let mut offtakes = Vec::new();
         for (j, o) in p.offtakes.iter().enumerate() {

@@ -5,30 +5,9 @@ use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// A number for a message: at most six significant digits, scientific outside 1e-3..1e6
-/// (5e-324 prints as `4.94066e-324`, not as 324 decimals; 33.90838351161765 as `33.9084`).
+/// A number for a message (at most six significant digits; see [`canalid_data::fmt::short`]).
 pub fn num(x: f64) -> String {
-    if !x.is_finite() || x == 0.0 {
-        return format!("{x}");
-    }
-    let a = x.abs();
-    if (1e-3..1e6).contains(&a) {
-        let decimals = (5 - a.log10().floor() as i64).max(0) as usize;
-        let s = format!("{x:.decimals$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        let s = format!("{x:.5e}");
-        match s.split_once('e') {
-            Some((m, e)) if m.contains('.') => {
-                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
-            }
-            _ => s,
-        }
-    }
+    canalid_data::fmt::short(x)
 }
 
 /// Checks that `path` can be written (its folder exists and accepts a file) before a long
@@ -122,22 +101,5 @@ pub fn check_plot_path(path: &Path) -> Result<()> {
             "--plot {}: the figure format is taken from the extension; use .svg or .png",
             path.display()
         ))),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::num;
-
-    #[test]
-    fn numbers_in_messages_are_short() {
-        assert_eq!(num(5e-324), "4.94066e-324");
-        assert_eq!(num(1e308), "1e308");
-        assert_eq!(num(33.90838351161765), "33.9084");
-        assert_eq!(num(0.0012000000000000001), "0.0012");
-        assert_eq!(num(20.0), "20");
-        assert_eq!(num(-0.5), "-0.5");
-        assert_eq!(num(123456.7), "123457");
-        assert_eq!(num(f64::NAN), "NaN");
     }
 }

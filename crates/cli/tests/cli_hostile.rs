@@ -338,3 +338,21 @@ fn output_folders_keep_what_the_user_put_there() {
         "mine"
     );
 }
+
+#[test]
+fn a_scenario_value_out_of_range_names_the_file_and_the_pool() {
+    let d = tempfile::tempdir().unwrap();
+    let sc = d.path().join("two.toml");
+    std::fs::write(
+        &sc,
+        "name = \"two\"\n[upstream]\ntype = \"flow\"\n[[pool]]\nname = \"p1\"\nlength_m = 1000.0\n\
+         bottom_width_m = 5.0\nbed_slope = 1e-4\nmanning_n = 5e-324\ntarget_depth_m = 1.8\n\
+         [downstream]\ntype = \"level\"\n[steady]\ninflow_m3s = 3.0\n",
+    )
+    .unwrap();
+    let out = d.path().join("o.csv");
+    let mut c = run(&["canal", "simulate", "--step", "0.1", "--duration", "600"]);
+    c.arg("--scenario").arg(&sc).arg("--out").arg(&out);
+    let e = expect_failure(&mut c, 2, &["two.toml", "`p1`", "manning_n = 4.94066e-324"]);
+    assert!(e.len() < 400, "{e}");
+}

@@ -51,6 +51,7 @@
 pub mod csvio;
 mod dataset;
 pub mod error;
+pub mod fmt;
 pub mod prep;
 pub mod prepare;
 pub mod rng;

@@ -198,6 +198,9 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
 }
 
 /// A file name from an experiment name.
+/// The longest file-name part made of an experiment's name.
+const MAX_SLUG: usize = 64;
+
 fn slug(name: &str, taken: &mut Vec<String>) -> String {
     let base: String = name
         .chars()
@@ -209,6 +212,10 @@ fn slug(name: &str, taken: &mut Vec<String>) -> String {
             }
         })
         .collect();
+    // File names are at most 255 bytes: `compare-NAME-residuals.svg` with a 300-character
+    // name failed after the whole analysis. 64 characters keep names readable and unique
+    // enough; a clash gets a number.
+    let base: String = base.chars().take(MAX_SLUG).collect();
     let mut s = base.clone();
     let mut k = 2;
     while taken.contains(&s) {
@@ -1107,4 +1114,23 @@ fn commands(
         }
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slug;
+
+    #[test]
+    fn slugs_are_file_names_of_bounded_length_and_unique() {
+        let mut taken = Vec::new();
+        let long = "x".repeat(300);
+        let a = slug(&long, &mut taken);
+        let b = slug(&long, &mut taken);
+        assert_eq!(a.len(), 64);
+        assert_eq!(b, format!("{a}-2"));
+        assert_eq!(slug("Q = 3.5 m3/s", &mut taken), "Q---3-5-m3-s");
+        // A multi-byte name is cut on characters, not bytes.
+        let c = slug(&"é".repeat(100), &mut taken);
+        assert_eq!(c.chars().count(), 64);
+    }
 }
