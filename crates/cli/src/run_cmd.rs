@@ -135,14 +135,66 @@ pub(crate) fn finish(report: &StudyReport, out: &Path) -> Result<()> {
     }
 }
 
-/// Progress lines on stderr, with the time since the process started.
-struct Progress;
+/// Progress on stderr: on a terminal, a bar over the experiments (with the time spent and
+/// the time left) and a spinner with the elapsed time through the steps after them, so that a
+/// long robust tuning is never silent; elsewhere (a log, CI), plain lines with the time since
+/// the process started.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    fn new() -> Progress {
+        use std::io::IsTerminal;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.enable_steady_tick(std::time::Duration::from_millis(200));
+            b
+        });
+        Progress { bar }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
 
 impl Observe for Progress {
     fn event(&mut self, e: &Event) {
-        // The end of an experiment is the start of the next line; it is not repeated.
-        if !matches!(e, Event::ExperimentFinished { .. }) {
-            progress(&e.to_string());
+        let Some(bar) = &self.bar else {
+            // The end of an experiment is the start of the next line; it is not repeated.
+            if !matches!(e, Event::ExperimentFinished { .. }) {
+                progress(&e.to_string());
+            }
+            return;
+        };
+        match e {
+            Event::ExperimentStarted { index, total, .. } => {
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "[{elapsed_precise}] {bar:30} {pos}/{len} experiments, {eta} left: {msg}",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                );
+                bar.set_length(*total as u64);
+                bar.set_position(*index as u64 - 1);
+                bar.set_message(e.to_string());
+            }
+            Event::ExperimentFinished { index, .. } => {
+                bar.set_position(*index as u64);
+                bar.println(e.to_string());
+            }
+            _ => {
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template("[{elapsed_precise}] {spinner} {msg}")
+                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+                );
+                bar.set_message(e.to_string());
+            }
         }
     }
 }
@@ -171,7 +223,9 @@ pub(crate) fn run_study(
     let options = RunOptions {
         out_dir: out.to_path_buf(),
     };
-    let report = study.run(&options, &mut Progress).map_err(study_error)?;
+    let report = study
+        .run(&options, &mut Progress::new())
+        .map_err(study_error)?;
     progress("writing the report");
     report.write_owning(out, also_own).map_err(study_error)?;
     if let Some(j) = json {
