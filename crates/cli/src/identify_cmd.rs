@@ -43,6 +43,11 @@ pub struct IdentifyArgs {
         conflicts_with = "ts"
     )]
     pub time: Option<String>,
+    /// Format of the time column's date-times in strftime notation, e.g. '%d/%m/%Y %H:%M:%S'
+    /// for a SCADA export (with %z the zone of each row is applied); by default the column
+    /// holds seconds or ISO 8601.
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
     /// Sample time in seconds, when the file has no time column.
     #[arg(long, allow_hyphen_values = true, value_name = "SECONDS")]
     pub ts: Option<f64>,
@@ -184,7 +189,9 @@ fn read_and_prepare(a: &IdentifyArgs) -> Result<Prepared> {
 /// How the data file of `a` is read: time column or sample time, the required channels.
 pub(crate) fn csv_options(a: &IdentifyArgs) -> Result<CsvOptions> {
     let opts = match (&a.time, a.ts) {
-        (Some(col), _) => CsvOptions::with_time_column(col.clone()),
+        (Some(col), _) => {
+            CsvOptions::with_time_column(col.clone()).with_time_format(a.time_format.clone())
+        }
         (None, Some(ts)) => {
             if !(ts.is_finite() && ts > 0.0) {
                 return Err(bad_input(format!(

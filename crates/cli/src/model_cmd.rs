@@ -131,6 +131,11 @@ pub struct FitArgs {
     /// Time column, in seconds or ISO 8601 (uniform sampling).
     #[arg(long, value_name = "COL")]
     pub time: String,
+    /// Format of the time column's date-times in strftime notation, e.g. '%d/%m/%Y %H:%M:%S'
+    /// for a SCADA export (with %z the zone of each row is applied); by default the column
+    /// holds seconds or ISO 8601.
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
     /// Input channel.
     #[arg(long, value_name = "COL")]
     pub input: String,
@@ -610,6 +615,7 @@ pub fn run_fit(a: FitArgs) -> Result<()> {
         reference,
     };
     let csv = CsvOptions::with_time_column(a.time.clone())
+        .with_time_format(a.time_format.clone())
         .require([a.input.clone(), a.output.clone()])
         .with_resample(a.resample);
     let ds = read_csv(&a.data, &csv).map_err(|e| bad_input(e.to_string()))?;

@@ -35,6 +35,10 @@ pub struct ModelsetArgs {
         conflicts_with = "ts"
     )]
     pub time: Option<String>,
+    /// Format of the time column's date-times in strftime notation, e.g. '%d/%m/%Y %H:%M:%S'
+    /// (see `canalid identify --help`).
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
     /// Sample time, s.
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub ts: Option<f64>,
@@ -115,6 +119,7 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             input: a.input.clone(),
             output: a.output.clone(),
             time: a.time.clone(),
+            time_format: a.time_format.clone(),
             ts: a.ts,
             structure: a.structure.clone(),
             na: a.na.clone(),

@@ -27,6 +27,11 @@ pub struct SteptestArgs {
         conflicts_with = "ts"
     )]
     pub time: Option<String>,
+    /// Format of the time column's date-times in strftime notation, e.g. '%d/%m/%Y %H:%M:%S'
+    /// for a SCADA export (with %z the zone of each row is applied); by default the column
+    /// holds seconds or ISO 8601.
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
     /// Sample time, s, when the file has no time column.
     #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub ts: Option<f64>,
@@ -42,12 +47,15 @@ pub struct SteptestArgs {
 pub fn read_io(
     data: &Path,
     time: &Option<String>,
+    time_format: &Option<String>,
     ts: Option<f64>,
     input: &str,
     output: &str,
 ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let opts = match (time, ts) {
-        (Some(c), _) => CsvOptions::with_time_column(c.clone()),
+        (Some(c), _) => {
+            CsvOptions::with_time_column(c.clone()).with_time_format(time_format.clone())
+        }
         (None, Some(t)) if t.is_finite() && t > 0.0 => CsvOptions::with_sample_time(t),
         (None, Some(t)) => {
             return Err(bad_input(format!(
@@ -81,7 +89,7 @@ pub fn run(a: SteptestArgs) -> Result<()> {
     if let Some(p) = &a.plot {
         check_plot_path(p)?;
     }
-    let (t, u, y) = read_io(&a.data, &a.time, a.ts, &a.input, &a.output)?;
+    let (t, u, y) = read_io(&a.data, &a.time, &a.time_format, a.ts, &a.input, &a.output)?;
     let r =
         analyse_step(&t, &u, &y).map_err(|e| bad_input(format!("{}: {e}", a.data.display())))?;
     if a.json.as_deref() != Some("-") {

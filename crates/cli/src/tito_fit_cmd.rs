@@ -39,6 +39,11 @@ pub struct TitoFitArgs {
     /// Time column, in seconds or ISO 8601 (uniform sampling).
     #[arg(long, value_name = "COL")]
     pub time: String,
+    /// Format of the time column's date-times in strftime notation, e.g. '%d/%m/%Y %H:%M:%S'
+    /// for a SCADA export (with %z the zone of each row is applied); by default the column
+    /// holds seconds or ISO 8601.
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
     /// The gate opening column (input u2).
     #[arg(long, value_name = "COL")]
     pub input: String,
@@ -166,6 +171,7 @@ pub fn run(a: TitoFitArgs) -> Result<()> {
         }
     }
     let csv = CsvOptions::with_time_column(a.time.clone())
+        .with_time_format(a.time_format.clone())
         .require([a.input.clone(), a.output.clone()])
         .with_resample(a.resample);
     let ds = read_csv(&a.data, &csv).map_err(|e| bad_input(e.to_string()))?;

@@ -356,3 +356,46 @@ fn a_scenario_value_out_of_range_names_the_file_and_the_pool() {
     let e = expect_failure(&mut c, 2, &["two.toml", "`p1`", "manning_n = 4.94066e-324"]);
     assert!(e.len() < 400, "{e}");
 }
+
+#[test]
+fn identify_reads_scada_date_formats() {
+    // The demo data with its time column in day/month/year, as a SCADA export writes it.
+    let lines = demo_lines();
+    let mut out = vec!["date,gate_cm,level".to_string()];
+    for l in &lines[1..] {
+        let (t, rest) = l.split_once(',').unwrap();
+        let s: i64 = t.parse::<f64>().unwrap() as i64;
+        let (h, m) = (s / 3600, (s / 60) % 60);
+        out.push(format!("18/12/2026 {:02}:{:02}:00,{rest}", 6 + h, m));
+    }
+    let d = tempfile::tempdir().unwrap();
+    let f = write_lines(d.path(), "scada.csv", &out);
+    let args = |fmt: &str| {
+        let mut c = run(&[
+            "identify",
+            "--input",
+            "gate_cm",
+            "--output",
+            "level",
+            "--time",
+            "date",
+            "--structure",
+            "arx",
+            "--na",
+            "2",
+            "--nb",
+            "2",
+            "--nk",
+            "6",
+            "--json",
+            "-",
+        ]);
+        c.arg("--data").arg(&f).arg("--time-format").arg(fmt);
+        c
+    };
+    let (json, _) = expect_success(&mut args("%d/%m/%Y %H:%M:%S"));
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["sample_time_s"].as_f64(), Some(60.0));
+    // Read month first, 18 is no month: the line and the format are named.
+    expect_failure(&mut args("%m/%d/%Y %H:%M:%S"), 2, &["line 2", "%m/%d/%Y"]);
+}

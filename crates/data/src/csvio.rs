@@ -98,6 +98,12 @@ pub struct CsvOptions {
     pub resample: bool,
     /// Relative part of the uniformity tolerance (see the module docs).
     pub rel_tolerance: f64,
+    /// The format of the time column's date-times, in `strftime` notation (`%d/%m/%Y
+    /// %H:%M:%S` for a SCADA export); `None` reads seconds or ISO 8601. With `%z` in it the
+    /// zone of each row is applied, without it the times are taken as UTC (only differences
+    /// matter).
+    #[serde(default)]
+    pub time_format: Option<String>,
 }
 
 impl Default for CsvOptions {
@@ -109,6 +115,7 @@ impl Default for CsvOptions {
             required: Vec::new(),
             resample: false,
             rel_tolerance: DEFAULT_REL_TOLERANCE,
+            time_format: None,
         }
     }
 }
@@ -137,6 +144,13 @@ impl CsvOptions {
         S: Into<String>,
     {
         self.required = names.into_iter().map(Into::into).collect();
+        self
+    }
+
+    /// The same options with the time column read with the `strftime` format `format`
+    /// (see [`CsvOptions::time_format`]).
+    pub fn with_time_format(mut self, format: Option<String>) -> Self {
+        self.time_format = format;
         self
     }
 
@@ -179,6 +193,9 @@ pub fn parse_csv(bytes: &[u8], source: &str, opts: &CsvOptions) -> Result<Datase
         return Err(DataError::InvalidTolerance {
             value: opts.rel_tolerance,
         });
+    }
+    if let Some(f) = &opts.time_format {
+        check_time_format(f)?;
     }
     if let TimeSpec::SampleTime(ts) = opts.time {
         if !(ts.is_finite() && ts > 0.0) {
@@ -246,7 +263,8 @@ pub fn parse_csv(bytes: &[u8], source: &str, opts: &CsvOptions) -> Result<Datase
 
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); selected.len()];
     let mut lines: Vec<usize> = Vec::new();
-    let mut clock = time_idx.map(|i| TimeReader::new(i, names[i].clone(), decimal_comma));
+    let mut clock = time_idx
+        .map(|i| TimeReader::new(i, names[i].clone(), decimal_comma, opts.time_format.clone()));
     for record in records {
         let record = record.map_err(unclosed)?;
         let line = record.line;
@@ -421,12 +439,63 @@ enum TimeKind {
     Iso { first: Timestamp },
 }
 
+/// Refuses a format that chrono cannot read, or one without any date or time field.
+fn check_time_format(format: &str) -> Result<(), DataError> {
+    use chrono::format::{Item, StrftimeItems};
+    let bad = |reason: &str| DataError::InvalidTimeFormat {
+        format: format.to_string(),
+        reason: reason.to_string(),
+    };
+    let items: Vec<Item<'_>> = StrftimeItems::new(format).collect();
+    if items.iter().any(|i| matches!(i, Item::Error)) {
+        return Err(bad("an unknown % specifier"));
+    }
+    if !items
+        .iter()
+        .any(|i| matches!(i, Item::Numeric(..) | Item::Fixed(..)))
+    {
+        return Err(bad("it has no date or time field such as %Y or %H"));
+    }
+    Ok(())
+}
+
+/// A date-time in the `strftime` format `format` (chrono's notation), as a [`Timestamp`]: with
+/// a zone (`%z`) it is applied, without one the time is taken as UTC.
+fn parse_with_format(text: &str, format: &str) -> Result<Timestamp, String> {
+    let text = text.trim();
+    let dt = match chrono::DateTime::parse_from_str(text, format) {
+        Ok(d) => d.naive_utc(),
+        Err(_) => chrono::NaiveDateTime::parse_from_str(text, format)
+            .or_else(|e| {
+                // A date alone (`%d/%m/%Y`) is midnight.
+                chrono::NaiveDate::parse_from_str(text, format)
+                    .map(|d| d.and_time(chrono::NaiveTime::MIN))
+                    .map_err(|_| e)
+            })
+            .map_err(|e| format!("does not match the time format `{format}` ({e})"))?,
+    };
+    let utc = dt.and_utc();
+    let nanos = utc.timestamp_subsec_nanos();
+    // Digits after the seconds' decimal point as printed: they bound the rounding.
+    let fraction_digits = text
+        .rsplit_once(['.', ','])
+        .map(|(_, f)| f.chars().take_while(char::is_ascii_digit).count() as u32)
+        .filter(|_| nanos > 0)
+        .unwrap_or(0);
+    Ok(Timestamp {
+        unix_s: utc.timestamp(),
+        frac_s: f64::from(nanos) * 1e-9,
+        fraction_digits,
+    })
+}
+
 /// Reads the time column row by row, keeping times relative to the first
 /// row so that epoch-sized ISO times keep their sub-second detail.
 struct TimeReader {
     index: usize,
     column: String,
     decimal_comma: bool,
+    format: Option<String>,
     kind: Option<TimeKind>,
     rel_s: Vec<f64>,
     start_s: f64,
@@ -435,11 +504,12 @@ struct TimeReader {
 }
 
 impl TimeReader {
-    fn new(index: usize, column: String, decimal_comma: bool) -> Self {
+    fn new(index: usize, column: String, decimal_comma: bool, format: Option<String>) -> Self {
         TimeReader {
             index,
             column,
             decimal_comma,
+            format,
             kind: None,
             rel_s: Vec::new(),
             start_s: 0.0,
@@ -459,7 +529,24 @@ impl TimeReader {
     }
 
     fn push(&mut self, file: &str, line: usize, text: &str) -> Result<(), DataError> {
-        let (rel_s, abs_s, ulp_s) = if let Some(v) = parse_number(text, self.decimal_comma) {
+        let formatted = match &self.format {
+            Some(f) => Some(
+                parse_with_format(text, f)
+                    .map_err(|reason| self.invalid(file, line, text, reason))?,
+            ),
+            None => None,
+        };
+        let (rel_s, abs_s, ulp_s) = if let Some(ts) = formatted {
+            let ulp_s = 10f64.powi(-i32::try_from(ts.fraction_digits).unwrap_or(300));
+            match self.kind {
+                Some(TimeKind::Iso { first }) => (ts.seconds_since(&first), ts.as_f64_s(), ulp_s),
+                _ => {
+                    self.kind = Some(TimeKind::Iso { first: ts });
+                    self.start_s = ts.as_f64_s();
+                    (0.0, ts.as_f64_s(), ulp_s)
+                }
+            }
+        } else if let Some(v) = parse_number(text, self.decimal_comma) {
             if !v.is_finite() {
                 return Err(DataError::NonFinite {
                     file: file.to_string(),

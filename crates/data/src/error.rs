@@ -275,6 +275,15 @@ pub enum DataError {
         value: f64,
     },
 
+    /// A time format that is not a `strftime` format.
+    #[error("the time format `{format}` is not a valid strftime format ({reason}); write it like %d/%m/%Y %H:%M:%S")]
+    InvalidTimeFormat {
+        /// The format given.
+        format: String,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// Channel names and columns do not pair up.
     #[error("{names} channel names but {columns} columns; give exactly one name per column")]
     CountMismatch {

@@ -120,7 +120,9 @@ impl Study {
 /// How the data file of `e` is read: time column or sample time, the required channels.
 fn csv_options(e: &ExperimentSpec) -> CsvOptions {
     match (&e.time, e.ts) {
-        (Some(col), _) => CsvOptions::with_time_column(col.clone()),
+        (Some(col), _) => {
+            CsvOptions::with_time_column(col.clone()).with_time_format(e.time_format.clone())
+        }
         (None, Some(ts)) => CsvOptions::with_sample_time(ts),
         // The parser asks for one of the two.
         (None, None) => CsvOptions::default(),

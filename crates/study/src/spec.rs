@@ -20,6 +20,7 @@
 //! operating_point = "Q = 3.5 m3/s"        # optional label
 //! flow_m3s = 3.5                          # optional
 //! resample = false                        # optional: gapped time stamps onto a grid
+//! # time_format = "%d/%m/%Y %H:%M:%S"     # optional: the time column's date format
 //!
 //! [identify]                              # required: as `canalid identify --search`
 //! structures = ["arx", "oe", "armax"]     # or "arx,oe,armax"
@@ -85,6 +86,9 @@ pub struct ExperimentSpec {
     pub flow_m3s: Option<f64>,
     /// Interpolate gapped or non-uniform time stamps.
     pub resample: bool,
+    /// The time column's date-time format (strftime), for SCADA exports.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_format: Option<String>,
     /// Line of its `[[experiment]]` header.
     pub line: usize,
     /// Line of each key given.
@@ -749,7 +753,7 @@ fn experiment(
     dir: Option<&Path>,
 ) -> Result<ExperimentSpec> {
     let line = src.line(span.clone());
-    const KEYS: [&str; 9] = [
+    const KEYS: [&str; 10] = [
         "name",
         "data",
         "input",
@@ -759,6 +763,7 @@ fn experiment(
         "operating_point",
         "flow_m3s",
         "resample",
+        "time_format",
     ];
     let mut t = Table::new(src, t, format!("[[experiment]] {index}"), span);
     t.only(&KEYS)?;
@@ -814,6 +819,13 @@ fn experiment(
         (!x.is_finite()).then_some("a finite number of m3/s")
     })?;
     let resample = t.boolean("resample")?.unwrap_or(false);
+    let time_format = t.string("time_format")?;
+    if time_format.is_some() && time.is_none() {
+        return Err(t.bad_at(
+            "time_format",
+            "a time format reads the time column: give `time` too",
+        ));
+    }
     t.finish()?;
     let data = match dir {
         Some(d) => d.join(&data_text),
@@ -830,6 +842,7 @@ fn experiment(
         operating_point,
         flow_m3s,
         resample,
+        time_format,
         line,
         key_lines,
     })

@@ -825,3 +825,42 @@ fn times_near_f64_limits_do_not_slip_through() {
         "{e:?}"
     );
 }
+
+#[test]
+fn scada_date_formats_with_time_format() {
+    // A SCADA export, day first, one minute apart, across a month end.
+    let text = "time,gate,level\n31/01/2024 23:58:00,1,2\n31/01/2024 23:59:00,1,2\n01/02/2024 00:00:00,2,3\n01/02/2024 00:01:00,2,3\n";
+    let opts =
+        CsvOptions::with_time_column("time").with_time_format(Some("%d/%m/%Y %H:%M:%S".into()));
+    let ds = parse_csv(text.as_bytes(), "scada.csv", &opts).unwrap();
+    assert_eq!(ds.sample_time_s, 60.0);
+    assert_eq!(ds.len(), 4);
+    // The same day read month first would be 31 January vs a 13th month: a clear error at the
+    // first row that does not match, naming line, column, format.
+    let us =
+        CsvOptions::with_time_column("time").with_time_format(Some("%m/%d/%Y %H:%M:%S".into()));
+    let e = parse_csv(text.as_bytes(), "scada.csv", &us)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 2") && e.contains("%m/%d/%Y"), "{e}");
+    // Fractions of a second and zones: 10:00:00.5+01:00 is 09:00:00.5 UTC, 0.5 s after
+    // 09:00:00Z.
+    let text = "t,u,y\n2024-03-01 09:00:00.000 +0000,0,0\n2024-03-01 10:00:00.500 +0100,1,1\n2024-03-01 09:00:01.000 +0000,0,0\n";
+    let z =
+        CsvOptions::with_time_column("t").with_time_format(Some("%Y-%m-%d %H:%M:%S%.f %z".into()));
+    let ds = parse_csv(text.as_bytes(), "z.csv", &z).unwrap();
+    assert!(
+        (ds.sample_time_s - 0.5).abs() < 1e-12,
+        "{}",
+        ds.sample_time_s
+    );
+    // A format that is not one.
+    for bad in ["%Q", "no fields"] {
+        let o = CsvOptions::with_time_column("t").with_time_format(Some(bad.into()));
+        let e = parse_csv(text.as_bytes(), "z.csv", &o).unwrap_err();
+        assert!(
+            matches!(e, DataError::InvalidTimeFormat { .. }),
+            "{bad}: {e}"
+        );
+    }
+}
