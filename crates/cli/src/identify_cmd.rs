@@ -99,6 +99,10 @@ pub struct IdentifyArgs {
     /// Interpolate non-uniform or gapped time stamps onto a uniform grid.
     #[arg(long)]
     pub resample: bool,
+    /// Whether the command offers --resample (`modelset`, which fills these arguments, does
+    /// not): a gapped file's message then names the flag.
+    #[arg(skip = true)]
+    pub offers_resample: bool,
     /// Initial state of the simulation FIT: `estimate` (least squares, as MATLAB compare) or
     /// `zero`.
     #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
@@ -176,13 +180,10 @@ fn ident_error(e: IdentError, data: &Path) -> anyhow::Error {
     }
 }
 
-pub(crate) fn data_error(e: DataError) -> anyhow::Error {
-    bad_input(e.to_string())
-}
-
 fn read_and_prepare(a: &IdentifyArgs) -> Result<Prepared> {
     let opts = csv_options(a)?;
-    let ds = read_csv(&a.data, &opts).map_err(data_error)?;
+    let ds =
+        read_csv(&a.data, &opts).map_err(|e| crate::output::csv_error(e, a.offers_resample))?;
     prepare_from(a, &ds)
 }
 
@@ -258,7 +259,7 @@ pub(crate) fn prepare_from(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Resu
             let flag = if *channel == a.input { "u0" } else { "y0" };
             bad_input(format!("--{flag}: {e}"))
         }
-        _ => data_error(e),
+        _ => crate::output::csv_error(e, a.offers_resample),
     })
 }
 

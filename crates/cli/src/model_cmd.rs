@@ -618,7 +618,7 @@ pub fn run_fit(a: FitArgs) -> Result<()> {
         .with_time_format(a.time_format.clone())
         .require([a.input.clone(), a.output.clone()])
         .with_resample(a.resample);
-    let ds = read_csv(&a.data, &csv).map_err(|e| bad_input(e.to_string()))?;
+    let ds = read_csv(&a.data, &csv).map_err(|e| crate::output::csv_error(e, true))?;
     let u = ds.channel(&a.input).map_err(|e| bad_input(e.to_string()))?;
     let y = ds
         .channel(&a.output)

@@ -136,6 +136,7 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             u0: None,
             y0: None,
             resample: false,
+            offers_resample: false,
             ic: "estimate".into(),
             estimation_ic: "estimate".into(),
             horizon: 1,

@@ -10,6 +10,20 @@ pub fn num(x: f64) -> String {
     canalid_data::fmt::short(x)
 }
 
+/// A data error as the command line reports it (exit code 2): the library's message, with the
+/// flag that fixes it where the command has one (`--resample` for a gapped time column,
+/// `--ts` for a file too short to infer its sample time).
+pub fn csv_error(e: canalid_data::DataError, has_resample: bool) -> anyhow::Error {
+    use canalid_data::DataError as E;
+    let hint = match &e {
+        E::NonUniform { .. } if has_resample => " (pass --resample)",
+        E::TooFewRows { .. } => " (--ts SECONDS)",
+        E::InvalidSampleTime { .. } => " (--ts)",
+        _ => "",
+    };
+    crate::bad_input(format!("{e}{hint}"))
+}
+
 /// Checks that `path` can be written (its folder exists and accepts a file) before a long
 /// computation, so a typo in `--json` does not throw away minutes of work.
 pub fn check_writable(path: &Path, flag: &str) -> Result<()> {

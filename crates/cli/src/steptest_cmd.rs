@@ -70,7 +70,7 @@ pub fn read_io(
             "--input and --output are both `{input}`: give two different channels"
         )));
     }
-    let ds = read_csv(data, &opts).map_err(|e| bad_input(e.to_string()))?;
+    let ds = read_csv(data, &opts).map_err(|e| crate::output::csv_error(e, false))?;
     let u = ds
         .channel(input)
         .map_err(|e| bad_input(e.to_string()))?

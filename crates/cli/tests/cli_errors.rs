@@ -265,7 +265,8 @@ fn jitter_fails_and_resample_fixes_it() {
             "line 6",
             "sampling is not uniform",
             "70 s after",
-            "fix the time column, or pass --resample",
+            "fix the time column, or resample the record",
+            "(pass --resample)",
         ],
     );
     expect_success(armax(&f).arg("--resample"));

@@ -233,7 +233,7 @@ pub enum DataError {
     #[error(
         "`{file}` line {line}: sampling is not uniform: this sample comes {found} s after \
          the previous one, expected {expected} s (the median step){gap}; fix the time \
-         column, or pass --resample to interpolate onto a uniform grid",
+         column, or resample the record (interpolate it onto a uniform grid)",
         found = short(*.found_step_s),
         expected = short(*.expected_step_s),
         gap = gap_note(*.expected_step_s, *.found_step_s)
@@ -252,7 +252,7 @@ pub enum DataError {
     /// Too few rows to infer the sample time from the time column.
     #[error(
         "`{file}` has only {rows} data row(s); at least 2 are needed to infer the sample time \
-         from the time column: add rows, or give the sample time (--ts SECONDS)"
+         from the time column: add rows, or give the sample time instead of a time column"
     )]
     TooFewRows {
         /// The file.
@@ -262,7 +262,7 @@ pub enum DataError {
     },
 
     /// A sample time is zero, negative or not finite.
-    #[error("sample time must be a finite number of seconds > 0, got {value}; give a positive sample time (e.g. --ts 60)")]
+    #[error("sample time must be a finite number of seconds > 0, got {value}; give a positive sample time (e.g. 60 s)")]
     InvalidSampleTime {
         /// The value given.
         value: f64,

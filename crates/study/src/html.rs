@@ -8,7 +8,9 @@ use canalid_report::html::{render as render_html, Block, Cell, Document, Section
 /// A number with four significant digits (scientific outside 1e-3..1e6).
 fn num(x: f64) -> String {
     if !x.is_finite() {
-        return format!("{x}");
+        // report.json holds null here (JSON has no infinity): the page says "none", never
+        // "inf" or "NaN".
+        return "none".into();
     }
     let a = x.abs();
     if a == 0.0 {

@@ -608,7 +608,7 @@ fn error_non_uniform_jitter() {
     assert!(msg.contains("line 5"), "{msg}");
     assert!(msg.contains("expected 1 s"), "{msg}");
     assert!(
-        msg.contains("pass --resample to interpolate onto a uniform grid"),
+        msg.contains("resample the record (interpolate it onto a uniform grid)"),
         "{msg}"
     );
     assert!(!msg.contains("gap"), "{msg}");
