@@ -623,7 +623,11 @@ fn error_non_uniform_gap() {
         "{msg}"
     );
     assert!(msg.contains("a gap of about 2 missing sample(s)"), "{msg}");
-    assert!(msg.contains("--resample"), "{msg}");
+    // The library names no command-line flag: the CLI adds it where the command has one.
+    assert!(
+        msg.contains("resample the record") && !msg.contains("--"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -702,7 +706,10 @@ fn error_bad_sample_time() {
 fn error_too_few_rows_for_time_column() {
     let (e, msg) = read_err("time_s,u\n0,1\n", &time_s());
     assert!(matches!(e, DataError::TooFewRows { rows: 1, .. }), "{e:?}");
-    assert!(msg.contains("--ts"), "{msg}");
+    assert!(
+        msg.contains("give the sample time") && !msg.contains("--"),
+        "{msg}"
+    );
 }
 
 #[test]
