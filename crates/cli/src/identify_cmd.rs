@@ -74,6 +74,11 @@ pub struct IdentifyArgs {
     /// validates.
     #[arg(long, default_value = "0.7", value_name = "FRACTION|COUNT")]
     pub split: String,
+    /// Validate on this separate experiment (same channels and sampling) instead of a part
+    /// of --data: the whole --data record estimates, and the initial state of the
+    /// validation simulation is estimated on this record (as MATLAB compare).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "split")]
+    pub validation_data: Option<PathBuf>,
     /// Write the result as JSON to FILE, or to standard output with `-`.
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
@@ -94,10 +99,17 @@ pub struct IdentifyArgs {
     /// Interpolate non-uniform or gapped time stamps onto a uniform grid.
     #[arg(long)]
     pub resample: bool,
-    /// Initial state of the simulation FIT: `estimate` (least squares, as MATLAB compare) or
-    /// `zero`.
-    #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
+    /// Initial state of the simulation FIT: `carry` (one simulation from the start of the
+    /// record, its state fitted on the estimation part only and carried on through the
+    /// validation part; on a separate validation record the state is estimated there),
+    /// `estimate` (fitted on each part by least squares, as MATLAB compare) or `zero`.
+    #[arg(long, default_value = "carry", value_parser = ["carry", "estimate", "zero"])]
     pub ic: String,
+    /// Let a search choose models that are not admissible: an unstable or integrating A F
+    /// (an integrating pool), or a noise model with a root at the unit circle. They are
+    /// simulated as they are (carried on from the record start).
+    #[arg(long)]
+    pub allow_unstable: bool,
     /// Initial state of the prediction-error estimate: `estimate` (the free response is
     /// estimated with the parameters) or `zero` (the record starts at rest).
     #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
@@ -106,8 +118,9 @@ pub struct IdentifyArgs {
     #[arg(long, default_value_t = 1, value_name = "K")]
     pub horizon: usize,
     /// Criterion that ranks a search and picks the best model: validation FIT (`fit`), or
-    /// AIC or MDL on the estimation part.
-    #[arg(long, default_value = "fit", value_parser = ["fit", "aic", "mdl"])]
+    /// AIC, AICc or MDL on the estimation part (every estimated coefficient counted; the
+    /// choice must pass the residual tests).
+    #[arg(long, default_value = "fit", value_parser = ["fit", "aic", "aicc", "mdl"])]
     pub rank_by: String,
     /// Add the continuous-time reading (exact ZOH equivalent, gain, time constants, delay,
     /// closest SOPDT, with standard deviations) to the model (to `best` in a search).
@@ -161,11 +174,24 @@ fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusi
 /// bad input (2), the rest failed analyses (1).
 fn ident_error(e: IdentError, data: &Path) -> anyhow::Error {
     match e {
+        IdentError::TooFewSamples { .. } => bad_input(format!(
+            "{}: {e} (--split sets the estimation part)",
+            data.display()
+        )),
         IdentError::InvalidOrders { .. }
         | IdentError::LengthMismatch { .. }
-        | IdentError::TooFewSamples { .. }
         | IdentError::NonFiniteData { .. }
         | IdentError::RankDeficient { .. } => bad_input(format!("{}: {e}", data.display())),
+        IdentError::ValidationTooShort { .. } => bad_input(format!(
+            "--split: {}: {e}. Give a smaller --split, validate on another record with \
+             --validation-data FILE, or estimate on the whole record with --split all",
+            data.display()
+        )),
+        IdentError::NoAdmissibleCandidate { .. } => bad_input(format!(
+            "{}: {e}. Widen --na/--nb/--nf/--nk, or give --allow-unstable to rank unstable and \
+             integrating models too",
+            data.display()
+        )),
         other => anyhow::Error::new(other)
             .context(format!("identification on {} failed", data.display())),
     }
@@ -356,6 +382,7 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
 pub(crate) fn rank_by(a: &IdentifyArgs) -> RankBy {
     match a.rank_by.as_str() {
         "aic" => RankBy::Aic,
+        "aicc" => RankBy::Aicc,
         "mdl" => RankBy::Mdl,
         _ => RankBy::FitValidation,
     }
@@ -373,12 +400,10 @@ fn single_orders(s: &SearchSpace) -> Orders {
 }
 
 pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
-    let ic = |s: &str| {
-        if s == "zero" {
-            InitialCondition::Zero
-        } else {
-            InitialCondition::Estimate
-        }
+    let ic = |s: &str| match s {
+        "zero" => InitialCondition::Zero,
+        "carry" => InitialCondition::Carry,
+        _ => InitialCondition::Estimate,
     };
     IdentifyOptions {
         pem: canalid_ident::PemOptions {
@@ -389,6 +414,8 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
         initial_condition: ic(&a.ic),
         prediction_horizon: a.horizon.max(1),
         max_lag: 25,
+        allow_unstable: a.allow_unstable,
+        separate_validation: false,
     }
 }
 
@@ -492,11 +519,11 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
         r.ranked_by,
         r.best.fit_percent.initial_condition.name()
     ));
-    s.push_str(" rank  structure  orders                      np  FIT val %  FIT est %   AIC rank  MDL rank  resid\n");
+    s.push_str(" rank  structure  orders                      np  FIT val %  FIT est %   AIC rank  MDL rank  conv  admissible  resid\n");
     for c in r.candidates.iter().take(rows) {
         let o = c.orders;
         s.push_str(&format!(
-            " {:>4}  {:<9}  {:<26}  {:>2}  {:>9}  {:>9}  {:>8}  {:>8}  {}\n",
+            " {:>4}  {:<9}  {:<26}  {:>2}  {:>9}  {:>9}  {:>8}  {:>8}  {:<4}  {:<10}  {}\n",
             c.rank,
             c.structure.name(),
             o.label(c.structure),
@@ -509,6 +536,16 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
             c.rank_mdl
                 .map(|v| v.to_string())
                 .unwrap_or_else(|| "-".into()),
+            match (&c.error, c.converged) {
+                (Some(_), _) => "-",
+                (None, true) => "yes",
+                (None, false) => "NO",
+            },
+            match c.admissible {
+                Some(true) => "yes",
+                Some(false) => "NO",
+                None => "-",
+            },
             match (&c.error, c.residual_tests_pass) {
                 (Some(e), _) => format!("failed: {e}"),
                 (None, Some(true)) => "pass".into(),
@@ -520,7 +557,32 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
     if total > rows {
         s.push_str(&format!(" ... {} more (all in --json)\n", total - rows));
     }
-    s.push_str("\nBest model:\n");
+    let not_admissible: Vec<&canalid_ident::search::Candidate> = r
+        .candidates
+        .iter()
+        .filter(|c| c.admissible == Some(false))
+        .collect();
+    if !not_admissible.is_empty() {
+        s.push_str(&format!(
+            " {} candidates are not admissible{} (e.g. {} {}: {})\n",
+            not_admissible.len(),
+            if r.allow_unstable {
+                ", ranked with the others (--allow-unstable)"
+            } else {
+                " and come last, unranked (--allow-unstable ranks them)"
+            },
+            not_admissible[0].structure.name(),
+            not_admissible[0].orders.label(not_admissible[0].structure),
+            not_admissible[0]
+                .inadmissible_reason
+                .as_deref()
+                .unwrap_or("")
+        ));
+    }
+    for w in &r.warnings {
+        s.push_str(&format!(" warning: {w}\n"));
+    }
+    s.push_str(&format!("\nBest model (rank {}):\n", r.best_rank));
     s.push_str(&render_model(&r.best));
     s
 }
@@ -572,13 +634,23 @@ pub fn render_model(r: &ModelReport) -> String {
         rt.independence.lags_outside.len()
     ));
     s.push_str(&format!(
-        "  loss {:.4e}, noise variance {:.4e}, static gain {:.5}, AIC {:.3}, {} ({} iterations)\n",
+        "  loss {:.4e}, noise variance {:.4e}, static gain {:.5}, AIC {:.3}, AICc {:.3}, MDL {:.4e} ({} coefficients with the initial state), {} ({} iterations)\n",
         r.loss,
         r.noise_variance,
         r.static_gain,
         r.information_criteria.aic,
+        r.information_criteria.aicc,
+        r.information_criteria.mdl,
+        r.information_criteria.n_coefficients,
         r.estimation.stop_description,
         r.estimation.iterations
+    ));
+    s.push_str(&format!(
+        "  admissible: {}\n",
+        match &r.inadmissible_reason {
+            None => "yes".to_string(),
+            Some(why) => format!("NO ({why})"),
+        }
     ));
     if let Some(c) = &r.continuous {
         s.push_str(&crate::convert_cmd::render_continuous(c));

@@ -132,6 +132,8 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             y0: None,
             resample: false,
             ic: "estimate".into(),
+            allow_unstable: false,
+            validation_data: None,
             estimation_ic: "estimate".into(),
             horizon: 1,
             rank_by: a.rank_by.clone(),

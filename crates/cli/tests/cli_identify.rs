@@ -185,7 +185,9 @@ fn search_json_file() {
     paper_search(&mut cmd).arg("--json").arg(&out);
     let (stdout, _) = expect_success(&mut cmd);
     assert!(stdout.contains("360 candidates"), "{stdout}");
-    assert!(stdout.contains("Best model:"), "{stdout}");
+    assert!(stdout.contains("Best model (rank 1):"), "{stdout}");
+    // Issue 10: the table has convergence and admissibility columns.
+    assert!(stdout.contains("conv  admissible  resid"), "{stdout}");
 
     let v = read_json(&out);
     assert!(v["schema_version"].as_u64().is_some());
@@ -202,7 +204,21 @@ fn search_json_file() {
             "ranked in order: {c}"
         );
     }
-    let fits: Vec<f64> = cands
+    // Ranked by validation FIT, best first, among the admissible candidates; those that
+    // are not admissible follow, with their reason and no AIC rank (issue 10).
+    let n_adm = cands.iter().take_while(|c| c["admissible"] == true).count();
+    assert!(n_adm > 200, "{n_adm} admissible");
+    for c in &cands[n_adm..] {
+        assert_eq!(c["admissible"], false, "{c}");
+        assert!(
+            c["inadmissible_reason"].is_string() && c["rank_aic"].is_null(),
+            "{c}"
+        );
+    }
+    for c in &cands[..n_adm] {
+        assert!(c["converged"].is_boolean() && c["aicc"].is_number(), "{c}");
+    }
+    let fits: Vec<f64> = cands[..n_adm]
         .iter()
         .filter_map(|c| c["fit_validation"].as_f64())
         .collect();
@@ -210,6 +226,9 @@ fn search_json_file() {
         fits.windows(2).all(|w| w[0] >= w[1]),
         "ranked by validation FIT, best first"
     );
+    assert_eq!(v["best_rank"], 1);
+    assert_eq!(v["best"]["fit_percent"]["initial_condition"], "carry");
+    assert!(v["warnings"].as_array().is_some());
     for s in ["arx", "oe", "armax"] {
         assert!(cands.iter().any(|c| c["structure"] == s), "no {s} row");
     }

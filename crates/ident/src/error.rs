@@ -26,7 +26,7 @@ pub enum IdentError {
     #[error(
         "too few samples for {structure} {orders}: {parameters} parameters need at least {needed} \
          estimation samples but {available} are available; use a longer record, a larger \
-         estimation part (--split) or lower orders"
+         estimation part or lower orders"
     )]
     TooFewSamples {
         /// Structure name.
@@ -121,6 +121,33 @@ pub enum IdentError {
         parameter: String,
         /// Its value.
         value: f64,
+    },
+    /// The validation part is too short to tell candidates apart or test residuals.
+    #[error(
+        "the validation part has {available} samples but models with {parameters} parameters \
+         need at least {needed} (max(20, 4 x parameters)); validate on more samples, on a \
+         separate record, or estimate on the whole record without validation"
+    )]
+    ValidationTooShort {
+        /// Validation samples.
+        available: usize,
+        /// Largest number of model parameters.
+        parameters: usize,
+        /// Samples needed.
+        needed: usize,
+    },
+    /// Every candidate of a search is unstable, integrating or has a unit-circle noise model.
+    #[error(
+        "none of the {count} estimated candidates is admissible (first: {first}: {reason}); \
+         widen the orders or delays, or allow unstable and integrating models explicitly"
+    )]
+    NoAdmissibleCandidate {
+        /// Candidates estimated.
+        count: usize,
+        /// The best-ranked candidate, printed.
+        first: String,
+        /// Why it is not admissible.
+        reason: String,
     },
     /// A search over candidates produced no model.
     #[error("no candidate model could be estimated: {reason}")]

@@ -162,6 +162,9 @@ pub struct Estimate {
     pub loss: f64,
     /// Samples in the loss.
     pub n_samples: usize,
+    /// Initial-state coefficients estimated jointly with the parameters (profiled out of
+    /// the loss by variable projection); 0 for ARX and with zero initial conditions.
+    pub n_initial_state: usize,
     /// The search record.
     pub convergence: Convergence,
 }
@@ -193,6 +196,13 @@ fn check_data(y: &[f64], u: &[f64]) -> Result<(), IdentError> {
     Ok(())
 }
 
+/// Fewest estimation samples for `orders` (of the structure they were made for): twice the
+/// parameters after the initial lags, below which no variance can be estimated.
+pub fn min_samples(orders: Orders) -> usize {
+    let lag = orders.na.max((orders.nk + orders.nb).saturating_sub(1));
+    lag + 2 * orders.n_params() + 1
+}
+
 /// Estimates a model of `structure` with `orders` from output `y` and input `u`.
 pub fn estimate(
     structure: Structure,
@@ -206,9 +216,7 @@ pub fn estimate(
     orders.validate(structure)?;
     check_data(y, u)?;
     let d = orders.n_params();
-    let lag = orders.na.max(orders.nk + orders.nb - 1);
-    // Twice the parameters after the initial lags: below that no variance can be estimated.
-    let needed = lag + 2 * d + 1;
+    let needed = min_samples(orders);
     if y.len() < needed {
         return Err(IdentError::TooFewSamples {
             structure: structure.name().into(),
@@ -278,6 +286,7 @@ fn arx(orders: Orders, ts: f64, y: &[f64], u: &[f64]) -> Result<Estimate, IdentE
         noise_variance,
         loss,
         n_samples: n,
+        n_initial_state: 0,
         convergence: Convergence {
             iterations: 0,
             cost_evaluations: 1,
@@ -636,7 +645,7 @@ impl<'a> Pem<'a> {
             self.eps.copy_from_slice(&self.v);
         }
         self.projector = None;
-        if self.ic == InitialCondition::Estimate {
+        if self.ic != InitialCondition::Zero {
             let dim = ic_dimension(&self.o, n);
             if dim > 0 {
                 if let Some(proj) = Projector::new(&poly::mul(&m.c, &m.f), n, dim) {
@@ -888,6 +897,7 @@ fn pem(
         noise_variance,
         loss: cost,
         n_samples: n,
+        n_initial_state: ws.ic_parameters(),
         convergence: Convergence {
             iterations,
             cost_evaluations: ws.cost_evaluations,

@@ -32,27 +32,44 @@ pub struct Record<'a> {
 pub struct IdentifyOptions {
     /// Prediction-error search settings.
     pub pem: PemOptions,
-    /// Initial-condition policy of the simulation FIT.
+    /// Initial-condition policy of the simulation FIT (default [`InitialCondition::Carry`];
+    /// on a separate validation record `Carry` estimates the state there, as `compare`).
     pub initial_condition: InitialCondition,
     /// Horizon of the k-step prediction FIT.
     pub prediction_horizon: usize,
     /// Maximum lag of the residual tests.
     pub max_lag: usize,
+    /// Let a search rank and choose models that are not admissible (unstable or integrating
+    /// `A F`, noise model with a unit-circle root; see [`PolyModel::inadmissible_reason`]).
+    /// Default false.
+    pub allow_unstable: bool,
+    /// The validation part `[n_estimation, len)` of the record is a separate experiment
+    /// (its own initial state, no continuation of the estimation part). Default false.
+    pub separate_validation: bool,
 }
 
 impl Default for IdentifyOptions {
     fn default() -> Self {
         IdentifyOptions {
             pem: PemOptions::default(),
-            initial_condition: InitialCondition::Estimate,
+            initial_condition: InitialCondition::Carry,
             prediction_horizon: 1,
             max_lag: 25,
+            allow_unstable: false,
+            separate_validation: false,
         }
     }
 }
 
 /// The start of the warning of [`ModelReport::with_continuous_or_warning`].
 pub const NO_CONTINUOUS_WARNING: &str = "no continuous reading: ";
+
+/// Fewest validation samples for models with `n_params` parameters: `max(20, 4 n_params)`.
+/// Below that the FIT of a short part separates nothing and the residual tests have no lags
+/// to test (a 1-sample part gave FIT `-inf` and a NaN Ljung–Box p).
+pub fn min_validation_samples(n_params: usize) -> usize {
+    (4 * n_params).max(20)
+}
 
 /// One named parameter.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -85,9 +102,16 @@ pub struct FitPercent {
     pub validation: Option<f64>,
     /// Always `"inf"`: these two are pure simulation.
     pub horizon: String,
-    /// Initial-condition policy at the start of each part.
+    /// Initial-condition policy of the validation FIT as used: `carry` on the continuation
+    /// of the estimation record, `estimate` on a separate validation record (asked for
+    /// `carry`), or the policy asked for. On the estimation part `carry` is `estimate`.
     pub initial_condition: InitialCondition,
-    /// FIT of the k-step predictor (zero initial conditions at the record start).
+    /// Whether the validation part is a separate record (`false`: it continues the
+    /// estimation part).
+    #[serde(default)]
+    pub separate_validation: bool,
+    /// FIT of the k-step predictor (zero initial conditions at the record start, and at the
+    /// start of a separate validation record).
     pub prediction: PredictionFit,
 }
 
@@ -152,6 +176,11 @@ pub struct ModelReport {
     pub static_gain: f64,
     /// Whether `A F` has every root inside the unit circle.
     pub stable: bool,
+    /// Whether a search may hand this model to a user: `A F` stable and no root of `C` or
+    /// `D` at the unit circle ([`PolyModel::inadmissible_reason`]).
+    pub admissible: bool,
+    /// Why the model is not admissible (`null` when it is).
+    pub inadmissible_reason: Option<String>,
     /// FIT % figures.
     pub fit_percent: FitPercent,
     /// Residual tests.
@@ -224,6 +253,9 @@ impl ModelReport {
 }
 
 /// Estimates and validates one model.
+///
+/// Errors: those of [`estimate`], and [`IdentError::ValidationTooShort`] when the validation
+/// part is shorter than [`min_validation_samples`].
 pub fn identify(
     rec: &Record<'_>,
     structure: Structure,
@@ -239,7 +271,24 @@ pub fn identify(
         &rec.u[..ne],
         &opts.pem,
     )?;
+    check_validation_length(rec, est.model.orders.n_params())?;
     Ok(report(rec, est, opts))
+}
+
+/// [`IdentError::ValidationTooShort`] when `rec` has a validation part shorter than
+/// [`min_validation_samples`]`(n_params)`.
+pub fn check_validation_length(rec: &Record<'_>, n_params: usize) -> Result<(), IdentError> {
+    let n = rec.y.len();
+    let nv = n - rec.n_estimation.min(n);
+    let needed = min_validation_samples(n_params);
+    if nv > 0 && nv < needed {
+        return Err(IdentError::ValidationTooShort {
+            available: nv,
+            parameters: n_params,
+            needed,
+        });
+    }
+    Ok(())
 }
 
 /// Validates an estimate on a record and builds its report.
@@ -249,18 +298,51 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
     let m = &est.model;
     let o = m.orders;
     let ic = opts.initial_condition;
+    let separate = opts.separate_validation && ne < n;
     let fit_est = fit_percent(&rec.y[..ne], &simulate_segment(m, rec.y, rec.u, 0..ne, ic));
     let has_val = ne < n;
-    let fit_val =
-        has_val.then(|| fit_percent(&rec.y[ne..], &simulate_segment(m, rec.y, rec.u, ne..n, ic)));
-    let pred = m.predict(rec.y, rec.u, opts.prediction_horizon);
+    // On a separate record nothing carries over: its state is estimated (as `compare`).
+    let ic_val = if separate && ic == InitialCondition::Carry {
+        InitialCondition::Estimate
+    } else {
+        ic
+    };
+    let (yv, uv) = (&rec.y[ne..], &rec.u[ne..]);
+    let fit_val = has_val.then(|| {
+        let sim = if separate {
+            simulate_segment(m, yv, uv, 0..n - ne, ic_val)
+        } else {
+            simulate_segment(m, rec.y, rec.u, ne..n, ic_val)
+        };
+        fit_percent(&rec.y[ne..], &sim)
+    });
+    let k = opts.prediction_horizon.max(1);
+    let pred = if separate {
+        let mut p = m.predict(&rec.y[..ne], &rec.u[..ne], k);
+        p.extend(m.predict(yv, uv, k));
+        p
+    } else {
+        m.predict(rec.y, rec.u, k)
+    };
     let prediction = PredictionFit {
-        horizon: opts.prediction_horizon.max(1),
+        horizon: k,
         estimation: fit_percent(&rec.y[..ne], &pred[..ne]),
         validation: has_val.then(|| fit_percent(&rec.y[ne..], &pred[ne..])),
     };
-    let eps = m.residuals(rec.y, rec.u);
-    let residual_tests = if has_val {
+    // Skip the start-up transient of the zero-initial-condition filters.
+    let skip = |len: usize| o.na.max(o.nk + o.nb).max(o.nf).min(len / 4);
+    let residual_tests = if separate {
+        let eps = m.residuals(yv, uv);
+        let s0 = skip(n - ne);
+        residual_tests(
+            &eps[s0..],
+            &uv[s0..],
+            opts.max_lag,
+            o.nc + o.nd,
+            "validation",
+        )
+    } else if has_val {
+        let eps = m.residuals(rec.y, rec.u);
         residual_tests(
             &eps[ne..],
             &rec.u[ne..],
@@ -269,8 +351,8 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
             "validation",
         )
     } else {
-        // Skip the start-up transient of the zero-initial-condition filters.
-        let skip = o.na.max(o.nk + o.nb).max(o.nf).min(ne / 4);
+        let eps = m.residuals(rec.y, rec.u);
+        let skip = skip(ne);
         residual_tests(
             &eps[skip..ne],
             &rec.u[skip..ne],
@@ -280,7 +362,9 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         )
     };
     let d = o.n_params();
-    let information_criteria = InformationCriteria::new(est.loss, d, est.n_samples);
+    // Every estimated coefficient counts, the initial state's too, on the loss minimised.
+    let information_criteria =
+        InformationCriteria::new(est.loss, d + est.n_initial_state, est.n_samples);
     let std = est.std();
     let names = parameter_names(&o);
     let theta = m.theta();
@@ -306,8 +390,13 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         ));
     }
     let stable = m.is_stable();
+    let inadmissible_reason = m.inadmissible_reason();
     if !stable {
         warnings.push("the input-output model is unstable (a root of A F on or outside the unit circle); its simulation diverges".into());
+    } else if let Some(r) = &inadmissible_reason {
+        warnings.push(format!(
+            "not admissible: {r}; a search does not choose such a model unless unstable models are allowed"
+        ));
     }
     if let (Some(b1), Some(&s1)) = (m.b.first(), std.get(o.na)) {
         if b1.abs() < s1 {
@@ -337,6 +426,7 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
     let initial_condition = if conv.stop_reason == crate::estimate::StopReason::LeastSquares {
         "rows t >= max(na, nk+nb-1): no value before the first sample is used".to_string()
     } else if opts.pem.initial_condition == InitialCondition::Zero {
+        // (`Carry` is `Estimate` for the estimate.)
         "zero: filters start at rest at the first estimation sample".to_string()
     } else {
         "estimate: the predictor's free response is estimated jointly (variable projection)"
@@ -358,11 +448,14 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         loss: est.loss,
         static_gain: m.static_gain(),
         stable,
+        admissible: inadmissible_reason.is_none(),
+        inadmissible_reason,
         fit_percent: FitPercent {
             estimation: fit_est,
             validation: fit_val,
             horizon: "inf".into(),
-            initial_condition: ic,
+            initial_condition: ic_val,
+            separate_validation: separate,
             prediction,
         },
         residual_tests,

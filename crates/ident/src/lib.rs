@@ -16,7 +16,8 @@
 //!   kept); see [`estimate`](mod@estimate) for the algorithm and stopping rules.
 //! * [`identify()`]: estimate, then FIT % by simulation and k-step prediction, residual tests,
 //!   information criteria, warnings; see [`validate`] for every definition.
-//! * [`search()`]: all candidates of a grid in parallel, ranked.
+//! * [`search()`]: all candidates of a grid in parallel, ranked; only admissible models
+//!   (stable `A F`, noise model without a unit-circle root) are chosen, see [`search`](mod@search).
 //! * [`modelset::build`]: the model set of paper 000's eq. (20), the ranges of K, T1, T2 and
 //!   the delay over the operating points.
 //!
@@ -55,25 +56,31 @@
 //! | `noise_variance` | innovation variance `N V/(N-d)` |
 //! | `loss` | `V`, mean squared one-step prediction error on the estimation data |
 //! | `static_gain`, `stable` | `B(1)/(A(1)F(1))`; whether `A F` is stable |
-//! | `fit_percent` | `{estimation, validation, horizon: "inf", initial_condition, prediction: {horizon, estimation, validation}}` |
+//! | `admissible`, `inadmissible_reason` | whether a search may choose the model (`A F` stable, no root of `C` or `D` within 1e-3 of the unit circle); why not, or `null` |
+//! | `fit_percent` | `{estimation, validation, horizon: "inf", initial_condition, separate_validation, prediction: {horizon, estimation, validation}}`; `initial_condition` is the policy used for the validation FIT: `"carry"` (default: simulated from the record start, state fitted on the estimation part only), `"estimate"` (state fitted on the part; used on a separate validation record) or `"zero"` |
 //! | `residual_tests` | `{data, n, max_lag, confidence, whiteness, ljung_box, independence, pass}`; each test has `lags, values, bound, family_bound, lags_outside, max_abs, pass` |
-//! | `information_criteria` | `{aic, mdl, fpe}` |
+//! | `information_criteria` | `{aic, aicc, mdl, fpe, n_coefficients, n_samples}` on the loss minimised; `n_coefficients` counts the parameters and the initial-state coefficients estimated with them |
 //! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition}` |
 //! | `n_estimation`, `n_validation` | sizes of the two parts |
 //! | `warnings` | list of strings |
 //!
-//! A search ([`SearchReport`]) prints `{schema_version, ranked_by, candidates, best}`, where
-//! `candidates` is the ranked table (`rank, structure, orders, n_params, fit_validation,
-//! fit_estimation, loss, aic, mdl, rank_aic, rank_mdl, converged, residual_tests_pass,
-//! error`) and `best` a model object as above.
-//!
+//! A search ([`SearchReport`]) prints `{schema_version, ranked_by, allow_unstable,
+//! candidates, best_rank, warnings, best}`, where `candidates` is the ranked table (`rank,
+//! structure, orders, n_params, fit_validation, fit_estimation, loss, aic, aicc, mdl,
+//! rank_aic, rank_aicc, rank_mdl, converged, admissible, inadmissible_reason,
+//! residual_tests_pass, error`; candidates that are not admissible follow the admissible ones
+//! and have no criterion rank unless `allow_unstable`), `best` a model object as above,
+//! `best_rank` its rank (not 1 when, ranked by AIC, AICc or MDL, a better-ranked candidate
+//! fails the residual tests) and `warnings` what the choice passed over.
+
 //! ## Conventions
 //!
 //! * ARX minimises over the rows `t >= max(na, nk+nb-1)`; OE/ARMAX/BJ minimise over all
 //!   samples with filters started at rest. These are the costs pysib 0.2.5 minimises too
 //!   (checked by the gradient of each candidate cost at its optimum, `bench/peers/`).
-//! * FIT is by simulation with the initial state estimated on each part unless asked
-//!   otherwise; the horizon and policy are part of the JSON.
+//! * FIT is by simulation carried on from the record start (the initial state fitted on
+//!   the estimation part only), or with the state estimated on a separate validation
+//!   record; the horizon and policy are part of the JSON.
 #![deny(missing_docs)]
 // Index loops mirror the difference equations they implement.
 #![allow(clippy::needless_range_loop)]

@@ -304,21 +304,87 @@ impl PolyModel {
 
     /// The k-step-ahead prediction `yhat(t | t-k)` (Ljung 1999, eq. 3.31):
     /// `yhat = W_k G u + (1 - W_k) y`, `W_k = Hbar_k H^-1`, where `Hbar_k` is the first `k`
-    /// terms of the impulse response of `H = C/(A D)`. `k = 0` is not a prediction and is
-    /// treated as `k = 1`; a very large `k` gives the simulation. Zero initial conditions.
+    /// terms of the impulse response of `H = C/(A D)` and `G = B q^-nk/(A F)`. `k = 0` is
+    /// not a prediction and is treated as `k = 1`; a very large `k` gives the simulation.
+    /// Zero initial conditions.
+    ///
+    /// The two terms are filtered as the predictor is written once `A` cancels,
+    ///
+    /// ```text
+    /// yhat = Hbar_k D B q^-nk / (C F) u  +  (C - Hbar_k A D) / C y,
+    /// ```
+    ///
+    /// so that only `C` and `F` divide: the predictor is right for an unstable `A` (an
+    /// unstable ARX or ARMAX), where going through a simulation of `G` would diverge. For
+    /// ARX (`C = D = F = 1`) it is the textbook recursion on measured outputs,
+    /// `yhat = Hbar_k B u(t-nk) + (1 - Hbar_k A) y`. `(C - Hbar_k A D)` has no term below
+    /// lag `k` (`Hbar_k` is `C/(A D)` to order `k - 1`); those terms are set to zero exactly.
+    /// The model's `F` must be stable (the prediction-error search keeps it so).
     pub fn predict(&self, y: &[f64], u: &[f64], k: usize) -> Vec<f64> {
         let k = k.max(1);
-        let ysim = self.simulate(u);
         let ad = poly::mul(&self.a, &self.d);
+        // Beyond the record length the extra terms of Hbar_k never reach a sample.
         let hbar = canalid_lti::impulse_response(&self.c, &ad, k.min(y.len().max(1)));
-        // (1 - W_k)(y - G u) subtracted from y: yhat = y - W_k (y - G u).
-        let num = poly::mul(&hbar, &ad);
-        let diff: Vec<f64> = y.iter().zip(&ysim).map(|(a, b)| a - b).collect();
-        let mut wdiff = vec![0.0; y.len()];
-        filter(&num, &self.c, &diff, &mut wdiff);
-        y.iter().zip(&wdiff).map(|(yi, wi)| yi - wi).collect()
+        let num_u = poly::mul(&poly::mul(&hbar, &self.d), &self.b_delayed());
+        let den_u = poly::mul(&self.c, &self.f);
+        let had = poly::mul(&hbar, &ad);
+        let len = had.len().max(self.c.len());
+        let mut num_y: Vec<f64> = (0..len)
+            .map(|i| self.c.get(i).copied().unwrap_or(0.0) - had.get(i).copied().unwrap_or(0.0))
+            .collect();
+        for v in num_y.iter_mut().take(k) {
+            *v = 0.0;
+        }
+        let pu = canalid_lti::filtered(&num_u, &den_u, u);
+        let mut py = vec![0.0; y.len()];
+        filter(&num_y, &self.c, y, &mut py);
+        pu.iter().zip(&py).map(|(a, b)| a + b).collect()
+    }
+
+    /// Whether the model is one a user can be handed: `None` when it is, else why not.
+    ///
+    /// Not admissible: a root of `A F` at `|z| >= 1 - `[`PLANT_ROOT_MARGIN`] (the
+    /// simulation diverges or integrates), or a root of the noise model `C` or `D` at
+    /// `|z| >= 1 - `[`NOISE_ROOT_MARGIN`] (a `C` root there makes the predictor not
+    /// invertible, a `D` root integrates the noise; either lets the estimated free
+    /// response absorb an offset or a drift and makes the loss meaningless).
+    pub fn inadmissible_reason(&self) -> Option<String> {
+        let radius = |p: &[f64]| {
+            if p.len() <= 1 {
+                0.0
+            } else {
+                poly::max_root_modulus(p)
+            }
+        };
+        let g = radius(&self.g_denominator());
+        if g.is_nan() || g >= 1.0 - PLANT_ROOT_MARGIN {
+            return Some(format!(
+                "A F has a root at |z| = {g:.5}: the input-output model is unstable or integrating"
+            ));
+        }
+        for (name, p) in [("C", &self.c), ("D", &self.d)] {
+            let r = radius(p);
+            if r.is_nan() || r >= 1.0 - NOISE_ROOT_MARGIN {
+                return Some(format!(
+                    "{name} has a root at |z| = {r:.5}: the noise model has a root on the unit circle"
+                ));
+            }
+        }
+        None
     }
 }
+
+/// A root of `A F` this close to the unit circle makes the deterministic part not
+/// admissible: `1e-6` is far above the error of computed roots (a double root at 1 is
+/// found to about `sqrt(eps) = 1.5e-8`) and far below any pole of a stable pool (a pole at
+/// `1 - 1e-6` is a time constant of 10^6 samples).
+pub const PLANT_ROOT_MARGIN: f64 = 1e-6;
+
+/// A root of `C` or `D` this close to the unit circle makes the noise model not admissible.
+/// `1e-3` is a time constant of 1000 samples, longer than the records this is for (a few
+/// hundred samples): over such a record the root is not told apart from one on the circle,
+/// and the prediction-error search holds `C` roots at `1 - 1e-6` when it reaches the circle.
+pub const NOISE_ROOT_MARGIN: f64 = 1e-3;
 
 /// Parameter names for the given orders: `a1, .., b1, .., c1, .., d1, .., f1, ..`.
 pub fn parameter_names(o: &Orders) -> Vec<String> {
@@ -409,6 +475,143 @@ mod tests {
             let err: f64 = (0..k).map(|i| h[i] * e[t - i]).sum();
             assert!((y[t] - pk[t] - err).abs() < 1e-9);
         }
+    }
+
+    /// The ARX k-step predictor written out as the textbook recursion: predict
+    /// `y(t-k+1), .., y(t)` one after the other from the data up to `t - k`, each step using
+    /// measured outputs where they are known and the predictions where they are not.
+    fn arx_k_step_by_recursion(m: &PolyModel, y: &[f64], u: &[f64], k: usize) -> Vec<f64> {
+        let n = y.len();
+        let at = |x: &[f64], t: isize| if t >= 0 { x[t as usize] } else { 0.0 };
+        let mut out = vec![0.0; n];
+        for t in 0..n as isize {
+            let origin = t - k as isize; // last measured output used
+            let mut z: Vec<f64> = y.to_vec();
+            for s in (origin + 1).max(0)..=t {
+                let mut v = 0.0;
+                for (i, ai) in m.a.iter().enumerate().skip(1) {
+                    v -= ai * at(&z, s - i as isize);
+                }
+                for (j, bj) in m.b.iter().enumerate() {
+                    v += bj * at(u, s - (m.orders.nk + j) as isize);
+                }
+                z[s as usize] = v;
+            }
+            out[t as usize] = z[t as usize];
+        }
+        out
+    }
+
+    #[test]
+    fn arx_k_step_is_the_recursion_on_measured_outputs_even_when_unstable() {
+        // An unstable ARX (pole at 1.39, the one of issue 10's real record) and a stable one.
+        for a1 in [-1.39, -0.8] {
+            let m = PolyModel::from_theta(
+                Structure::Arx,
+                Orders {
+                    na: 1,
+                    nb: 2,
+                    nk: 3,
+                    ..Default::default()
+                },
+                60.0,
+                &[a1, 0.5, 0.2],
+            );
+            let n = 300;
+            let u: Vec<f64> = (0..n)
+                .map(|t| if (t / 11) % 2 == 0 { 1.0 } else { -1.0 })
+                .collect();
+            // Measured outputs of some bounded system: the predictor only reads them.
+            let y: Vec<f64> = (0..n)
+                .map(|t| (t as f64 * 0.13).sin() + ((t * 7919) % 101) as f64 / 500.0)
+                .collect();
+            for k in [1, 2, 3, 5] {
+                let want = arx_k_step_by_recursion(&m, &y, &u, k);
+                let got = m.predict(&y, &u, k);
+                for t in 0..n {
+                    // Relative 1e-9: the two are the same sums in another order; values
+                    // are O(1) for k = 1 and grow as 1.39^k.
+                    assert!(
+                        (got[t] - want[t]).abs() < 1e-9 * (1.0 + want[t].abs()),
+                        "a1 {a1} k {k} t {t}: {} vs {}",
+                        got[t],
+                        want[t]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn k_step_of_a_stable_bj_is_the_simulation_form_and_noise_free_is_exact() {
+        // For a stable model yhat = y - W_k (y - G u) (the form through the simulation of
+        // G) gives the same predictor: an independent way to compute it.
+        let m = PolyModel::from_theta(
+            Structure::Bj,
+            Orders {
+                nb: 2,
+                nc: 1,
+                nd: 2,
+                nf: 2,
+                nk: 2,
+                ..Default::default()
+            },
+            1.0,
+            &[0.8, 0.3, 0.4, -0.5, 0.2, -1.2, 0.5],
+        );
+        let n = 250;
+        let u: Vec<f64> = (0..n)
+            .map(|t| if (t / 9) % 3 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let e: Vec<f64> = (0..n)
+            .map(|t| ((t * 7919) % 101) as f64 / 101.0 - 0.5)
+            .collect();
+        let ys = m.simulate(&u);
+        let v = canalid_lti::filtered(&m.c, &m.d, &e);
+        let y: Vec<f64> = ys.iter().zip(&v).map(|(a, b)| a + b).collect();
+        let ad = poly::mul(&m.a, &m.d);
+        for k in [1, 3, 7] {
+            let hbar = canalid_lti::impulse_response(&m.c, &ad, k);
+            let num = poly::mul(&hbar, &ad);
+            let diff: Vec<f64> = y.iter().zip(&ys).map(|(a, b)| a - b).collect();
+            let wdiff = canalid_lti::filtered(&num, &m.c, &diff);
+            let p = m.predict(&y, &u, k);
+            for t in 0..n {
+                assert!((p[t] - (y[t] - wdiff[t])).abs() < 1e-10, "k {k} t {t}");
+            }
+        }
+        // Noise-free data from rest: every horizon predicts the output exactly, and so
+        // equals the simulation.
+        for k in [1, 4, 10_000] {
+            let p = m.predict(&ys, &u, k);
+            for t in 0..n {
+                assert!((p[t] - ys[t]).abs() < 1e-9, "k {k} t {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn admissibility_of_plant_and_noise_roots() {
+        let mut m = eq17();
+        assert_eq!(m.inadmissible_reason(), None);
+        // An integrator: pole at exactly 1.
+        m.a = poly::mul(&[1.0, -1.0], &[1.0, -0.5]);
+        let r = m.inadmissible_reason().expect("an integrator");
+        assert!(r.contains("A F") && r.contains("1.00000"), "{r}");
+        let mut m = eq17();
+        m.a = vec![1.0, -1.39];
+        assert!(m.inadmissible_reason().unwrap().contains("1.39000"));
+        // Issue 10's BJ noise model C = (1 - q^-1)(1 + 0.6 q^-1).
+        let mut m = eq17();
+        m.c = poly::mul(&[1.0, -1.0], &[1.0, 0.6]);
+        let r = m.inadmissible_reason().unwrap();
+        assert!(r.starts_with("C has a root at |z| = 1.00000"), "{r}");
+        // A noise pole at 0.95 is a good noise model; at 0.9995 it is an integrator.
+        let mut m = eq17();
+        m.d = vec![1.0, -0.95];
+        assert_eq!(m.inadmissible_reason(), None);
+        m.d = vec![1.0, -0.9995];
+        assert!(m.inadmissible_reason().unwrap().starts_with("D has"));
     }
 
     #[test]

@@ -7,13 +7,21 @@
 //!
 //! * **Simulation** (infinite horizon): `yhat = B/(A F) u(t-nk)`. The input term is filtered
 //!   over the whole record (the input before the record's first sample is taken as zero), and
-//!   the initial state of `1/(A F)` at the start of the segment follows the
-//!   [`InitialCondition`] policy: `Zero` starts at rest; `Estimate` (the default, as in
-//!   `compare`) fits the `deg(A F)` free-response coefficients to the segment by least
-//!   squares, so a validation segment that starts away from equilibrium is not penalised for
-//!   a transient that no model could know.
-//! * **k-step prediction**: `yhat(t | t-k)` from [`PolyModel::predict`], run over the whole
-//!   record from zero initial conditions and scored on the segment.
+//!   the initial state of `1/(A F)` follows the [`InitialCondition`] policy:
+//!   - `Carry` (the default of [`crate::IdentifyOptions`]): one simulation from the start of
+//!     the record, its initial state fitted (as below) on the samples *before* the segment
+//!     (the estimation part) and carried on through the segment. No state is fitted on the
+//!     segment itself, so a model whose state would have to be re-fitted to hide a
+//!     divergent mode scores what it is. On a segment that starts the record, it is
+//!     `Estimate`.
+//!   - `Estimate` (MATLAB `compare`'s default) fits the `deg(A F)` free-response
+//!     coefficients to the segment itself by least squares, so a segment that starts away
+//!     from equilibrium is not penalised for a transient that no model could know. It is
+//!     the right policy for a separate validation record, and the one used there.
+//!   - `Zero` starts `1/(A F)` at rest at the segment start.
+//! * **k-step prediction**: `yhat(t | t-k)` from [`PolyModel::predict`] (Ljung 1999,
+//!   eq. 3.31, in the form that is right for an unstable `G`), run over the record from zero
+//!   initial conditions and scored on the segment.
 //!
 //! ## Residual tests
 //!
@@ -34,9 +42,15 @@
 //!
 //! ## Information criteria
 //!
-//! With `V` the loss on the estimation data, `d` parameters and `N` samples:
-//! `AIC = ln V + 2d/N` (MATLAB's normalised AIC), `MDL = V (1 + d ln N / N)` (Rissanen, as
-//! in `selstruc`), `FPE = V (1 + d/N)/(1 - d/N)`.
+//! With `V` the loss that the estimate minimised (for ARX over its regression rows, for the
+//! prediction-error method with the initial state profiled out when it is estimated), `N`
+//! the samples of that loss and `d` *every* estimated coefficient (the model's parameters
+//! plus the initial-state coefficients estimated with them):
+//! `AIC = ln V + 2d/N` (MATLAB's normalised AIC; Akaike 1974),
+//! `AICc = AIC + 2d(d+1)/(N(N-d-1))` (Hurvich and Tsai 1989, normalised the same way; for
+//! the records of a few hundred samples that canal experiments give, AIC alone favours
+//! spare parameters), `MDL = V (1 + d ln N / N)` (Rissanen 1978, as in `selstruc`),
+//! `FPE = V (1 + d/N)/(1 - d/N)` (Ljung 1999, eq. 16.32).
 
 use crate::lsq::QrLsq;
 use crate::model::PolyModel;
@@ -52,6 +66,10 @@ pub enum InitialCondition {
     /// Fit the free response to the segment by least squares (MATLAB `compare` default).
     #[default]
     Estimate,
+    /// Simulate from the record start, the initial state fitted on the samples before the
+    /// segment, and carry it on through the segment (no state fitted on the segment). For
+    /// the prediction-error estimate it means the same as `Estimate`.
+    Carry,
 }
 
 impl InitialCondition {
@@ -60,6 +78,7 @@ impl InitialCondition {
         match self {
             InitialCondition::Zero => "zero",
             InitialCondition::Estimate => "estimate",
+            InitialCondition::Carry => "carry",
         }
     }
 }
@@ -96,26 +115,64 @@ pub fn simulate_segment(
 ) -> Vec<f64> {
     assert_eq!(y.len(), u.len());
     assert!(range.end <= y.len() && range.start <= range.end);
+    if ic == InitialCondition::Carry {
+        // One simulation over [0, end), its free response fitted on [0, start) (the whole
+        // range when the segment starts the record).
+        let fit_end = if range.start == 0 {
+            range.end
+        } else {
+            range.start
+        };
+        let full = simulate_fitted(model, y, u, range.end, fit_end);
+        return full[range].to_vec();
+    }
     let den = model.g_denominator();
     // Input term over the record up to the segment end, then the recursion on the segment.
     let w = canalid_lti::filtered(&model.b_delayed(), &[1.0], &u[..range.end]);
     let w = &w[range.clone()];
     let forced = canalid_lti::filtered(&[1.0], &den, w);
-    let n_free = den.len() - 1;
-    if ic == InitialCondition::Zero || n_free == 0 || range.len() <= 2 * n_free {
+    if ic == InitialCondition::Zero {
         return forced;
     }
+    add_free_response(&den, &y[range], forced, usize::MAX)
+}
+
+/// The simulation over `[0, end)` with the free response of `1/(A F)` fitted on
+/// `[0, fit_end)`.
+fn simulate_fitted(
+    model: &PolyModel,
+    y: &[f64],
+    u: &[f64],
+    end: usize,
+    fit_end: usize,
+) -> Vec<f64> {
+    let den = model.g_denominator();
+    let forced = canalid_lti::filtered(&model.b_delayed(), &den, &u[..end]);
+    add_free_response(&den, &y[..fit_end], forced, fit_end)
+}
+
+/// `forced` plus the free response of `1/den` that fits `y` (the first `fit_len` samples
+/// of `forced`, at most `y.len()`) by least squares. Too short a fit window (at most twice
+/// the state dimension) or a singular fit leaves `forced` as it is; a fit that overflows
+/// (a strongly unstable model) gives non-finite values, which score as the worst FIT.
+fn add_free_response(den: &[f64], y: &[f64], forced: Vec<f64>, fit_len: usize) -> Vec<f64> {
+    let n_free = den.len() - 1;
+    let fit_len = fit_len.min(y.len()).min(forced.len());
+    if n_free == 0 || fit_len <= 2 * n_free {
+        return forced;
+    }
+    let len = forced.len();
     // Free responses of 1/(A F): impulses at t = 0..n_free-1 span every initial state.
     let basis: Vec<Vec<f64>> = (0..n_free)
         .map(|i| {
-            let mut x = vec![0.0; range.len()];
+            let mut x = vec![0.0; len];
             x[i] = 1.0;
-            canalid_lti::filtered(&[1.0], &den, &x)
+            canalid_lti::filtered(&[1.0], den, &x)
         })
         .collect();
     let mut q = QrLsq::new(n_free);
     let mut row = vec![0.0; n_free];
-    for (t, (yt, ft)) in y[range.clone()].iter().zip(&forced).enumerate() {
+    for (t, (yt, ft)) in y[..fit_len].iter().zip(&forced).enumerate() {
         for (r, b) in row.iter_mut().zip(&basis) {
             *r = b[t];
         }
@@ -300,25 +357,40 @@ pub fn residual_tests(
     }
 }
 
-/// Information criteria of a fit.
+/// Information criteria of a fit (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InformationCriteria {
     /// `ln V + 2d/N`.
     pub aic: f64,
+    /// `AIC + 2d(d+1)/(N(N-d-1))` (infinite when `N <= d + 1`).
+    pub aicc: f64,
     /// `V (1 + d ln N / N)`.
     pub mdl: f64,
     /// `V (1 + d/N)/(1 - d/N)`.
     pub fpe: f64,
+    /// `d`: every estimated coefficient, the initial-state coefficients included.
+    pub n_coefficients: usize,
+    /// `N`: samples of the loss.
+    pub n_samples: usize,
 }
 
 impl InformationCriteria {
-    /// From the loss `v`, `d` parameters and `n` samples.
+    /// From the loss `v`, `d` estimated coefficients and `n` samples.
     pub fn new(v: f64, d: usize, n: usize) -> Self {
-        let (d, n) = (d as f64, n as f64);
+        let (df, nf) = (d as f64, n as f64);
+        let aic = v.ln() + 2.0 * df / nf;
+        let aicc = if n > d + 1 {
+            aic + 2.0 * df * (df + 1.0) / (nf * (nf - df - 1.0))
+        } else {
+            f64::INFINITY
+        };
         InformationCriteria {
-            aic: v.ln() + 2.0 * d / n,
-            mdl: v * (1.0 + d * n.ln() / n),
-            fpe: v * (1.0 + d / n) / (1.0 - d / n),
+            aic,
+            aicc,
+            mdl: v * (1.0 + df * nf.ln() / nf),
+            fpe: v * (1.0 + df / nf) / (1.0 - df / nf),
+            n_coefficients: d,
+            n_samples: n,
         }
     }
 }
@@ -400,5 +472,74 @@ mod tests {
         assert!((ic.aic - (2f64.ln() + 0.08)).abs() < 1e-15);
         assert!((ic.mdl - 2.0 * (1.0 + 4.0 * 100f64.ln() / 100.0)).abs() < 1e-15);
         assert!((ic.fpe - 2.0 * 1.04 / 0.96).abs() < 1e-15);
+        // AICc of Hurvich and Tsai: AIC + 2 d (d+1) / (N (N - d - 1)) = AIC + 40/9500.
+        assert!((ic.aicc - (ic.aic + 40.0 / 9500.0)).abs() < 1e-15);
+        assert_eq!((ic.n_coefficients, ic.n_samples), (4, 100));
+        assert_eq!(InformationCriteria::new(2.0, 9, 10).aicc, f64::INFINITY);
+    }
+
+    #[test]
+    fn carried_simulation_keeps_the_estimation_state_and_exposes_a_divergent_mode() {
+        // Noise-free data of a stable OE started away from rest (a nonzero initial state):
+        // the state fitted on the estimation part, carried on, reproduces the validation part
+        // exactly, as an independent simulation from that initial state does.
+        let m = PolyModel::from_theta(
+            Structure::Oe,
+            Orders {
+                nb: 2,
+                nf: 2,
+                nk: 3,
+                ..Default::default()
+            },
+            60.0,
+            &[0.2, -0.1, -1.5, 0.7],
+        );
+        let n = 300;
+        let u: Vec<f64> = (0..n)
+            .map(|t| if (t / 13) % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        // y(t) = 1.5 y(t-1) - 0.7 y(t-2) + 0.2 u(t-3) - 0.1 u(t-4), y(-1) = 2, y(-2) = 1.
+        let mut y = vec![0.0; n];
+        for t in 0..n {
+            let yp = |k: usize| {
+                if t >= k {
+                    y[t - k]
+                } else {
+                    [2.0, 1.0][k - t - 1]
+                }
+            };
+            let up = |k: usize| if t >= k { u[t - k] } else { 0.0 };
+            y[t] = 1.5 * yp(1) - 0.7 * yp(2) + 0.2 * up(3) - 0.1 * up(4);
+        }
+        let carried = simulate_segment(&m, &y, &u, 200..n, InitialCondition::Carry);
+        for (a, b) in carried.iter().zip(&y[200..]) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        // An unstable model whose state is re-fitted on the validation part looks fine; the
+        // carried simulation shows the divergence. The data: the stable model plus noise.
+        let bad = PolyModel::from_theta(
+            Structure::Oe,
+            Orders {
+                nb: 1,
+                nf: 1,
+                nk: 3,
+                ..Default::default()
+            },
+            60.0,
+            &[0.05, -1.05],
+        );
+        let noisy: Vec<f64> = y
+            .iter()
+            .enumerate()
+            .map(|(t, v)| v + 0.01 * (((t * 7919) % 101) as f64 / 101.0 - 0.5))
+            .collect();
+        let seg = 200..n;
+        let re_fitted = simulate_segment(&bad, &noisy, &u, seg.clone(), InitialCondition::Estimate);
+        let carried = simulate_segment(&bad, &noisy, &u, seg.clone(), InitialCondition::Carry);
+        let (fe, fc) = (
+            fit_percent(&noisy[seg.clone()], &re_fitted),
+            fit_percent(&noisy[seg], &carried),
+        );
+        assert!(fc < fe - 50.0, "carried {fc} vs re-fitted {fe}");
     }
 }

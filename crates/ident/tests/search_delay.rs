@@ -50,10 +50,21 @@ fn paper_search_picks_nk_6_and_armax() {
         if seed == 1 {
             assert_eq!(b.orders.nk, 6, "the demo's experiment");
         }
-        // The table is ranked by validation FIT, best first.
-        for w in r.candidates.windows(2) {
+        // The table is ranked by validation FIT, best first, the admissible candidates
+        // before the others (issue 10).
+        let n_adm = r
+            .candidates
+            .iter()
+            .take_while(|c| c.admissible == Some(true))
+            .count();
+        assert!(r.candidates[n_adm..]
+            .iter()
+            .all(|c| c.admissible == Some(false) && c.inadmissible_reason.is_some()));
+        assert!(b.admissible && r.best_rank == 1);
+        for w in r.candidates[..n_adm].windows(2) {
             assert!(w[0].fit_validation.unwrap() >= w[1].fit_validation.unwrap());
         }
+        eprintln!("  {} of 360 not admissible", 360 - n_adm);
         // The AIC- and MDL-best candidates have the true delay too, or a smaller nk whose
         // extra leading B coefficients are not significant (|b| < 2 sd): the same effective
         // delay of 6 samples with a spare tap, as MATLAB's delay heuristics read it.
