@@ -4,7 +4,8 @@ use crate::bad_input;
 use crate::output::{check_plot_path, check_writable, emit_json, sibling};
 use anyhow::{Context, Result};
 use canalid_data::{
-    prepare, read_csv, split_index, CsvOptions, DataError, Detrend, PrepareOptions, Prepared, Split,
+    prepare, prepare_with_validation, read_csv, resample_warnings, split_index, CsvOptions,
+    DataError, Detrend, PrepareOptions, Prepared, Split,
 };
 use canalid_ident::error::IdentError;
 use canalid_ident::model::MAX_ORDER;
@@ -70,8 +71,9 @@ pub struct IdentifyArgs {
     /// Scan every combination of the given structures and order ranges.
     #[arg(long)]
     pub search: bool,
-    /// Estimation part: a fraction of the record (0.7) or a sample count (300); the rest
-    /// validates.
+    /// Estimation part: a fraction of the record (0.7), a sample count (300), or `all` (no
+    /// validation: ranked by AIC); the rest validates, and must have at least
+    /// max(20, 4 x parameters) samples.
     #[arg(long, default_value = "0.7", value_name = "FRACTION|COUNT")]
     pub split: String,
     /// Validate on this separate experiment (same channels and sampling) instead of a part
@@ -86,8 +88,8 @@ pub struct IdentifyArgs {
     /// the residual correlations go to FILE-residuals.EXT beside it.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-    /// Preprocessing: remove the estimation part's means (`mean`), a least-squares line
-    /// (`linear`), or nothing (`none`).
+    /// Preprocessing: remove the estimation part's means (`mean`), the output's
+    /// least-squares line and the input's mean (`linear`), or nothing (`none`).
     #[arg(long, default_value = "mean", value_parser = ["mean", "linear", "none"])]
     pub detrend: String,
     /// Operating point of the input to subtract (overrides --detrend for the input).
@@ -172,7 +174,15 @@ fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusi
 
 /// Maps identification errors to exit codes: problems with the user's data or orders are
 /// bad input (2), the rest failed analyses (1).
-fn ident_error(e: IdentError, data: &Path) -> anyhow::Error {
+fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
+    let data: &Path = &a.data;
+    if let (IdentError::ValidationTooShort { .. }, Some(v)) = (&e, &a.validation_data) {
+        return bad_input(format!(
+            "--validation-data {}: {e}. Give a longer validation record, or estimate on the \
+             whole --data record without validation with --split all instead",
+            v.display()
+        ));
+    }
     match e {
         IdentError::TooFewSamples { .. } => bad_input(format!(
             "{}: {e} (--split sets the estimation part)",
@@ -201,10 +211,41 @@ pub(crate) fn data_error(e: DataError) -> anyhow::Error {
     bad_input(e.to_string())
 }
 
-fn read_and_prepare(a: &IdentifyArgs) -> Result<Prepared> {
+/// The prepared record of `a` (with its separate validation record, if any) and the
+/// warnings about how it was read (resampling over gaps).
+fn read_and_prepare(a: &IdentifyArgs) -> Result<(Prepared, Vec<String>)> {
     let opts = csv_options(a)?;
     let ds = read_csv(&a.data, &opts).map_err(data_error)?;
-    prepare_from(a, &ds)
+    let mut warnings: Vec<String> = resample_warnings(&ds)
+        .into_iter()
+        .map(|w| format!("--resample, {}: {w}", a.data.display()))
+        .collect();
+    let Some(vpath) = &a.validation_data else {
+        return Ok((prepare_from(a, &ds)?, warnings));
+    };
+    let vds = read_csv(vpath, &opts)
+        .map_err(|e| bad_input(format!("--validation-data {}: {e}", vpath.display())))?;
+    warnings.extend(
+        resample_warnings(&vds)
+            .into_iter()
+            .map(|w| format!("--resample, {}: {w}", vpath.display())),
+    );
+    let popts = prepare_options(a)?;
+    let p = prepare_with_validation(&ds, &vds, &popts).map_err(|e| match &e {
+        DataError::SampleTimeMismatch { .. } => {
+            bad_input(format!("--validation-data {}: {e}", vpath.display()))
+        }
+        DataError::InvalidOperatingPoint { channel, .. } => {
+            let flag = if *channel == a.input { "u0" } else { "y0" };
+            bad_input(format!("--{flag}: {e}"))
+        }
+        _ => bad_input(format!(
+            "{e} (--data {} or --validation-data {})",
+            a.data.display(),
+            vpath.display()
+        )),
+    })?;
+    Ok((p, warnings))
 }
 
 /// How the data file of `a` is read: time column or sample time, the required channels.
@@ -357,7 +398,7 @@ pub(crate) fn grid(a: &IdentifyArgs) -> Result<Grid> {
 pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     let g = grid(a)?;
     let opts = options(a);
-    let p = read_and_prepare(a)?;
+    let (p, _) = read_and_prepare(a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -366,11 +407,11 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     };
     let report = if a.search {
         search_ranked(&rec, &g.space, &opts, rank_by(a))
-            .map_err(|e| ident_error(e, &a.data))?
+            .map_err(|e| ident_error(e, a))?
             .best
     } else {
         identify(&rec, g.structures[0], single_orders(&g.space), &opts)
-            .map_err(|e| ident_error(e, &a.data))?
+            .map_err(|e| ident_error(e, a))?
     };
     Ok(if a.continuous {
         attach_continuous(report)
@@ -415,7 +456,7 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
         prediction_horizon: a.horizon.max(1),
         max_lag: 25,
         allow_unstable: a.allow_unstable,
-        separate_validation: false,
+        separate_validation: a.validation_data.is_some(),
     }
 }
 
@@ -437,7 +478,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     }
     let opts = options(&a);
-    let p = read_and_prepare(&a)?;
+    let (p, read_warnings) = read_and_prepare(&a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -446,8 +487,9 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
     };
     let quiet_stdout = a.json.as_deref() == Some("-");
     if a.search {
-        let mut report = search_ranked(&rec, &g.space, &opts, rank_by(&a))
-            .map_err(|e| ident_error(e, &a.data))?;
+        let mut report =
+            search_ranked(&rec, &g.space, &opts, rank_by(&a)).map_err(|e| ident_error(e, &a))?;
+        report.warnings.splice(0..0, read_warnings);
         if a.continuous {
             report.best = attach_continuous(report.best);
         }
@@ -463,7 +505,8 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     } else {
         let mut report = identify(&rec, g.structures[0], single_orders(&g.space), &opts)
-            .map_err(|e| ident_error(e, &a.data))?;
+            .map_err(|e| ident_error(e, &a))?;
+        report.warnings.splice(0..0, read_warnings);
         if a.continuous {
             report = attach_continuous(report);
         }

@@ -339,13 +339,25 @@ pub enum DataError {
     /// An estimation/validation split could not be read.
     #[error(
         "invalid split `{text}`: {reason}; give a fraction in (0, 1) such as `0.7`, a percentage \
-         such as `70%`, or a number of estimation samples such as `300`"
+         such as `70%`, a number of estimation samples such as `300`, or `all`"
     )]
     InvalidSplit {
         /// The text or value given.
         text: String,
         /// What is wrong with it.
         reason: String,
+    },
+
+    /// The estimation and validation records are sampled differently.
+    #[error(
+        "the validation record is sampled every {validation_s} s but the estimation record \
+         every {estimation_s} s; give records with the same sample time"
+    )]
+    SampleTimeMismatch {
+        /// Sample time of the estimation record, s.
+        estimation_s: f64,
+        /// Sample time of the validation record, s.
+        validation_s: f64,
     },
 
     /// A detrending mode could not be read.

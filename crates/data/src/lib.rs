@@ -62,5 +62,8 @@ pub use csvio::{parse_csv, read_csv, write_csv, CsvOptions, TimeSpec};
 pub use dataset::{Dataset, MEMORY_SOURCE};
 pub use error::DataError;
 pub use prep::{check_excitation, detrend_linear, remove_mean, split_index, Split};
-pub use prepare::{prepare, Detrend, PrepareOptions, Prepared};
+pub use prepare::{
+    filled_spans, joint_output_line, prepare, prepare_with_validation, resample_warnings, Detrend,
+    FilledSpan, PrepareOptions, Prepared,
+};
 pub use signal::{power_spectrum, prbs_holds, Prbs, PrbsSpec};

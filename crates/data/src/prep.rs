@@ -22,6 +22,8 @@ pub enum Split {
     Fraction(f64),
     /// This many samples.
     Count(usize),
+    /// Every sample estimates; there is no validation part (`"all"`).
+    All,
 }
 
 impl std::str::FromStr for Split {
@@ -29,9 +31,12 @@ impl std::str::FromStr for Split {
 
     /// `"0.7"` gives `Fraction(0.7)`, `"70%"` gives `Fraction(0.7)`, `"300"`
     /// gives `Count(300)`: text with a decimal point or exponent is a
-    /// fraction, a plain integer is a count.
+    /// fraction, a plain integer is a count; `"all"` gives `All`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let text = s.trim();
+        if text.eq_ignore_ascii_case("all") {
+            return Ok(Split::All);
+        }
         let invalid = |reason: &str| DataError::InvalidSplit {
             text: s.to_string(),
             reason: reason.to_string(),
@@ -66,6 +71,7 @@ impl std::fmt::Display for Split {
             Split::Fraction(x) if x.fract() == 0.0 => write!(f, "{x:.1}"),
             Split::Fraction(x) => write!(f, "{x}"),
             Split::Count(n) => write!(f, "{n}"),
+            Split::All => f.write_str("all"),
         }
     }
 }
@@ -83,11 +89,16 @@ fn check_fraction(text: &str, f: f64) -> Result<(), DataError> {
 
 /// Number of estimation samples out of `n` for `split`.
 ///
+/// [`Split::All`] gives `n`: every sample estimates and nothing validates.
+///
 /// Errors: [`DataError::InvalidSplit`] for a fraction outside (0, 1) or a
 /// zero count; [`DataError::SplitOutOfRange`] when the split leaves no
-/// estimation sample or no validation sample.
+/// estimation sample or no validation sample (or, for `All`, the record is
+/// empty).
 pub fn split_index(n: usize, split: Split) -> Result<usize, DataError> {
     let estimation = match split {
+        Split::All if n > 0 => return Ok(n),
+        Split::All => 0,
         Split::Fraction(f) => {
             check_fraction(&f.to_string(), f)?;
             (f * n as f64).round() as usize
@@ -192,6 +203,12 @@ mod tests {
         assert_eq!("300".parse::<Split>().unwrap(), Split::Count(300));
         assert_eq!("1".parse::<Split>().unwrap(), Split::Count(1));
         assert_eq!("5e-1".parse::<Split>().unwrap(), Split::Fraction(0.5));
+        assert_eq!(" all ".parse::<Split>().unwrap(), Split::All);
+        assert_eq!(split_index(420, Split::All).unwrap(), 420);
+        assert!(matches!(
+            split_index(0, Split::All),
+            Err(DataError::SplitOutOfRange { .. })
+        ));
     }
 
     #[test]
@@ -212,6 +229,7 @@ mod tests {
             Split::Fraction(0.7),
             Split::Count(300),
             Split::Fraction(0.125),
+            Split::All,
         ] {
             assert_eq!(s.to_string().parse::<Split>().unwrap(), s);
         }

@@ -8,12 +8,20 @@
 //! prepare the model that it validates:
 //!
 //! - [`Detrend::Mean`] removes the mean of the estimation part;
-//! - [`Detrend::Linear`] removes the least-squares line `a + b k` of the estimation part
-//!   ([`detrend_linear`]), extended over the record;
+//! - [`Detrend::Linear`] removes a line `a + b k` from the *output*, extended over the
+//!   record, and the *mean* of the input: a drifting level is a disturbance, while a line
+//!   fitted to a gate's PRBS is an artefact of its switching that, extended over the
+//!   validation part, adds a fake ramp (a PRBS gate's fitted slope gave an 11 cm ramp and a
+//!   3.5 % validation FIT for the true model). The output's line is estimated *jointly*
+//!   with the response to the input ([`joint_output_line`]): the level's own response to a
+//!   PRBS has a slope over a finite part too, and a line fitted to the level alone takes it
+//!   for drift (the true model then scored 70 %);
 //! - with [`Detrend::None`] nothing is removed.
 //!
 //! A given operating point ([`PrepareOptions::u0`], [`PrepareOptions::y0`]) replaces the
-//! detrending of its channel.
+//! detrending of its channel. [`prepare_with_validation`] prepares an estimation record and
+//! a separate validation record, each with its own operating point; [`resample_warnings`]
+//! says where resampling invented data.
 //!
 //! ```
 //! use canalid_data::{prepare, Dataset, Detrend, PrepareOptions, Split};
@@ -31,8 +39,9 @@
 //! let p = prepare(&ds, &opts)?;
 //! assert_eq!(p.n_estimation, 6);
 //! assert_eq!(p.u_offset, vec![1.0; 10]);
-//! // The line of the estimation part, extended: the drift is removed everywhere.
+//! // The output's line of the estimation part, extended: the drift is removed everywhere.
 //! assert!(p.y.iter().all(|v| v.abs() < 1e-12));
+//! // The input loses its mean only (here the given operating point).
 //! # Ok::<(), canalid_data::DataError>(())
 //! ```
 
@@ -49,7 +58,8 @@ pub enum Detrend {
     /// The mean of the estimation part.
     #[default]
     Mean,
-    /// The least-squares line of the estimation part, extended over the record.
+    /// The least-squares line of the output's estimation part, extended over the record;
+    /// the input's mean.
     Linear,
 }
 
@@ -148,17 +158,17 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared, DataErro
     let n = y.len();
     let ne = split_index(n, opts.split)?;
     check_excitation(&opts.input, &u[..ne])?;
-    let remove = |x: &mut Vec<f64>, given: Option<f64>| -> Vec<f64> {
+    let remove = |x: &mut Vec<f64>, given: Option<f64>, line: bool, u_dev: &[f64]| -> Vec<f64> {
         let offset: Vec<f64> = match (given, opts.detrend) {
             (Some(v), _) => vec![v; n],
             (None, Detrend::None) => vec![0.0; n],
-            (None, Detrend::Linear) => {
-                // Line fitted on the estimation part, extended over the record.
-                let mut est = x[..ne].to_vec();
-                let (c0, c1) = detrend_linear(&mut est);
+            (None, Detrend::Linear) if line => {
+                // Line estimated on the estimation part with the input's response, extended
+                // over the record.
+                let (c0, c1) = joint_output_line(&x[..ne], &u_dev[..ne]);
                 (0..n).map(|k| c0 + c1 * k as f64).collect()
             }
-            (None, Detrend::Mean) => {
+            (None, Detrend::Mean | Detrend::Linear) => {
                 let m = x[..ne].iter().sum::<f64>() / ne as f64;
                 vec![m; n]
             }
@@ -168,8 +178,13 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared, DataErro
         }
         offset
     };
-    let u_offset = remove(&mut u, opts.u0);
-    let y_offset = remove(&mut y, opts.y0);
+    let u_mean_est = u[..ne].iter().sum::<f64>() / ne as f64;
+    let u_dev: Vec<f64> = u
+        .iter()
+        .map(|v| v - opts.u0.unwrap_or(u_mean_est))
+        .collect();
+    let u_offset = remove(&mut u, opts.u0, false, &u_dev);
+    let y_offset = remove(&mut y, opts.y0, true, &u_dev);
     Ok(Prepared {
         time_s: ds.time_s(),
         y,
@@ -179,6 +194,200 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared, DataErro
         y_offset,
         u_offset,
     })
+}
+
+/// The line `(a, b)` (value `a + b k` at sample `k`) of the output `y`, estimated jointly
+/// with a finite impulse response from the input deviations `u` by least squares:
+///
+/// ```text
+/// y(t) = sum_{j < L} h_j u(t - j) + a + b t + v(t),   t = L-1 .. N-1,   L = min(N/4, 200),
+/// ```
+///
+/// the regressors of the line centred and scaled. A FIR of a quarter of the record spans
+/// the settling of any pool the record can identify, and needs no orders; least squares is
+/// unbiased for `a, b` with coloured `v`. Too short a record (`N < 40`) or a singular
+/// system gives the line of `y` alone ([`detrend_linear`]).
+pub fn joint_output_line(y: &[f64], u: &[f64]) -> (f64, f64) {
+    let n = y.len().min(u.len());
+    let alone = || detrend_linear(&mut y[..n].to_vec());
+    if n < 40 {
+        return alone();
+    }
+    let l = (n / 4).min(200);
+    let p = l + 2;
+    let tc = (n - 1) as f64 / 2.0;
+    let ts = tc.max(1.0);
+    let mut g = vec![0.0; p * p];
+    let mut r = vec![0.0; p];
+    let mut row = vec![0.0; p];
+    for t in l - 1..n {
+        for j in 0..l {
+            row[j] = u[t - j];
+        }
+        row[l] = 1.0;
+        row[l + 1] = (t as f64 - tc) / ts;
+        for a in 0..p {
+            r[a] += row[a] * y[t];
+            for b in 0..=a {
+                g[a * p + b] += row[a] * row[b];
+            }
+        }
+    }
+    match cholesky_solve(&mut g, &mut r, p) {
+        Some(()) => {
+            let (c0, c1) = (r[l], r[l + 1]);
+            (c0 - c1 * tc / ts, c1 / ts)
+        }
+        None => alone(),
+    }
+}
+
+/// Solves `G x = r` in place (`G` symmetric positive definite, lower triangle filled, row
+/// major `p x p`), with a ridge of 1e-12 of the trace against a singular PRBS lag matrix.
+/// `None` when `G` is not positive definite.
+fn cholesky_solve(g: &mut [f64], r: &mut [f64], p: usize) -> Option<()> {
+    let trace: f64 = (0..p).map(|i| g[i * p + i]).sum();
+    for i in 0..p {
+        g[i * p + i] += 1e-12 * trace;
+    }
+    for j in 0..p {
+        let mut d = g[j * p + j];
+        for k in 0..j {
+            d -= g[j * p + k] * g[j * p + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        g[j * p + j] = d;
+        for i in j + 1..p {
+            let mut v = g[i * p + j];
+            for k in 0..j {
+                v -= g[i * p + k] * g[j * p + k];
+            }
+            g[i * p + j] = v / d;
+        }
+    }
+    for i in 0..p {
+        let mut v = r[i];
+        for k in 0..i {
+            v -= g[i * p + k] * r[k];
+        }
+        r[i] = v / g[i * p + i];
+    }
+    for i in (0..p).rev() {
+        let mut v = r[i];
+        for k in i + 1..p {
+            v -= g[k * p + i] * r[k];
+        }
+        r[i] = v / g[i * p + i];
+    }
+    r.iter().all(|v| v.is_finite()).then_some(())
+}
+
+/// Prepares an estimation record `est` (all of it estimates; `opts.split` is not used) and a
+/// separate validation record `val`, each detrended with its own operating point (its own
+/// means, or the output's own line), and joins them: `n_estimation = est.len()`, the
+/// validation part follows, with `val`'s own times. The validation part is another
+/// experiment: nothing should be carried over from the estimation part into it.
+///
+/// Errors: those of [`prepare`] for either record, and [`DataError::SampleTimeMismatch`]
+/// when the sample times differ by more than 1e-9 relative.
+pub fn prepare_with_validation(
+    est: &Dataset,
+    val: &Dataset,
+    opts: &PrepareOptions,
+) -> Result<Prepared, DataError> {
+    let (te, tv) = (est.sample_time_s, val.sample_time_s);
+    if (te - tv).abs() > 1e-9 * te.abs().max(tv.abs()) {
+        return Err(DataError::SampleTimeMismatch {
+            estimation_s: te,
+            validation_s: tv,
+        });
+    }
+    let whole = PrepareOptions {
+        split: Split::All,
+        ..opts.clone()
+    };
+    let mut p = prepare(est, &whole)?;
+    let v = prepare(val, &whole)?;
+    p.y.extend(v.y);
+    p.u.extend(v.u);
+    p.time_s.extend(v.time_s);
+    p.y_offset.extend(v.y_offset);
+    p.u_offset.extend(v.u_offset);
+    Ok(p)
+}
+
+/// A run of samples that resampling filled between two samples of the file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilledSpan {
+    /// Index of the first filled sample.
+    pub first: usize,
+    /// Filled samples in a row.
+    pub len: usize,
+    /// File line of the sample before the gap.
+    pub line_before: usize,
+    /// File line of the sample after the gap (0 when the gap reaches the end).
+    pub line_after: usize,
+}
+
+/// The samples of `ds` that no row of the file gave: after resampling onto a uniform grid
+/// ([`crate::CsvOptions::resample`]) each sample keeps the file line of the row at or before
+/// it, so a line repeated `r + 1` times is a gap of `r` samples filled by interpolation.
+pub fn filled_spans(ds: &Dataset) -> Vec<FilledSpan> {
+    let l = &ds.lines;
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < l.len() {
+        let mut e = k + 1;
+        while e < l.len() && l[e] == l[k] {
+            e += 1;
+        }
+        if e - k > 1 {
+            out.push(FilledSpan {
+                first: k + 1,
+                len: e - k - 1,
+                line_before: l[k],
+                line_after: l.get(e).copied().unwrap_or(0),
+            });
+        }
+        k = e;
+    }
+    out
+}
+
+/// Warnings about invented data: every run of more than one filled sample in a row, named
+/// by its times and file lines, and the total when more than 2 % of the record was filled.
+/// Empty for a file that needed no filling. (One filled sample in a row is a time stamp
+/// that came late; longer runs are outages whose values are straight lines, not
+/// measurements, and can change the sign of an identified gain.)
+pub fn resample_warnings(ds: &Dataset) -> Vec<String> {
+    let spans = filled_spans(ds);
+    let total: usize = spans.iter().map(|s| s.len).sum();
+    let n = ds.len().max(1);
+    let t = |k: usize| ds.start_time_s + k as f64 * ds.sample_time_s;
+    let mut out: Vec<String> = spans
+        .iter()
+        .filter(|s| s.len > 1)
+        .map(|s| {
+            format!(
+                "{} samples in a row were interpolated at {} s to {} s (between file lines {} and {}): they are not measurements",
+                s.len,
+                t(s.first),
+                t(s.first + s.len - 1),
+                s.line_before,
+                s.line_after
+            )
+        })
+        .collect();
+    if total as f64 > 0.02 * n as f64 {
+        out.push(format!(
+            "{total} of {n} samples ({:.1} %) were interpolated, more than 2 % of the record",
+            100.0 * total as f64 / n as f64
+        ));
+    }
+    out
 }
 
 #[cfg(test)]
@@ -246,6 +455,104 @@ mod tests {
         let p = prepare(&record(), &o).unwrap();
         assert_eq!(p.u[0], 0.0);
         assert_eq!(p.y[2], 1.0);
+    }
+
+    #[test]
+    fn linear_detrends_the_output_only_and_the_input_keeps_a_mean() {
+        // A PRBS-like input whose estimation part happens to have a slope: its line would be
+        // extended as a ramp over the validation part; only its mean goes.
+        let u: Vec<f64> = (0..12)
+            .map(|k| if k < 3 || k == 5 { -1.0 } else { 1.0 })
+            .collect();
+        let y: Vec<f64> = (0..12).map(|k| 4.0 + 0.25 * k as f64).collect();
+        let ds = Dataset::new(60.0, vec!["u".into(), "y".into()], vec![u.clone(), y]).unwrap();
+        let mut o = opts(Detrend::Linear);
+        o.split = Split::Count(8);
+        let p = prepare(&ds, &o).unwrap();
+        let mean8 = u[..8].iter().sum::<f64>() / 8.0;
+        assert_eq!(p.u_offset, vec![mean8; 12]);
+        assert!(p.y.iter().all(|v| v.abs() < 1e-12), "{:?}", p.y);
+    }
+
+    #[test]
+    fn the_joint_line_is_exact_under_a_response_that_a_line_alone_takes_for_drift() {
+        // y = a first-order response to a switching input + the line 3 - 0.02 k, noise-free.
+        // The FIR of N/4 = 50 taps holds the response to 0.8^50 = 1.4e-5 relative.
+        let n = 200;
+        let u: Vec<f64> = (0..n)
+            .map(|k| if (k / 23) % 3 == 0 { 1.0 } else { -0.5 })
+            .collect();
+        let mut resp = vec![0.0; n];
+        for k in 1..n {
+            resp[k] = 0.8 * resp[k - 1] + 0.2 * u[k - 1];
+        }
+        let y: Vec<f64> = (0..n).map(|k| resp[k] + 3.0 - 0.02 * k as f64).collect();
+        let (a, b) = joint_output_line(&y, &u);
+        // 1e-4: the truncated FIR tail (1.4e-5 of a response of order 1) and the ridge.
+        assert!((a - 3.0).abs() < 1e-4 && (b + 0.02).abs() < 1e-6, "{a} {b}");
+        // The line of y alone is off: the response has a slope of its own over the record.
+        let (a0, b0) = detrend_linear(&mut y.clone());
+        assert!((b0 + 0.02).abs() > 10.0 * (b + 0.02).abs(), "{a0} {b0}");
+    }
+
+    #[test]
+    fn a_separate_validation_record_has_its_own_operating_point() {
+        let est = record();
+        let u: Vec<f64> = (0..5).map(|k| [5.0, 7.0][k % 2]).collect();
+        let y: Vec<f64> = vec![20.0; 5];
+        let val = Dataset::new(60.0, vec!["u".into(), "y".into()], vec![u, y]).unwrap();
+        let p = prepare_with_validation(&est, &val, &opts(Detrend::Mean)).unwrap();
+        assert_eq!(p.n_estimation, 8);
+        assert_eq!(p.y.len(), 13);
+        // Estimation: mean of the whole first record (10 + 0.5 k, k < 8: 11.75).
+        assert_eq!(p.y_offset[0], 11.75);
+        assert_eq!(p.y_offset[8], 20.0);
+        assert_eq!(p.u_offset[8], 5.8);
+        assert_eq!(p.time_s[8], 0.0);
+        let other =
+            Dataset::new(30.0, vec!["u".into(), "y".into()], vec![vec![1.0, 2.0]; 2]).unwrap();
+        assert!(matches!(
+            prepare_with_validation(&est, &other, &opts(Detrend::Mean)),
+            Err(DataError::SampleTimeMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn resampling_over_an_outage_is_named() {
+        // 100 rows at 60 s with an outage of 5 missing rows after t = 1200 s, and one late
+        // time stamp (a single filled sample: no warning by itself).
+        let mut text = String::from("t,u,y\n");
+        for k in 0..100 {
+            if (21..26).contains(&k) {
+                continue;
+            }
+            let t = if k == 60 {
+                60.0 * k as f64 + 40.0
+            } else {
+                60.0 * k as f64
+            };
+            text.push_str(&format!("{t},{},{}\n", k % 3, k));
+        }
+        let opts = crate::CsvOptions::with_time_column("t").with_resample(true);
+        let ds = crate::parse_csv(text.as_bytes(), "outage.csv", &opts).unwrap();
+        assert_eq!(ds.len(), 100);
+        let spans = filled_spans(&ds);
+        assert_eq!(spans[0].first, 21);
+        assert_eq!(spans[0].len, 5);
+        assert_eq!((spans[0].line_before, spans[0].line_after), (22, 23));
+        let w = resample_warnings(&ds);
+        assert!(
+            w[0].starts_with("5 samples in a row were interpolated at 1260 s to 1500 s"),
+            "{w:?}"
+        );
+        // 6 of 100 filled: more than 2 %.
+        assert!(
+            w.iter().any(|m| m.starts_with("6 of 100 samples (6.0 %)")),
+            "{w:?}"
+        );
+        // A uniform file: nothing.
+        let ds = Dataset::new(60.0, vec!["u".into()], vec![vec![1.0, 2.0, 3.0]]).unwrap();
+        assert!(resample_warnings(&ds).is_empty());
     }
 
     #[test]

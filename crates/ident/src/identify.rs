@@ -291,6 +291,33 @@ pub fn check_validation_length(rec: &Record<'_>, n_params: usize) -> Result<(), 
     Ok(())
 }
 
+/// The simulation that the reported FIT scores, and the samples it covers: the validation
+/// part when there is one (carried on, or on its own for a separate record), else the
+/// estimation part. A figure drawn from it shows exactly the reported FIT.
+pub fn scored_simulation(
+    m: &PolyModel,
+    rec: &Record<'_>,
+    opts: &IdentifyOptions,
+) -> (std::ops::Range<usize>, Vec<f64>) {
+    let n = rec.y.len();
+    let ne = rec.n_estimation.min(n);
+    let ic = opts.initial_condition;
+    if ne == n {
+        return (0..n, simulate_segment(m, rec.y, rec.u, 0..n, ic));
+    }
+    if opts.separate_validation {
+        let ic = if ic == InitialCondition::Carry {
+            InitialCondition::Estimate
+        } else {
+            ic
+        };
+        let sim = simulate_segment(m, &rec.y[ne..], &rec.u[ne..], 0..n - ne, ic);
+        (ne..n, sim)
+    } else {
+        (ne..n, simulate_segment(m, rec.y, rec.u, ne..n, ic))
+    }
+}
+
 /// Validates an estimate on a record and builds its report.
 pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelReport {
     let n = rec.y.len();
@@ -309,12 +336,8 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
     };
     let (yv, uv) = (&rec.y[ne..], &rec.u[ne..]);
     let fit_val = has_val.then(|| {
-        let sim = if separate {
-            simulate_segment(m, yv, uv, 0..n - ne, ic_val)
-        } else {
-            simulate_segment(m, rec.y, rec.u, ne..n, ic_val)
-        };
-        fit_percent(&rec.y[ne..], &sim)
+        let (seg, sim) = scored_simulation(m, rec, opts);
+        fit_percent(&rec.y[seg], &sim)
     });
     let k = opts.prediction_horizon.max(1);
     let pred = if separate {

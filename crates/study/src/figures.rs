@@ -3,7 +3,7 @@
 //! Figs. 4-6 of paper 000 in one) and the residual tests of the chosen model.
 
 use canalid_data::Prepared;
-use canalid_ident::validate::simulate_segment;
+use canalid_ident::identify::scored_simulation;
 use canalid_ident::{identify, IdentifyOptions, ModelReport, Record, SearchReport, Structure};
 use canalid_report::{ComparePlot, CorrelationPlot, Figure};
 
@@ -17,11 +17,11 @@ pub fn best_per_structure(
 ) -> Vec<ModelReport> {
     let mut out = Vec::new();
     for s in structures {
-        if let Some(c) = report
-            .candidates
-            .iter()
-            .find(|c| c.structure == *s && c.error.is_none())
-        {
+        if let Some(c) = report.candidates.iter().find(|c| {
+            c.structure == *s
+                && c.error.is_none()
+                && (report.allow_unstable || c.admissible == Some(true))
+        }) {
             if let Ok(r) = identify(rec, *s, c.orders, opts) {
                 out.push(r);
             }
@@ -31,7 +31,9 @@ pub fn best_per_structure(
 }
 
 /// The comparison figure of `models` on the prepared record `p` (its validation part, or
-/// the estimation part when there is none; in the measured units, the offsets added back),
+/// the estimation part when there is none; in the measured units with a constant offset
+/// added back, in deviations when a trend was removed; each curve the simulation that its
+/// reported FIT scores, [`scored_simulation`]),
 /// and the residual correlations of `main` (whiteness and independence, with their 99 %
 /// bounds).
 pub fn comparison(
@@ -46,17 +48,22 @@ pub fn comparison(
     } else {
         (0..n, "estimation")
     };
+    // The curves are the simulations the reported FIT scores (issue 10): drawn in the data's
+    // units when a constant was removed (FIT is the same), in deviations from the removed
+    // trend otherwise (adding a line back would change the FIT the legend shows).
+    let offset = &p.y_offset[seg.clone()];
+    let constant = offset.iter().all(|o| *o == offset[0]);
+    let back = |k: usize| if constant { p.y_offset[k] } else { 0.0 };
     let t: Vec<f64> = p.time_s[seg.clone()].to_vec();
-    let measured: Vec<f64> = seg.clone().map(|k| rec.y[k] + p.y_offset[k]).collect();
+    let measured: Vec<f64> = seg.clone().map(|k| rec.y[k] + back(k)).collect();
     let mut sims = Vec::new();
     for m in models {
-        let sim = simulate_segment(
-            &m.model(),
-            rec.y,
-            rec.u,
-            seg.clone(),
-            m.fit_percent.initial_condition,
-        );
+        let opts = IdentifyOptions {
+            initial_condition: m.fit_percent.initial_condition,
+            separate_validation: m.fit_percent.separate_validation,
+            ..Default::default()
+        };
+        let (_, sim) = scored_simulation(&m.model(), rec, &opts);
         // The figure's legend adds the FIT of each curve.
         let label = format!(
             "{} {}",
@@ -66,12 +73,17 @@ pub fn comparison(
         let shifted: Vec<f64> = sim
             .iter()
             .zip(seg.clone())
-            .map(|(s, k)| s + p.y_offset[k])
+            .map(|(s, k)| s + back(k))
             .collect();
         sims.push((label, shifted));
     }
+    let title = if constant {
+        format!("Measured and simulated output on the {what} data")
+    } else {
+        format!("Measured and simulated output on the {what} data (trend removed)")
+    };
     let compare = Figure::Compare(ComparePlot {
-        title: format!("Measured and simulated output on the {what} data"),
+        title,
         t_s: t,
         measured,
         simulated: sims,

@@ -149,8 +149,10 @@ pub struct IdentifySpec {
 }
 
 impl IdentifySpec {
-    /// The options of each estimate: the defaults of `canalid identify` (initial states
-    /// estimated, 1-step prediction, 25 lags of residual tests) with this iteration limit.
+    /// The options of each estimate: the defaults of `canalid identify` (initial state
+    /// estimated with the parameters, validation FIT carried on from the record start, only
+    /// admissible models chosen, 1-step prediction, 25 lags of residual tests) with this
+    /// iteration limit.
     pub fn options(&self) -> IdentifyOptions {
         IdentifyOptions {
             pem: PemOptions {
@@ -158,9 +160,11 @@ impl IdentifySpec {
                 initial_condition: InitialCondition::Estimate,
                 ..Default::default()
             },
-            initial_condition: InitialCondition::Estimate,
+            initial_condition: InitialCondition::Carry,
             prediction_horizon: 1,
             max_lag: 25,
+            allow_unstable: false,
+            separate_validation: false,
         }
     }
 
@@ -184,6 +188,7 @@ fn rank_by_key(r: RankBy) -> &'static str {
     match r {
         RankBy::FitValidation => "fit",
         RankBy::Aic => "aic",
+        RankBy::Aicc => "aicc",
         RankBy::Mdl => "mdl",
     }
 }
@@ -968,8 +973,9 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
     let detrend: Detrend = choice(&mut t, "detrend", &["mean", "linear", "none"], "mean")?
         .parse()
         .unwrap_or_default();
-    let rank_by = match choice(&mut t, "rank_by", &["fit", "aic", "mdl"], "fit")?.as_str() {
+    let rank_by = match choice(&mut t, "rank_by", &["fit", "aic", "aicc", "mdl"], "fit")?.as_str() {
         "aic" => RankBy::Aic,
+        "aicc" => RankBy::Aicc,
         "mdl" => RankBy::Mdl,
         _ => RankBy::FitValidation,
     };
