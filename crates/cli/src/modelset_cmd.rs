@@ -131,7 +131,7 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             u0: None,
             y0: None,
             resample: false,
-            ic: "estimate".into(),
+            ic: "carry".into(),
             allow_unstable: false,
             validation_data: None,
             estimation_ic: "estimate".into(),

@@ -393,6 +393,31 @@ fn experiment(
     };
     // As `identify --search --continuous`.
     sr.best = sr.best.with_continuous_or_warning();
+    if sr.best.continuous.is_none() {
+        // The model set needs a continuous reading: fall back to the best admissible
+        // candidate that has one, and say so.
+        let chosen = format!(
+            "{} {}",
+            sr.best.structure.name().to_uppercase(),
+            sr.best.orders.label(sr.best.structure)
+        );
+        let found = fallback_with_continuous(&sr, |c| {
+            canalid_ident::identify(&rec, c.structure, c.orders, &opts)
+                .ok()
+                .map(ModelReport::with_continuous_or_warning)
+                .filter(|m| m.continuous.is_some())
+        });
+        if let Some((m, rank)) = found {
+            acc.warnings.push(format!(
+                "experiment `{}`: the chosen {chosen} has no continuous equivalent; the study uses {} {} (rank {rank}), the best admissible model that has one",
+                e.name,
+                m.structure.name().to_uppercase(),
+                m.orders.label(m.structure)
+            ));
+            sr.best = m;
+            sr.best_rank = rank;
+        }
+    }
     let model = sr.best.clone();
     r.search = Outcome::Ok(SearchResult {
         ranked_by: sr.ranked_by.clone(),
@@ -617,6 +642,21 @@ fn model_set(
 }
 
 /// `N(s)/D(s) e^{-tau s}` from descending coefficients.
+/// The first candidate after the chosen one, in rank order, that is admissible (or ranked
+/// with `allow_unstable`) and for which `with_continuous` gives a model with a continuous
+/// reading, with its rank. At most 50 candidates are tried (each is estimated again).
+fn fallback_with_continuous(
+    sr: &canalid_ident::SearchReport,
+    mut with_continuous: impl FnMut(&canalid_ident::search::Candidate) -> Option<ModelReport>,
+) -> Option<(ModelReport, usize)> {
+    sr.candidates
+        .iter()
+        .filter(|c| c.rank != sr.best_rank && c.error.is_none())
+        .filter(|c| c.admissible == Some(true) || (sr.allow_unstable && c.admissible.is_some()))
+        .take(50)
+        .find_map(|c| with_continuous(c).map(|m| (m, c.rank)))
+}
+
 fn tf_of(c: &canalid_ident::continuous::ContinuousTf) -> Option<Tf> {
     c.to_tf().ok()
 }

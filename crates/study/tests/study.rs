@@ -183,3 +183,69 @@ fn errors_name_the_study_keys_not_flags() {
     );
     assert!(!msg.contains("--"), "{msg}");
 }
+
+#[test]
+fn a_chosen_model_without_continuous_equivalent_falls_back_with_a_warning() {
+    // A first-order pool with a strong second B tap: the FIT-best OE has nb = 2 > nf = 1,
+    // which no continuous model of order 1 samples to (issue 10, item 6).
+    let dir = tempfile::tempdir().unwrap();
+    let model = canalid_ident::PolyModel::from_theta(
+        canalid_ident::Structure::Oe,
+        canalid_ident::Orders {
+            nb: 2,
+            nf: 1,
+            nk: 3,
+            ..Default::default()
+        },
+        60.0,
+        &[0.002, 0.004, -0.9],
+    );
+    let u = paper000_prbs(3).generate().unwrap();
+    let exp = simulate_with_noise(&model, &u, 0.02, 5);
+    let ds = Dataset::new(
+        60.0,
+        vec!["gate_cm".into(), "level".into()],
+        vec![exp.u, exp.y],
+    )
+    .unwrap();
+    write_csv(&dir.path().join("pool.csv"), &ds, Some("time_s")).unwrap();
+    let text = r#"name = "fallback"
+[[experiment]]
+name = "p"
+data = "pool.csv"
+input = "gate_cm"
+output = "level"
+time = "time_s"
+
+[identify]
+structures = ["oe"]
+nb = "1..3"
+nf = 1
+nk = 3
+split = 300
+"#;
+    let s = study(dir.path(), text).unwrap();
+    let report = s
+        .run(
+            &RunOptions {
+                out_dir: dir.path().join("report"),
+            },
+            &mut |_: &Event| {},
+        )
+        .unwrap();
+    assert!(report.failures.is_empty(), "{:?}", report.failures);
+    let e = &report.experiments[0];
+    let m = e.model.as_ref().unwrap();
+    assert_eq!((m.orders.nb, m.orders.nf), (1, 1), "{:?}", m.orders);
+    assert!(m.continuous.is_some() && m.admissible);
+    assert!(
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("has no continuous equivalent")
+                && w.contains("the study uses OE nb=1 nf=1 nk=3")),
+        "{:?}",
+        report.warnings
+    );
+    assert!(report.model_set.ok().is_some());
+}
