@@ -349,24 +349,33 @@ impl PolyModel {
     /// invertible, a `D` root integrates the noise; either lets the estimated free
     /// response absorb an offset or a drift and makes the loss meaningless).
     pub fn inadmissible_reason(&self) -> Option<String> {
-        let radius = |p: &[f64]| {
-            if p.len() <= 1 {
-                0.0
-            } else {
-                poly::max_root_modulus(p)
-            }
+        // Every root inside |z| < r is the Schur-Cohn stability of the polynomial with roots
+        // z/r (coefficients p_i / r^i of p_0 + p_1 q^-1 + ..): no root finding for the admissible models a search mostly has; the
+        // roots are computed for the message only.
+        let inside = |p: &[f64], r: f64| {
+            let mut scale = 1.0;
+            let q: Vec<f64> = p
+                .iter()
+                .map(|c| {
+                    let v = c * scale;
+                    scale /= r;
+                    v
+                })
+                .collect();
+            p.len() <= 1 || poly::is_stable(&q)
         };
-        let g = radius(&self.g_denominator());
-        if g.is_nan() || g >= 1.0 - PLANT_ROOT_MARGIN {
+        let g = self.g_denominator();
+        if !inside(&g, 1.0 - PLANT_ROOT_MARGIN) {
             return Some(format!(
-                "A F has a root at |z| = {g:.5}: the input-output model is unstable or integrating"
+                "A F has a root at |z| = {:.5}: the input-output model is unstable or integrating",
+                poly::max_root_modulus(&g)
             ));
         }
         for (name, p) in [("C", &self.c), ("D", &self.d)] {
-            let r = radius(p);
-            if r.is_nan() || r >= 1.0 - NOISE_ROOT_MARGIN {
+            if !inside(p, 1.0 - NOISE_ROOT_MARGIN) {
                 return Some(format!(
-                    "{name} has a root at |z| = {r:.5}: the noise model has a root on the unit circle"
+                    "{name} has a root at |z| = {:.5}: the noise model has a root on the unit circle",
+                    poly::max_root_modulus(p)
                 ));
             }
         }
@@ -612,6 +621,17 @@ mod tests {
         assert_eq!(m.inadmissible_reason(), None);
         m.d = vec![1.0, -0.9995];
         assert!(m.inadmissible_reason().unwrap().starts_with("D has"));
+        // The margins are where they say: a complex pair of C at 0.9985 passes, at 0.9995 not.
+        for (r, ok) in [(0.9985, true), (0.9995, false)] {
+            let mut m = eq17();
+            m.c = vec![1.0, -2.0 * r * 0.3f64.cos(), r * r];
+            assert_eq!(m.inadmissible_reason().is_none(), ok, "{r}");
+        }
+        let mut m = eq17();
+        m.a = poly::mul(&[1.0, -(1.0 - 2e-6)], &[1.0, -0.5]);
+        assert_eq!(m.inadmissible_reason(), None);
+        m.a = poly::mul(&[1.0, -(1.0 - 5e-7)], &[1.0, -0.5]);
+        assert!(m.inadmissible_reason().is_some());
     }
 
     #[test]
