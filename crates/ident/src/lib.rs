@@ -62,7 +62,7 @@
 //! | `information_criteria` | `{aic, aicc, mdl, fpe, n_coefficients, n_samples}` on the loss minimised; `n_coefficients` counts the parameters and the initial-state coefficients estimated with them |
 //! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition}` |
 //! | `n_estimation`, `n_validation` | sizes of the two parts |
-//! | `warnings` | list of strings |
+//! | `warnings` | list of strings (the CLI puts its `--resample` warnings first) |
 //!
 //! A search ([`SearchReport`]) prints `{schema_version, ranked_by, allow_unstable,
 //! candidates, best_rank, warnings, best}`, where `candidates` is the ranked table (`rank,
