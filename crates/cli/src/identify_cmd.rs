@@ -4,7 +4,8 @@ use crate::bad_input;
 use crate::output::{check_plot_path, check_writable, emit_json, sibling};
 use anyhow::{Context, Result};
 use canalid_data::{
-    prepare, read_csv, split_index, CsvOptions, DataError, Detrend, PrepareOptions, Prepared, Split,
+    prepare, prepare_with_validation, read_csv, resample_warnings, split_index, CsvOptions,
+    DataError, Detrend, PrepareOptions, Prepared, Split,
 };
 use canalid_ident::error::IdentError;
 use canalid_ident::model::MAX_ORDER;
@@ -75,10 +76,16 @@ pub struct IdentifyArgs {
     /// Scan every combination of the given structures and order ranges.
     #[arg(long)]
     pub search: bool,
-    /// Estimation part: a fraction of the record (0.7) or a sample count (300); the rest
-    /// validates.
+    /// Estimation part: a fraction of the record (0.7), a sample count (300), or `all` (no
+    /// validation: ranked by AIC); the rest validates, and must have at least
+    /// max(20, 4 x parameters) samples.
     #[arg(long, default_value = "0.7", value_name = "FRACTION|COUNT")]
     pub split: String,
+    /// Validate on this separate experiment (same channels and sampling) instead of a part
+    /// of --data: the whole --data record estimates, and the initial state of the
+    /// validation simulation is estimated on this record (as MATLAB compare).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "split")]
+    pub validation_data: Option<PathBuf>,
     /// Write the result as JSON to FILE, or to standard output with `-`.
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
@@ -86,8 +93,8 @@ pub struct IdentifyArgs {
     /// the residual correlations go to FILE-residuals.EXT beside it.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-    /// Preprocessing: remove the estimation part's means (`mean`), a least-squares line
-    /// (`linear`), or nothing (`none`).
+    /// Preprocessing: remove the estimation part's means (`mean`), the output's
+    /// least-squares line and the input's mean (`linear`), or nothing (`none`).
     #[arg(long, default_value = "mean", value_parser = ["mean", "linear", "none"])]
     pub detrend: String,
     /// Operating point of the input to subtract (overrides --detrend for the input).
@@ -103,10 +110,17 @@ pub struct IdentifyArgs {
     /// not): a gapped file's message then names the flag.
     #[arg(skip = true)]
     pub offers_resample: bool,
-    /// Initial state of the simulation FIT: `estimate` (least squares, as MATLAB compare) or
-    /// `zero`.
-    #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
+    /// Initial state of the simulation FIT: `carry` (one simulation from the start of the
+    /// record, its state fitted on the estimation part only and carried on through the
+    /// validation part; on a separate validation record the state is estimated there),
+    /// `estimate` (fitted on each part by least squares, as MATLAB compare) or `zero`.
+    #[arg(long, default_value = "carry", value_parser = ["carry", "estimate", "zero"])]
     pub ic: String,
+    /// Let a search choose models that are not admissible: an unstable or integrating A F
+    /// (an integrating pool), or a noise model with a root at the unit circle. They are
+    /// simulated as they are (carried on from the record start).
+    #[arg(long)]
+    pub allow_unstable: bool,
     /// Initial state of the prediction-error estimate: `estimate` (the free response is
     /// estimated with the parameters) or `zero` (the record starts at rest).
     #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
@@ -115,8 +129,9 @@ pub struct IdentifyArgs {
     #[arg(long, default_value_t = 1, value_name = "K")]
     pub horizon: usize,
     /// Criterion that ranks a search and picks the best model: validation FIT (`fit`), or
-    /// AIC or MDL on the estimation part.
-    #[arg(long, default_value = "fit", value_parser = ["fit", "aic", "mdl"])]
+    /// AIC, AICc or MDL on the estimation part (every estimated coefficient counted; the
+    /// choice must pass the residual tests).
+    #[arg(long, default_value = "fit", value_parser = ["fit", "aic", "aicc", "mdl"])]
     pub rank_by: String,
     /// Add the continuous-time reading (exact ZOH equivalent, gain, time constants, delay,
     /// closest SOPDT, with standard deviations) to the model (to `best` in a search).
@@ -168,23 +183,77 @@ fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusi
 
 /// Maps identification errors to exit codes: problems with the user's data or orders are
 /// bad input (2), the rest failed analyses (1).
-fn ident_error(e: IdentError, data: &Path) -> anyhow::Error {
+fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
+    let data: &Path = &a.data;
+    if let (IdentError::ValidationTooShort { .. }, Some(v)) = (&e, &a.validation_data) {
+        return bad_input(format!(
+            "--validation-data {}: {e}. Give a longer validation record, or estimate on the \
+             whole --data record without validation with --split all instead",
+            v.display()
+        ));
+    }
     match e {
+        IdentError::TooFewSamples { .. } => bad_input(format!(
+            "{}: {e} (--split sets the estimation part)",
+            data.display()
+        )),
         IdentError::InvalidOrders { .. }
         | IdentError::LengthMismatch { .. }
-        | IdentError::TooFewSamples { .. }
         | IdentError::NonFiniteData { .. }
         | IdentError::RankDeficient { .. } => bad_input(format!("{}: {e}", data.display())),
+        IdentError::ValidationTooShort { .. } => bad_input(format!(
+            "--split: {}: {e}. Give a smaller --split, validate on another record with \
+             --validation-data FILE, or estimate on the whole record with --split all",
+            data.display()
+        )),
+        IdentError::NoAdmissibleCandidate { .. } => bad_input(format!(
+            "{}: {e}. Widen --na/--nb/--nf/--nk, or give --allow-unstable to rank unstable and \
+             integrating models too",
+            data.display()
+        )),
         other => anyhow::Error::new(other)
             .context(format!("identification on {} failed", data.display())),
     }
 }
 
-fn read_and_prepare(a: &IdentifyArgs) -> Result<Prepared> {
+/// The prepared record of `a` (with its separate validation record, if any) and the
+/// warnings about how it was read (resampling over gaps).
+fn read_and_prepare(a: &IdentifyArgs) -> Result<(Prepared, Vec<String>)> {
     let opts = csv_options(a)?;
     let ds =
         read_csv(&a.data, &opts).map_err(|e| crate::output::csv_error(e, a.offers_resample))?;
-    prepare_from(a, &ds)
+    let mut warnings: Vec<String> = resample_warnings(&ds)
+        .into_iter()
+        .map(|w| format!("--resample, {}: {w}", a.data.display()))
+        .collect();
+    let Some(vpath) = &a.validation_data else {
+        return Ok((prepare_from(a, &ds)?, warnings));
+    };
+    let vds = read_csv(vpath, &opts).map_err(|e| {
+        let e = crate::output::csv_error(e, a.offers_resample);
+        bad_input(format!("--validation-data {}: {e}", vpath.display()))
+    })?;
+    warnings.extend(
+        resample_warnings(&vds)
+            .into_iter()
+            .map(|w| format!("--resample, {}: {w}", vpath.display())),
+    );
+    let popts = prepare_options(a)?;
+    let p = prepare_with_validation(&ds, &vds, &popts).map_err(|e| match &e {
+        DataError::SampleTimeMismatch { .. } => {
+            bad_input(format!("--validation-data {}: {e}", vpath.display()))
+        }
+        DataError::InvalidOperatingPoint { channel, .. } => {
+            let flag = if *channel == a.input { "u0" } else { "y0" };
+            bad_input(format!("--{flag}: {e}"))
+        }
+        _ => bad_input(format!(
+            "{e} (--data {} or --validation-data {})",
+            a.data.display(),
+            vpath.display()
+        )),
+    })?;
+    Ok((p, warnings))
 }
 
 /// How the data file of `a` is read: time column or sample time, the required channels.
@@ -339,7 +408,7 @@ pub(crate) fn grid(a: &IdentifyArgs) -> Result<Grid> {
 pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     let g = grid(a)?;
     let opts = options(a);
-    let p = read_and_prepare(a)?;
+    let (p, _) = read_and_prepare(a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -348,11 +417,11 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
     };
     let report = if a.search {
         search_ranked(&rec, &g.space, &opts, rank_by(a))
-            .map_err(|e| ident_error(e, &a.data))?
+            .map_err(|e| ident_error(e, a))?
             .best
     } else {
         identify(&rec, g.structures[0], single_orders(&g.space), &opts)
-            .map_err(|e| ident_error(e, &a.data))?
+            .map_err(|e| ident_error(e, a))?
     };
     Ok(if a.continuous {
         attach_continuous(report)
@@ -364,6 +433,7 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
 pub(crate) fn rank_by(a: &IdentifyArgs) -> RankBy {
     match a.rank_by.as_str() {
         "aic" => RankBy::Aic,
+        "aicc" => RankBy::Aicc,
         "mdl" => RankBy::Mdl,
         _ => RankBy::FitValidation,
     }
@@ -381,12 +451,10 @@ fn single_orders(s: &SearchSpace) -> Orders {
 }
 
 pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
-    let ic = |s: &str| {
-        if s == "zero" {
-            InitialCondition::Zero
-        } else {
-            InitialCondition::Estimate
-        }
+    let ic = |s: &str| match s {
+        "zero" => InitialCondition::Zero,
+        "carry" => InitialCondition::Carry,
+        _ => InitialCondition::Estimate,
     };
     IdentifyOptions {
         pem: canalid_ident::PemOptions {
@@ -397,6 +465,8 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
         initial_condition: ic(&a.ic),
         prediction_horizon: a.horizon.max(1),
         max_lag: 25,
+        allow_unstable: a.allow_unstable,
+        separate_validation: a.validation_data.is_some(),
     }
 }
 
@@ -418,7 +488,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     }
     let opts = options(&a);
-    let p = read_and_prepare(&a)?;
+    let (p, read_warnings) = read_and_prepare(&a)?;
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -427,8 +497,9 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
     };
     let quiet_stdout = a.json.as_deref() == Some("-");
     if a.search {
-        let mut report = search_ranked(&rec, &g.space, &opts, rank_by(&a))
-            .map_err(|e| ident_error(e, &a.data))?;
+        let mut report =
+            search_ranked(&rec, &g.space, &opts, rank_by(&a)).map_err(|e| ident_error(e, &a))?;
+        report.warnings.splice(0..0, read_warnings);
         if a.continuous {
             report.best = attach_continuous(report.best);
         }
@@ -444,7 +515,8 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     } else {
         let mut report = identify(&rec, g.structures[0], single_orders(&g.space), &opts)
-            .map_err(|e| ident_error(e, &a.data))?;
+            .map_err(|e| ident_error(e, &a))?;
+        report.warnings.splice(0..0, read_warnings);
         if a.continuous {
             report = attach_continuous(report);
         }
@@ -500,11 +572,11 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
         r.ranked_by,
         r.best.fit_percent.initial_condition.name()
     ));
-    s.push_str(" rank  structure  orders                      np  FIT val %  FIT est %   AIC rank  MDL rank  resid\n");
+    s.push_str(" rank  structure  orders                      np  FIT val %  FIT est %   AIC rank  MDL rank  conv  admissible  resid\n");
     for c in r.candidates.iter().take(rows) {
         let o = c.orders;
         s.push_str(&format!(
-            " {:>4}  {:<9}  {:<26}  {:>2}  {:>9}  {:>9}  {:>8}  {:>8}  {}\n",
+            " {:>4}  {:<9}  {:<26}  {:>2}  {:>9}  {:>9}  {:>8}  {:>8}  {:<4}  {:<10}  {}\n",
             c.rank,
             c.structure.name(),
             o.label(c.structure),
@@ -517,6 +589,16 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
             c.rank_mdl
                 .map(|v| v.to_string())
                 .unwrap_or_else(|| "-".into()),
+            match (&c.error, c.converged) {
+                (Some(_), _) => "-",
+                (None, true) => "yes",
+                (None, false) => "NO",
+            },
+            match c.admissible {
+                Some(true) => "yes",
+                Some(false) => "NO",
+                None => "-",
+            },
             match (&c.error, c.residual_tests_pass) {
                 (Some(e), _) => format!("failed: {e}"),
                 (None, Some(true)) => "pass".into(),
@@ -528,7 +610,32 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
     if total > rows {
         s.push_str(&format!(" ... {} more (all in --json)\n", total - rows));
     }
-    s.push_str("\nBest model:\n");
+    let not_admissible: Vec<&canalid_ident::search::Candidate> = r
+        .candidates
+        .iter()
+        .filter(|c| c.admissible == Some(false))
+        .collect();
+    if !not_admissible.is_empty() {
+        s.push_str(&format!(
+            " {} candidates are not admissible{} (e.g. {} {}: {})\n",
+            not_admissible.len(),
+            if r.allow_unstable {
+                ", ranked with the others (--allow-unstable)"
+            } else {
+                " and come last, unranked (--allow-unstable ranks them)"
+            },
+            not_admissible[0].structure.name(),
+            not_admissible[0].orders.label(not_admissible[0].structure),
+            not_admissible[0]
+                .inadmissible_reason
+                .as_deref()
+                .unwrap_or("")
+        ));
+    }
+    for w in &r.warnings {
+        s.push_str(&format!(" warning: {w}\n"));
+    }
+    s.push_str(&format!("\nBest model (rank {}):\n", r.best_rank));
     s.push_str(&render_model(&r.best));
     s
 }
@@ -580,13 +687,23 @@ pub fn render_model(r: &ModelReport) -> String {
         rt.independence.lags_outside.len()
     ));
     s.push_str(&format!(
-        "  loss {:.4e}, noise variance {:.4e}, static gain {:.5}, AIC {:.3}, {} ({} iterations)\n",
+        "  loss {:.4e}, noise variance {:.4e}, static gain {:.5}, AIC {:.3}, AICc {:.3}, MDL {:.4e} ({} coefficients with the initial state), {} ({} iterations)\n",
         r.loss,
         r.noise_variance,
         r.static_gain,
         r.information_criteria.aic,
+        r.information_criteria.aicc,
+        r.information_criteria.mdl,
+        r.information_criteria.n_coefficients,
         r.estimation.stop_description,
         r.estimation.iterations
+    ));
+    s.push_str(&format!(
+        "  admissible: {}\n",
+        match &r.inadmissible_reason {
+            None => "yes".to_string(),
+            Some(why) => format!("NO ({why})"),
+        }
     ));
     if let Some(c) = &r.continuous {
         s.push_str(&crate::convert_cmd::render_continuous(c));
