@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 const DEFINITIONS: &str = "Definitions: unit reference step at t = 0 into the unity-feedback \
 loop C G (delays exact, no Pade). Final value analytic, L(0)/(1+L(0)) (1 with integral action). \
 Settling time: the last time |y - y_final| > band * |y_final - y0| (y0 = 0), from the step. Rise \
-time 10-90 %. Overshoot in % of the step size. IAE, ISE of the error y_final - y. Control peak \
+time 10-90 %. Overshoot in % of the final value (the step size, from rest). IAE, ISE of the error y_final - y. Control peak \
 max |u|. Simulation: first-order hold of the error, exact step and ramp responses of L; the \
 result at dt/2 with max |y_dt - y_dt/2| as its error estimate.";
 

@@ -28,8 +28,10 @@ lowest w where |T| falls below |T(0)|/sqrt(2), bisected on the exact |T| (search
 rad/s up to --w-max; null if |T| stays above). Mt = max |T| over the range. Margins as `canalid \
 step`. Default range: [w_lo/100, w_max], w_lo and w_hi the lowest and highest of the gain \
 crossovers and the phase crossover of the gain margin, w_max = 10/tau clamped to [10 w_hi, 1000 \
-w_hi] (100 w_hi without delay). An unstable closed loop: the open-loop data and the Nyquist \
-figure are written, then the command fails (exit 1).\n\nExample (paper 001, eq. 18 on the \
+w_hi] (100 w_hi without delay). Poles of L on the imaginary axis are passed on the right (the \
+Nyquist indentation); a biproper L is accepted (with a delay, |L(inf)| < 1). An unstable closed \
+loop: the open-loop data, its margins and the Nyquist figure are written, then the command fails \
+(exit 1).\n\nExample (paper 001, eq. 18 on the \
 fractional G11):\n  canalid loop --plant '2.056/(1+4.0*s^0.91)*exp(-1.05*s)' --controller \
 '(1.051*s+0.3175)/s' --json - --bode bode.svg --nyquist nyquist.svg";
 
@@ -180,11 +182,13 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     let ol = open_loop_response(&l, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
     let n_samples = nyquist_encirclements(&ol.re, &ol.im, pole_order_at_origin(&l));
     let stable = z == 0;
-    let (mg, freq) = if stable {
-        let f = loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
-        (margins(&l).ok(), Some(f))
+    // The margins of L whether or not the closed loop is stable (python-control's
+    // stability_margins, MATLAB's margin): for an unstable loop, its distance to the boundary.
+    let mg = margins(&l).ok();
+    let freq = if stable {
+        Some(loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?)
     } else {
-        (None, None)
+        None
     };
     let mut notes = Vec::new();
     match &n_samples {
@@ -255,8 +259,10 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
         };
         return Err(anyhow::anyhow!(
             "the closed loop is unstable: {z} closed-loop pole(s) in the right half-plane \
-             (Nyquist count, {p} open-loop); margins, sensitivities and bandwidth are \
-             meaningless, only the open-loop data{} were written{skipped}",
+             (Nyquist count, {p} open-loop); the margins are those of L (its distance to \
+             the stability boundary, as python-control and MATLAB give them), sensitivities \
+             and bandwidth are meaningless; only the open-loop data and its margins{} were \
+             written{skipped}",
             if a.nyquist.is_some() {
                 " and the Nyquist figure"
             } else {

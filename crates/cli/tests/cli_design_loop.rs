@@ -348,3 +348,40 @@ fn step_pade_option_shows_the_error_against_the_exact_delay() {
     assert_eq!(code, 2);
     assert!(e.contains("--pade"), "{e}");
 }
+
+#[test]
+fn step_of_an_open_loop_unstable_plant_is_right_for_every_horizon() {
+    // Issue 11: 1/(s - 1) under C = 3 is T = 3/(s + 2): no overshoot, the 5 % band reached
+    // at ln(20)/2 = 1.4979 s whatever --t-end (the old scheme reported 1.1 % overshoot and
+    // a peak at 29.9 s, and failed from --t-end 40 on). Default dt = t_end/1000: at
+    // --t-end 100 the samples are 0.05 s apart, the interpolated band crossing within 1e-3.
+    for t_end in ["2", "10", "40", "100"] {
+        let out = canalid()
+            .args([
+                "step",
+                "--plant",
+                "1/(s-1)",
+                "--controller",
+                "3",
+                "--t-end",
+                t_end,
+                "--band",
+                "0.05",
+                "--json",
+                "-",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let ts = v["settling_time_s"].as_f64().unwrap();
+        assert!((ts - 20f64.ln() / 2.0).abs() < 1e-3, "t_end {t_end}: {ts}");
+        assert_eq!(v["overshoot_percent"].as_f64().unwrap(), 0.0);
+        assert!((v["final_value"].as_f64().unwrap() - 1.5).abs() < 1e-12);
+        assert!(v["error_estimate"].as_f64().unwrap() < 1e-9);
+    }
+}

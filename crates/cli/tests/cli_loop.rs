@@ -218,8 +218,12 @@ fn loop_unstable_writes_the_open_loop_and_fails() {
     assert_eq!(v["stable"], false);
     assert_eq!(v["closed_loop_rhp_poles"], 2);
     assert_eq!(v["nyquist_encirclements"], 2);
+    // The margins are those of L, given for an unstable loop too (issue 11: as
+    // python-control's stability_margins and MATLAB's margin): 1.6 e^{-s}/s crosses -180°
+    // at w = pi/2 where |L| = 1.6/(pi/2), so GM = pi/3.2 < 1.
+    let gm = v["margins"]["gain_margin"].as_f64().unwrap();
+    assert!((gm - std::f64::consts::PI / 3.2).abs() < 1e-9, "{gm}");
     for k in [
-        "margins",
         "sensitivity",
         "complementary_sensitivity",
         "control_sensitivity",

@@ -29,6 +29,24 @@
 //! by a factor of about 3). Tested against the exact method-of-steps series of a FOPDT and
 //! an integrator under P control (tests in `tests/closed_loop.rs`).
 //!
+//! **Open-loop-unstable loops.** When `L` (integer orders) has poles in the closed right
+//! half-plane other than the origin, its step and ramp responses grow like `e^{pt}` and the
+//! sum above cancels them in floating point: the error grows with `t` however stable the
+//! loop. The closed loop is then simulated as one system:
+//!
+//! * without delay, exactly: `y` is the step response of `T = N/(D + N)` and `u` that of
+//!   `C D/(D + N)` (`L = N/D`), by `canalid_lti::continuous::simulate` (exact for integer
+//!   orders);
+//! * with a delay, by the same hold scheme on a **stable factorisation** (the coprime
+//!   factorisation of Vidyasagar, *Control System Synthesis*, ch. 4, with a polynomial
+//!   factor): with `F` the polynomial of `D`'s leading coefficient whose roots are those of
+//!   `D` with every root in `Re s >= -0.5 |s|` moved to `-max(|Re s|, 0.5 |s|) + j Im s` (and
+//!   roots at the origin to `-r`, `r` the geometric mean of the nonzero root moduli),
+//!   `D y = N e^{-tau s} e` reads `y = M y + P (r - y)` with `M = (F - D)/F` (strictly
+//!   proper) and `P = N e^{-tau s}/F`, both stable: their step and ramp responses stay
+//!   bounded, and the held-signal sums do not cancel. Each step is again implicit only
+//!   through `w_0` of `M` and `P` and is solved in closed form.
+//!
 //! The loop is checked for stability first ([`crate::stability`]); an unstable loop is an
 //! error, not a response.
 
@@ -95,6 +113,154 @@ pub(crate) fn weights(s: &[f64], r: &[f64], h: f64, n: usize) -> (Vec<f64>, Vec<
     (w0, w)
 }
 
+/// How the closed loop of `l` is simulated (module docs).
+enum Scheme {
+    /// The hold scheme on `L` itself.
+    Direct,
+    /// Exactly, as `T = N/(D + N)` and `C D/(D + N)`.
+    Exact(Tf, Tf),
+    /// The hold scheme on the stable factorisation `(M, P)`.
+    Split(Tf, Tf),
+}
+
+fn poly_from_roots(
+    lead: f64,
+    roots: &[num_complex::Complex64],
+) -> canalid_lti::continuous::FracPoly {
+    let c = canalid_lti::poly::from_roots(roots);
+    let n = c.len() - 1;
+    let pairs: Vec<(f64, f64)> = c
+        .iter()
+        .enumerate()
+        .map(|(k, a)| (lead * a, (n - k) as f64))
+        .collect();
+    canalid_lti::continuous::FracPoly::new(&pairs)
+}
+
+fn scheme(c: &Tf, l: &Tf) -> Result<Scheme, DesignError> {
+    if !l.is_integer_order() {
+        return Ok(Scheme::Direct);
+    }
+    let Some(roots) = crate::stability::poly_roots(&l.den) else {
+        return Ok(Scheme::Direct);
+    };
+    let unstable = roots
+        .iter()
+        .any(|z| z.norm() > 0.0 && z.re >= -1e-7 * z.norm());
+    if !unstable {
+        return Ok(Scheme::Direct);
+    }
+    let sum = l.den.add(&l.num);
+    if l.delay == 0.0 {
+        let t = Tf::new(l.num.clone(), sum.clone(), 0.0)?;
+        let u = c.mul(&Tf::new(l.den.clone(), sum, 0.0)?);
+        return Ok(Scheme::Exact(t, u));
+    }
+    let moduli: Vec<f64> = roots
+        .iter()
+        .map(|z| z.norm())
+        .filter(|&x| x > 0.0)
+        .collect();
+    let scale = if moduli.is_empty() {
+        1.0
+    } else {
+        (moduli.iter().map(|x| x.ln()).sum::<f64>() / moduli.len() as f64).exp()
+    };
+    let f_roots: Vec<num_complex::Complex64> = roots
+        .iter()
+        .map(|z| {
+            if z.norm() == 0.0 {
+                num_complex::Complex64::new(-scale, 0.0)
+            } else if z.re >= -0.5 * z.norm() {
+                num_complex::Complex64::new(-(z.re.abs().max(0.5 * z.norm())), z.im)
+            } else {
+                *z
+            }
+        })
+        .collect();
+    let lead = l.den.leading().map(|t| t.coef).unwrap_or(1.0);
+    let f = poly_from_roots(lead, &f_roots);
+    let m = Tf::new(f.add(&l.den.scale(-1.0)), f.clone(), 0.0)?;
+    let p = Tf::new(l.num.clone(), f, l.delay)?;
+    Ok(Scheme::Split(m, p))
+}
+
+/// The exact closed-loop run of [`Scheme::Exact`].
+fn run_exact(
+    t: &Tf,
+    u: &Tf,
+    h: f64,
+    n: usize,
+    with_u: bool,
+) -> Result<(Vec<f64>, Vec<f64>), DesignError> {
+    let opts = SimOptions {
+        dt: h,
+        method: Method::Exact,
+    };
+    let t_end = n as f64 * h;
+    let mut y = simulate(t, Excitation::Step, t_end, &opts)?.y;
+    y.resize(n + 1, *y.last().unwrap_or(&0.0));
+    let uu = if with_u {
+        let mut v = simulate(u, Excitation::Step, t_end, &opts)?.y;
+        v.resize(n + 1, *v.last().unwrap_or(&0.0));
+        v
+    } else {
+        vec![0.0; n + 1]
+    };
+    Ok((y, uu))
+}
+
+/// The hold scheme on the stable factorisation `y = M y + P (r - y)` (module docs).
+fn run_split(
+    c: &Tf,
+    m: &Tf,
+    p: &Tf,
+    h: f64,
+    n: usize,
+    with_u: bool,
+    method: Method,
+) -> Result<(Vec<f64>, Vec<f64>), DesignError> {
+    let (sm, rm) = step_and_ramp(m, h, n, method)?;
+    let (w0m, wm) = weights(&sm, &rm, h, n);
+    let (sp, rp) = step_and_ramp(p, h, n, method)?;
+    let (w0p, wp) = weights(&sp, &rp, h, n);
+    let r = 1.0;
+    let mut e = vec![0.0; n + 1];
+    let mut y = vec![0.0; n + 1];
+    y[0] = w0p[0] * r / (1.0 - w0m[0] + w0p[0]);
+    e[0] = r - y[0];
+    for k in 1..=n {
+        let mut a = y[0] * w0m[k] + e[0] * w0p[k];
+        for j in 1..k {
+            a += y[j] * wm[k - j] + e[j] * wp[k - j];
+        }
+        y[k] = (a + wp[0] * r) / (1.0 - wm[0] + wp[0]);
+        e[k] = r - y[k];
+    }
+    let u = if with_u {
+        control(c, &e, h, n, method)?
+    } else {
+        vec![0.0; n + 1]
+    };
+    Ok((y, u))
+}
+
+/// `u = c * e` for the held error `e` (module docs).
+fn control(c: &Tf, e: &[f64], h: f64, n: usize, method: Method) -> Result<Vec<f64>, DesignError> {
+    let (sc, rc) = step_and_ramp(c, h, n, method)?;
+    let (w0c, wc) = weights(&sc, &rc, h, n);
+    let mut u = vec![0.0; n + 1];
+    u[0] = e[0] * w0c[0];
+    for k in 1..=n {
+        let mut b = e[0] * w0c[k];
+        for j in 1..=k {
+            b += e[j] * wc[k - j];
+        }
+        u[k] = b;
+    }
+    Ok(u)
+}
+
 /// One run of the scheme at step `h` with `n` steps: `(y, u)`.
 fn run(
     c: &Tf,
@@ -104,6 +270,11 @@ fn run(
     with_u: bool,
     method: Method,
 ) -> Result<(Vec<f64>, Vec<f64>), DesignError> {
+    match scheme(c, l)? {
+        Scheme::Direct => {}
+        Scheme::Exact(t, u) => return run_exact(&t, &u, h, n, with_u),
+        Scheme::Split(m, p) => return run_split(c, &m, &p, h, n, with_u, method),
+    }
     let (sl, rl) = step_and_ramp(l, h, n, method)?;
     let (w0l, wl) = weights(&sl, &rl, h, n);
     let (w0c, wc) = if with_u {

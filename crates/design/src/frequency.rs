@@ -20,6 +20,10 @@
 //!   cannot wrap), and bisection wherever two neighbours still differ by more than 0.5 rad.
 //!   A zero of `1 + L` on the axis (a closed-loop pole on `j w`) is
 //!   [`DesignError::Undecided`].
+//! * Poles of `L` on the imaginary axis other than the origin are passed on the right, as by
+//!   the Nyquist contour: the phases are followed at `eps + jw` with the
+//!   [`crate::stability::indentation`] `eps` (a simple pole turns the phase by `-180°`
+//!   across a width `eps`), the magnitudes stay those at `jw`.
 //! * Every phase is anchored at `w = 1e-9` rad/s (or the first grid point if lower) on the
 //!   branch nearest its low-frequency asymptote: `arg(c_n/c_d) + 90° (q_n - q_d)` for the
 //!   lowest terms `c_n s^{q_n}`, `c_d s^{q_d}` of `N/D` (`-180°` for a negative ratio, as
@@ -309,7 +313,14 @@ fn unwrapped_phase(
 /// added in closed form.
 fn phase_with_delay(g: &Tf, w: &[f64]) -> Result<Vec<f64>, DesignError> {
     let r = g.without_delay();
-    let f = |x: f64| r.eval_jw(x);
+    let eps = crate::stability::indentation(g);
+    let f = |x: f64| {
+        if eps > 0.0 {
+            r.eval(Complex64::new(eps, x))
+        } else {
+            r.eval_jw(x)
+        }
+    };
     let p = unwrapped_phase(&f, w, low_phase(g), 0.0, &|_| false)?;
     Ok(p.iter().zip(w).map(|(p, x)| p - x * g.delay).collect())
 }
@@ -337,7 +348,14 @@ pub fn open_loop_response(l: &Tf, w: &[f64]) -> Result<OpenLoop, DesignError> {
 /// Unwrapped `arg(1 + L(j w))` (radians) on `w` (module docs).
 fn return_difference_phase(l: &Tf, w: &[f64]) -> Result<Vec<f64>, DesignError> {
     let one = Complex64::new(1.0, 0.0);
-    let f = |x: f64| one + l.eval_jw(x);
+    let eps = crate::stability::indentation(l);
+    let f = |x: f64| {
+        if eps > 0.0 {
+            one + l.eval(Complex64::new(eps, x))
+        } else {
+            one + l.eval_jw(x)
+        }
+    };
     let asymptote = if pole_order_at_origin(l) > 0.0 {
         low_phase(l)
     } else if 1.0 + l.static_gain() < 0.0 {

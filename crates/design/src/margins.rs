@@ -19,9 +19,20 @@
 //!   margin `s_m = 1/M_s` of python-control).
 //!
 //! Crossings are located on a logarithmic grid of at least 200 points per decade from
-//! `1e-7` rad/s up to where `|L|` stays below `1e-3`, also fine enough that the delay
+//! `1e-7` rad/s up to where `|L|` stays below `1e-3` (a biproper `L -> c`: where
+//! `|L e^{jw tau} - c|` stays below `1e-3 max(1, |c|)`), also fine enough that the delay
 //! turns the phase by at most 0.05 rad per step, then refined by bisection to `1e-12`
 //! relative.
+//!
+//! The margins are those of the open loop, whether or not the closed loop is stable (as
+//! python-control's `stability_margins` and MATLAB's `margin` give them): for an unstable
+//! closed loop they say how far the loop is from the boundary, not that it is stable.
+//!
+//! Poles of `L` on the imaginary axis ([`crate::stability::imaginary_axis_poles`]) are passed
+//! on the right as in the Nyquist contour: `L` is evaluated at `eps + jw` with the
+//! [`crate::stability::indentation`] `eps`, so that its phase turns continuously (by `-pi`
+//! per simple pole) instead of jumping; a phase crossover within `1e-6` relative of such a
+//! pole (where `|L|` is infinite) is not a gain margin and is dropped.
 
 use crate::DesignError;
 use canalid_lti::continuous::{QuasiTf, Tf};
@@ -80,12 +91,30 @@ pub fn margins(l: &Tf) -> Result<Margins, DesignError> {
         });
     }
     let rational = l.without_delay();
+    let eps = crate::stability::indentation(l);
+    let limit = crate::stability::high_frequency_limit(l);
+    if !limit.is_finite() {
+        return Err(DesignError::InvalidArgument {
+            name: "loop",
+            value: limit,
+            reason: "the loop is improper; margins need a proper loop".into(),
+        });
+    }
+    let at = |w: f64| {
+        if eps > 0.0 {
+            rational.eval(Complex64::new(eps, w))
+        } else {
+            rational.eval_jw(w)
+        }
+    };
     margins_of(&LoopResponse {
-        rational: &|w| rational.eval_jw(w),
+        rational: &at,
         delay: l.delay,
         grid_delay: l.delay,
         static_gain: l.static_gain(),
         low_phase: low_phase(l),
+        limit,
+        axis_poles: crate::stability::imaginary_axis_poles(l),
     })
 }
 
@@ -107,6 +136,8 @@ pub fn quasi_margins(l: &QuasiTf) -> Result<Margins, DesignError> {
         grid_delay: l.max_delay(),
         static_gain: l.static_gain(),
         low_phase: l.low_frequency_phase(),
+        limit: 0.0,
+        axis_poles: Vec::new(),
     })
 }
 
@@ -119,6 +150,10 @@ struct LoopResponse<'a> {
     grid_delay: f64,
     static_gain: f64,
     low_phase: f64,
+    /// `lim L` at high frequency (0 strictly proper).
+    limit: f64,
+    /// Frequencies of the poles on the imaginary axis.
+    axis_poles: Vec<f64>,
 }
 
 /// The most frequencies of the margin grid (memory about 32 bytes each): enough to follow a
@@ -129,16 +164,20 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
     let rational = lr.rational;
     let tau = lr.delay;
     let eval = |w: f64| rational(w) * Complex64::from_polar(1.0, -w * tau);
-    // Upper end: beyond the last decade point where |L| >= 1e-3.
+    // Upper end: beyond the last decade point where |L| >= 1e-3 (|L e^{jw tau} - c| for a
+    // biproper loop).
+    let c = lr.limit;
+    let dev_tol = 1e-3 * c.abs().max(1.0);
+    let dev = |w: f64| (rational(w) - c).norm();
     let mut w_hi = 10.0 * W_LO;
     let mut w = W_LO;
     while w < 1e9 {
-        if eval(w).norm() >= 1e-3 {
+        if dev(w) >= dev_tol {
             w_hi = 10.0 * w;
         }
         w *= 10f64.powf(0.1);
     }
-    if eval(1e9).norm() >= 1e-3 {
+    if dev(1e9) >= dev_tol {
         return Err(DesignError::InvalidArgument {
             name: "loop",
             value: eval(1e9).norm(),
@@ -223,6 +262,9 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
                 phase(w, guess) - level
             };
             let wp = bisect(a, b, &f);
+            if lr.axis_poles.iter().any(|&w0| (wp - w0).abs() <= 1e-6 * w0) {
+                continue;
+            }
             phase_crossovers.push((wp, 1.0 / rational(wp).norm()));
         }
     }

@@ -19,8 +19,26 @@
 //! bisection wherever two neighbours differ by more than 0.5 rad (a neighbour pair where
 //! `|L| < 0.5` at both ends needs no refinement: `1 + L` then stays in `Re > 0`). `Z` must come
 //! out within 0.2 of a whole number; otherwise (a closed-loop pole on or very near the
-//! imaginary axis, or an open-loop gain that does not fall below 0.9 at high frequency)
-//! the result is [`DesignError::Undecided`].
+//! imaginary axis) the result is [`DesignError::Undecided`].
+//!
+//! **Poles of `L` on the imaginary axis** other than the origin (integer orders: the roots of
+//! `D` with `|Re| <= 1e-7 |s|`, [`imaginary_axis_poles`]) are passed on the right, as the
+//! origin is: the whole contour is moved to `Re s = eps`, `eps = 1e-9` times the smallest
+//! nonzero root modulus of `D` ([`indentation`]), `m` is then 0 (the origin lies left of the
+//! contour too) and the count starts at the real point `s = eps`. Those poles count as not
+//! in the right half-plane (the convention of Åström & Murray, *Feedback Systems*, sec. 9.2);
+//! a closed-loop pole with `0 < Re s < eps` would be missed.
+//!
+//! **A loop that does not roll off.** When `L` is biproper, `L(s) -> c` (the ratio of the
+//! leading coefficients) on the large half-circle, which adds no turn as long as `1 + c != 0`,
+//! and the count ends on the branch of `arg(1 + c)` (0 or `pi`) nearest the followed phase.
+//! With a delay, `1 + c e^{-jw tau}` keeps turning at high frequency: for `|c| < 1` it never
+//! encircles the origin, so the count stops at the first decade `w_e` beyond which
+//! `|L(jw) e^{jw tau} - c| <= (1 - |c|)/4` at every decade point up to `1e9` rad/s (then
+//! `|L| < 1` beyond, no more encirclement) and ends on the branch of 0 nearest the phase
+//! there. For `|c| >= 1` with a delay the loop is neutral with a chain of closed-loop poles
+//! tending to `Re s = ln|c|/tau >= 0` (Hale & Verduyn Lunel, *Introduction to Functional
+//! Differential Equations*, sec. 9.1): [`DesignError::Undecided`].
 
 use crate::DesignError;
 use canalid_lti::continuous::{FracPoly, QuasiPoly, Tf};
@@ -90,9 +108,96 @@ fn segment(
     )
 }
 
+/// The coefficients of an integer-order polynomial in decreasing powers (`None` for a
+/// fractional one or a negative power).
+fn coefficients_desc(p: &FracPoly) -> Option<Vec<f64>> {
+    if !p.is_integer() {
+        return None;
+    }
+    let n = p.leading()?.power.round();
+    if n < 0.0 || p.lowest()?.power.round() < 0.0 {
+        return None;
+    }
+    let n = n as usize;
+    let mut c = vec![0.0; n + 1];
+    for t in p.terms() {
+        c[n - t.power.round() as usize] += t.coef;
+    }
+    Some(c)
+}
+
+/// The roots of an integer-order polynomial (`None` when fractional).
+pub(crate) fn poly_roots(p: &FracPoly) -> Option<Vec<Complex64>> {
+    coefficients_desc(p).map(|c| canalid_lti::poly::roots(&c))
+}
+
+/// The frequencies `w0 > 0` of the poles of `l` on the imaginary axis other than the origin:
+/// the roots `s` of an integer-order `D` with `Im s > 0` and `|Re s| <= 1e-7 |s|`, increasing.
+/// Empty for a fractional `D` (whose axis zeros are not searched).
+pub fn imaginary_axis_poles(l: &Tf) -> Vec<f64> {
+    den_axis_zeros(&l.den)
+}
+
+fn den_axis_zeros(den: &FracPoly) -> Vec<f64> {
+    let Some(r) = poly_roots(den) else {
+        return Vec::new();
+    };
+    let mut w: Vec<f64> = r
+        .iter()
+        .filter(|z| z.norm() > 0.0 && z.im > 0.0 && z.re.abs() <= 1e-7 * z.norm())
+        .map(|z| z.im)
+        .collect();
+    w.sort_by(f64::total_cmp);
+    w.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs());
+    w
+}
+
+/// The shift `eps` of the contour past the poles on the imaginary axis (module docs): `1e-9`
+/// times the smallest nonzero root modulus of `D`, 0 without such poles.
+pub fn indentation(l: &Tf) -> f64 {
+    den_indentation(&l.den)
+}
+
+fn den_indentation(den: &FracPoly) -> f64 {
+    if den_axis_zeros(den).is_empty() {
+        return 0.0;
+    }
+    let r = poly_roots(den).unwrap_or_default();
+    let m = r
+        .iter()
+        .map(|z| z.norm())
+        .filter(|&x| x > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    1e-9 * m
+}
+
+/// `L(s) -> c` for large `s`: the ratio of the leading coefficients of a biproper `l`, 0 for a
+/// strictly proper one (`NaN` for an improper one).
+pub fn high_frequency_limit(l: &Tf) -> f64 {
+    match l.high_frequency_excess() {
+        None => 0.0,
+        Some(x) if x < -1e-12 => 0.0,
+        Some(x) if x.abs() <= 1e-12 => {
+            let (n, d) = (l.num.leading(), l.den.leading());
+            match (n, d) {
+                (Some(n), Some(d)) => n.coef / d.coef,
+                _ => 0.0,
+            }
+        }
+        Some(_) => f64::NAN,
+    }
+}
+
 /// The number of zeros of a (fractional) polynomial `D` with `Re s > 0` on the principal
-/// sheet, not counting a zero at the origin (see the module docs).
+/// sheet, not counting a zero at the origin nor (integer orders) on the imaginary axis (see
+/// the module docs).
 pub fn rhp_zeros(den: &FracPoly) -> Result<i64, DesignError> {
+    rhp_zeros_shifted(den, den_indentation(den))
+}
+
+/// The zeros of `D` with `Re s > eps` (the contour `Re s = eps`; `eps = 0` the axis itself,
+/// the origin not counted).
+fn rhp_zeros_shifted(den: &FracPoly, eps: f64) -> Result<i64, DesignError> {
     let low = den.lowest().map(|t| t.power).unwrap_or(0.0);
     let reduced = den.shift(-low);
     let top = match reduced.leading() {
@@ -107,14 +212,37 @@ pub fn rhp_zeros(den: &FracPoly) -> Result<i64, DesignError> {
     if q == 0.0 {
         return Ok(0);
     }
-    let f = |w: f64| reduced.eval_jw(w);
-    let inc = arg_increase(&f, &|_| false, W_LO, W_HI).ok_or_else(|| DesignError::Undecided {
+    let at = |w: f64| {
+        if eps > 0.0 {
+            reduced.eval(Complex64::new(eps, w))
+        } else {
+            reduced.eval_jw(w)
+        }
+    };
+    let w_lo = if eps > 0.0 {
+        W_LO.min(1e-3 * eps)
+    } else {
+        W_LO
+    };
+    let inc = arg_increase(&at, &|_| false, w_lo, W_HI).ok_or_else(|| DesignError::Undecided {
         reason: "a zero of the denominator lies on the imaginary axis".into(),
     })?;
     // Corrections from the end points of the grid to w = 0 and w = inf.
-    let start = f(W_LO).arg();
-    let c0 = reduced.lowest().map(|t| t.coef).unwrap_or(1.0);
-    let exact_start = if c0 < 0.0 { PI } else { 0.0 };
+    let start = at(w_lo).arg();
+    let exact_start = if eps > 0.0 {
+        if reduced.eval(Complex64::new(eps, 0.0)).re < 0.0 {
+            PI
+        } else {
+            0.0
+        }
+    } else {
+        let c0 = reduced.lowest().map(|t| t.coef).unwrap_or(1.0);
+        if c0 < 0.0 {
+            PI
+        } else {
+            0.0
+        }
+    };
     let end = start + inc;
     let asym = if top.coef < 0.0 { PI } else { 0.0 } + q * PI / 2.0;
     let exact_end = asym + 2.0 * PI * ((end - asym) / (2.0 * PI)).round();
@@ -132,27 +260,89 @@ pub fn rhp_zeros(den: &FracPoly) -> Result<i64, DesignError> {
 
 /// The number of closed-loop poles with `Re s > 0` of the unity-feedback loop around `l`.
 pub fn closed_loop_rhp_poles(l: &Tf) -> Result<i64, DesignError> {
-    let p = rhp_zeros(&l.den)?;
+    let eps = indentation(l);
+    let p = rhp_zeros_shifted(&l.den, eps)?;
     if l.num.is_zero() {
         return Ok(p);
     }
-    let m = match (l.num.lowest(), l.den.lowest()) {
-        (Some(n), Some(d)) => (d.power - n.power).max(0.0),
-        _ => 0.0,
+    let m = if eps > 0.0 {
+        0.0
+    } else {
+        match (l.num.lowest(), l.den.lowest()) {
+            (Some(n), Some(d)) => (d.power - n.power).max(0.0),
+            _ => 0.0,
+        }
     };
-    let hi = l.eval_jw(W_HI).norm();
-    if hi >= 0.9 {
+    let c = high_frequency_limit(l);
+    if !c.is_finite() {
         return Err(DesignError::Undecided {
-            reason: format!(
-                "|L(jw)| = {hi:.3} at w = 1e9 rad/s: the open loop must roll off below 0.9"
-            ),
+            reason: "the loop is improper (L(s) grows without bound at high frequency)".into(),
         });
     }
-    let f = |w: f64| Complex64::new(1.0, 0.0) + l.eval_jw(w);
-    let small = |w: f64| l.eval_jw(w).norm() < 0.5;
-    let delta = arg_increase(&f, &small, W_LO, W_HI).ok_or_else(|| DesignError::Undecided {
+    let rational = l.without_delay();
+    let at = |w: f64| {
+        if eps > 0.0 {
+            l.eval(Complex64::new(eps, w))
+        } else {
+            l.eval_jw(w)
+        }
+    };
+    let mut w_end = W_HI;
+    if l.delay > 0.0 && c != 0.0 {
+        if c.abs() >= 1.0 {
+            return Err(DesignError::Undecided {
+                reason: format!(
+                    "|L(jw)| tends to {:.4} >= 1 at high frequency with a delay: a neutral loop with a chain of closed-loop poles towards Re s = {:.4e} >= 0",
+                    c.abs(),
+                    c.abs().ln() / l.delay
+                ),
+            });
+        }
+        // The first decade from which the rational part stays within (1 - |c|)/4 of c.
+        let tol = 0.25 * (1.0 - c.abs());
+        let mut w = W_HI;
+        while w > 10.0 * W_LO && (rational.eval_jw(w / 10.0) - c).norm() <= tol {
+            w /= 10.0;
+        }
+        w_end = w;
+    } else if c == 0.0 {
+        let hi = l.eval_jw(W_HI).norm();
+        if hi >= 0.9 {
+            return Err(DesignError::Undecided {
+                reason: format!(
+                    "|L(jw)| = {hi:.3} at w = 1e9 rad/s: the open loop must roll off below 0.9"
+                ),
+            });
+        }
+    } else if (1.0 + c).abs() <= 1e-12 {
+        return Err(DesignError::Undecided {
+            reason: "1 + L(s) tends to 0 at high frequency (L -> -1): the closed loop is improper"
+                .into(),
+        });
+    }
+    let one = Complex64::new(1.0, 0.0);
+    let f = |w: f64| one + at(w);
+    let small = |w: f64| at(w).norm() < 0.5;
+    let w_lo = if eps > 0.0 {
+        W_LO.min(1e-3 * eps)
+    } else {
+        W_LO
+    };
+    let mut delta = arg_increase(&f, &small, w_lo, w_end).ok_or_else(|| DesignError::Undecided {
         reason: "1 + L(jw) passes through zero (a closed-loop pole on the imaginary axis), or its phase winds too fast to follow (a long delay on a loop that does not roll off)".into(),
     })?;
+    // The end on the branch of arg(1 + c) (0 with a delay: |c| < 1 there) nearest the phase
+    // followed; the start, on the shifted contour, from the real point s = eps.
+    let target_end = if l.delay == 0.0 && 1.0 + c < 0.0 {
+        PI
+    } else {
+        0.0
+    };
+    delta += wrap(target_end - f(w_end).arg());
+    if eps > 0.0 {
+        let f0 = one + l.eval(Complex64::new(eps, 0.0));
+        delta += wrap(f(w_lo).arg() - f0.arg());
+    }
     let z = p as f64 - delta / PI + m / 2.0;
     let r = z.round();
     if (z - r).abs() > 0.2 {
