@@ -26,8 +26,18 @@ result at dt/2 with max |y_dt - y_dt/2| as its error estimate.";
 #[command(after_help = DEFINITIONS)]
 pub struct StepArgs {
     /// The plant G, e.g. '2.056/(1+4.0*s^0.91)*exp(-1.05*s)'.
-    #[arg(long, value_name = "EXPR")]
-    pub plant: String,
+    #[arg(
+        long,
+        value_name = "EXPR",
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub plant: Option<String>,
+    /// The plant as an identified model: the JSON of `canalid identify --json` (or a study's
+    /// `models/NAME.json`), used through its exact zero-order-hold continuous equivalent
+    /// with its zeros and delay (as `canalid convert d2c`); the JSON gains "model".
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
     /// The controller C, e.g. '(1.051*s+0.3175)/s'.
     #[arg(long, value_name = "EXPR")]
     pub controller: String,
@@ -100,7 +110,7 @@ nominal design.")]
 pub struct TunePiArgs {
     /// The plant G (with --robust: the nominal plant of the condition; default the set's
     /// first member, the centre of a box).
-    #[arg(long, value_name = "EXPR", required_unless_present = "robust")]
+    #[arg(long, value_name = "EXPR", required_unless_present_any = ["robust", "model"], conflicts_with = "model")]
     pub plant: Option<String>,
     /// Robust tuning over a model set (give it with --plants, --plants-file, --box or
     /// --modelset): the PI of the phase-margin condition on the nominal plant at each
@@ -170,6 +180,115 @@ pub(crate) fn refine_options(
         relative_tolerance: r,
         scan_intervals: scan,
     })
+}
+
+/// An identified model given with `--model`: its exact continuous equivalent (the loop
+/// tools' plant) and its continuous reading (the closest SOPDT among it, a reading only).
+pub(crate) struct IdentifiedPlant {
+    /// The file.
+    pub file: String,
+    /// The exact ZOH continuous equivalent, zeros and delay kept.
+    pub tf: Tf,
+    /// The identified (discrete) model.
+    pub model: canalid_ident::model::PolyModel,
+    /// Its continuous reading (gain, time constants, closest SOPDT).
+    pub report: canalid_ident::continuous::ContinuousReport,
+}
+
+/// Why the closest SOPDT of `r` is degenerate (a time constant at the fit's lower bound
+/// `Ts/1000`, or below `Ts/10`), `None` when it is not.
+pub(crate) fn sopdt_degenerate(
+    r: &canalid_ident::continuous::ContinuousReport,
+    ts: f64,
+) -> Option<String> {
+    let p = r.sopdt.as_ref()?;
+    let t2 = p.time_constants_s[1];
+    if t2 <= 1.01e-3 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s sits at the fit's lower bound Ts/1000 = {:.4} s",
+            1e-3 * ts
+        ))
+    } else if t2 < 0.1 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s is below Ts/10 = {:.4} s",
+            0.1 * ts
+        ))
+    } else {
+        None
+    }
+}
+
+/// Reads `--model`: the identified model and its exact continuous equivalent.
+pub(crate) fn identified_plant(path: &Path) -> Result<IdentifiedPlant> {
+    let (m, cov) = crate::convert_cmd::load_model(path)?;
+    let file = path.display().to_string();
+    let report = canalid_ident::continuous::continuous_report(&m, cov.as_ref()).map_err(|e| {
+        bad_input(format!(
+            "--model {file}: {e}; the loop tools need the model's continuous equivalent"
+        ))
+    })?;
+    let tf = report
+        .transfer_function
+        .to_tf()
+        .map_err(|e| bad_input(format!("--model {file}: {e}")))?;
+    if let Some(x) = tf.high_frequency_excess().filter(|x| *x > 1e-12) {
+        return Err(bad_input(format!(
+            "--model {file}: its continuous equivalent is improper (s^{x} at high frequency)"
+        )));
+    }
+    Ok(IdentifiedPlant {
+        file,
+        tf,
+        model: m,
+        report,
+    })
+}
+
+/// The "model" object of the JSON: the file, the sample time, the exact continuous plant
+/// used, and the closest SOPDT as a reading with its degeneracy flag.
+pub(crate) fn identified_json(p: &IdentifiedPlant) -> serde_json::Value {
+    let ts = p.model.sample_time_s;
+    json!({
+        "file": p.file,
+        "sample_time_s": ts,
+        "plant": p.tf.to_expression(),
+        "plant_kind": "exact zero-order-hold continuous equivalent (zeros and delay kept)",
+        "gain": p.report.gain,
+        "pole_time_constants_s": p.report.pole_time_constants_s,
+        "zero_time_constants_s": p.report.zero_time_constants_s,
+        "delay_s": p.report.delay_s,
+        "closest_sopdt": p.report.sopdt.as_ref().map(|s| json!({
+            "gain": s.gain,
+            "time_constants_s": s.time_constants_s,
+            "delay_s": s.delay_s,
+            "fit_error": s.fit_error,
+            "degenerate": sopdt_degenerate(&p.report, ts).is_some(),
+            "why_degenerate": sopdt_degenerate(&p.report, ts),
+            "use": "a reading only; the loop is computed on `plant`",
+        })),
+    })
+}
+
+/// The text lines about `--model`.
+pub(crate) fn say_identified(p: &IdentifiedPlant) {
+    say!(
+        "plant (exact continuous equivalent of {}) G = {}",
+        p.file,
+        p.tf.to_expression()
+    );
+    if let Some(s) = &p.report.sopdt {
+        say!(
+            "closest SOPDT (a reading): {:.5} e^(-{:.1} s)/(({:.2} s + 1)({:.2} s + 1)){}",
+            s.gain,
+            s.delay_s,
+            s.time_constants_s[0],
+            s.time_constants_s[1],
+            match sopdt_degenerate(&p.report, p.model.sample_time_s) {
+                Some(w) => format!(" DEGENERATE: {w}"),
+                None => String::new(),
+            }
+        );
+    }
 }
 
 /// A proper model from `text`, errors naming `flag`.
@@ -274,12 +393,26 @@ pub(crate) fn metrics_json(m: &StepMetrics) -> serde_json::Value {
 /// `canalid step`.
 pub fn run_step(a: StepArgs) -> Result<()> {
     check_outputs(&a.json, &a.plot)?;
-    if parse(&a.plant).is_err() {
-        // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the wider
-        // grammar reads it (its error is then the one to show).
-        return run_step_interconnection(&a, &interconnection_plant("--plant", &a.plant)?);
-    }
-    let g = model("--plant", &a.plant)?;
+    let (g, ident, plant_text) = match (&a.model, &a.plant) {
+        (Some(path), _) => {
+            let p = identified_plant(path)?;
+            let text = p.tf.to_expression();
+            (p.tf.clone(), Some(p), text)
+        }
+        (None, Some(text)) => {
+            if parse(text).is_err() {
+                // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the
+                // wider grammar reads it (its error is then the one to show).
+                return run_step_interconnection(&a, &interconnection_plant("--plant", text)?);
+            }
+            (model("--plant", text)?, None, text.clone())
+        }
+        (None, None) => {
+            return Err(bad_input(
+                "give the plant: --plant EXPR or --model MODEL.json",
+            ))
+        }
+    };
     let c = model("--controller", &a.controller)?;
     let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
     let band = band_arg(a.band)?;
@@ -314,6 +447,9 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     obj.insert("loop".into(), json!(l.to_expression()));
     obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
     obj.insert("definitions".into(), json!(DEFINITIONS));
+    if let Some(p) = &ident {
+        obj.insert("model".into(), identified_json(p));
+    }
     if a.with_response {
         obj.insert("t".into(), json!(r.t));
         obj.insert("y".into(), json!(r.y));
@@ -322,6 +458,9 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
+            if let Some(p) = &ident {
+                say_identified(p);
+            }
             say!("loop L = {}", l.to_expression());
             say!("final value        {:.6}", m.final_value);
             say!("peak               {:.6} at {:.4} s", m.peak, m.peak_time_s);
@@ -365,7 +504,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
             x: rp.t.clone(),
             y: rp.y.clone(),
         });
-        crate::loop_cmd::compare_figure(p, &a.plant, (&a.controller, &r), &compare, extra)?;
+        crate::loop_cmd::compare_figure(p, &plant_text, (&a.controller, &r), &compare, extra)?;
     } else if let Some(p) = &a.plot {
         let plot = LinePlot {
             title: format!("closed-loop step, C = {}", c.to_expression()),
@@ -630,16 +769,21 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
             "a model set (--plants, --plants-file, --box, --modelset) is for robust tuning: add --robust",
         ));
     }
-    let Some(plant) = a.plant.as_deref() else {
-        return Err(bad_input(
-            "--plant EXPR is required (or --robust with a model set)",
-        ));
+    let ident = match &a.set.model {
+        Some(path) => Some(identified_plant(path)?),
+        None => None,
     };
-    // One N/D e^{-tau s}, or a plant with several delayed paths (tuned through its diagram).
-    let (tf_plant, quasi_plant) = if parse(plant).is_ok() {
-        (Some(model("--plant", plant)?), None)
-    } else {
-        (None, Some(interconnection_plant("--plant", plant)?))
+    // One N/D e^{-tau s} (an identified model's exact continuous equivalent with --model),
+    // or a plant with several delayed paths (tuned through its diagram).
+    let (tf_plant, quasi_plant) = match (&ident, a.plant.as_deref()) {
+        (Some(p), _) => (Some(p.tf.clone()), None),
+        (None, Some(plant)) if parse(plant).is_ok() => (Some(model("--plant", plant)?), None),
+        (None, Some(plant)) => (None, Some(interconnection_plant("--plant", plant)?)),
+        (None, None) => {
+            return Err(bad_input(
+                "--plant EXPR or --model MODEL.json is required (or --robust with a model set)",
+            ))
+        }
     };
     let g: &dyn canalid_design::closed_loop::LoopPlant = match (&tf_plant, &quasi_plant) {
         (Some(t), _) => t,
@@ -690,6 +834,9 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
         "margins": mg.as_ref().map(margins_json),
         "sweep": t.sweep,
     });
+    if let Some(p) = &ident {
+        out["model"] = identified_json(p);
+    }
     if let Some(r) = &refined {
         out["grid_optimum"] = json!({
             "kp": t.best.kp,
@@ -718,6 +865,9 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
+            if let Some(p) = &ident {
+                say_identified(p);
+            }
             say!("wc,kp,ki,status,settling_time_s,peak");
             for p in &t.sweep {
                 let st = match p.status {

@@ -47,8 +47,17 @@ const NYQUIST_RADIUS: f64 = 3.0;
 #[command(after_help = LOOP_HELP)]
 pub struct LoopArgs {
     /// The plant G, e.g. '2.056/(1+4.0*s^0.91)*exp(-1.05*s)'.
-    #[arg(long, value_name = "EXPR")]
-    pub plant: String,
+    #[arg(
+        long,
+        value_name = "EXPR",
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub plant: Option<String>,
+    /// The plant as an identified model (the JSON of `canalid identify --json`): its exact
+    /// zero-order-hold continuous equivalent, zeros and delay kept; the JSON gains "model".
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
     /// The controller C, e.g. '(1.051*s+0.3175)/s'.
     #[arg(long, value_name = "EXPR")]
     pub controller: String,
@@ -168,7 +177,19 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     if let Some(p) = &a.nyquist {
         check_figure(p, "--nyquist")?;
     }
-    let g = model("--plant", &a.plant)?;
+    let ident = match &a.model {
+        Some(path) => Some(crate::design_loop_cmd::identified_plant(path)?),
+        None => None,
+    };
+    let g = match (&ident, &a.plant) {
+        (Some(p), _) => p.tf.clone(),
+        (None, Some(text)) => model("--plant", text)?,
+        (None, None) => {
+            return Err(bad_input(
+                "give the plant: --plant EXPR or --model MODEL.json",
+            ))
+        }
+    };
     let c = model("--controller", &a.controller)?;
     let l = c.mul(&g);
     if l.num.is_zero() {
@@ -240,6 +261,9 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     });
     if let Some(f) = &freq {
         out["range"]["max_delay_step_rad"] = json!(f.max_delay_step_rad);
+    }
+    if let Some(p) = &ident {
+        out["model"] = crate::design_loop_cmd::identified_json(p);
     }
     for n in &notes {
         eprintln!("note: {n}");

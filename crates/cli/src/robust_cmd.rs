@@ -44,6 +44,12 @@ pub struct SetArgs {
     /// unstable open-loop are listed as excluded, never dropped silently.
     #[arg(long, value_name = "REPORT.json")]
     pub ellipsoid: Option<PathBuf>,
+    /// An identified model (the JSON of `canalid identify --json`, or a study's
+    /// `models/NAME.json`) as the plant: its exact zero-order-hold continuous equivalent,
+    /// zeros and delay kept. For `robust` and `tune pi --robust` a one-member set; for
+    /// `tune pi` without --robust the plant of the tuning (instead of --plant).
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
     /// With --ellipsoid: parameter vectors drawn on the boundary (default 50).
     #[arg(long, value_name = "N", requires = "ellipsoid")]
     pub samples: Option<usize>,
@@ -344,13 +350,14 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         a.param_box.is_some(),
         a.modelset.is_some(),
         a.ellipsoid.is_some(),
+        a.model.is_some(),
     ]
     .iter()
     .filter(|g| **g)
     .count();
     if given > 1 {
         return Err(bad_input(
-            "give one model set: --plants, --plants-file, --box, --modelset or --ellipsoid",
+            "give one model set: --plants, --plants-file, --box, --modelset, --ellipsoid or --model",
         ));
     }
     if let Some(path) = &a.ellipsoid {
@@ -373,6 +380,16 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         return Ok(Some(ModelSet {
             members,
             ellipsoid: Some(info),
+        }));
+    }
+    if let Some(path) = &a.model {
+        if a.grid.is_some() {
+            return Err(bad_input("--grid applies to --box or --modelset only"));
+        }
+        let p = crate::design_loop_cmd::identified_plant(path)?;
+        return Ok(Some(ModelSet {
+            members: vec![(format!("identified model {}", p.file), p.tf)],
+            ellipsoid: None,
         }));
     }
     if a.grid.is_some() && a.param_box.is_none() && a.modelset.is_none() {
