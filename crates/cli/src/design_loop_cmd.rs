@@ -159,10 +159,158 @@ pub struct TunePiArgs {
     /// (w_c, design PM) with the margins kept on every member.
     #[arg(long)]
     pub refine: bool,
+    /// With --model: tune on the identified discrete model itself with the sampled PI in
+    /// velocity form at the model's sample time (the loop in z: margins at z = e^{jwTs},
+    /// stability by Schur-Cohn, settling of the sampled step); --wc must stay below pi/Ts.
+    #[arg(long, requires = "model")]
+    pub discrete: bool,
+    /// With --discrete: how the integral is discretised (zoh and forward give Ki Ts/(z-1),
+    /// tustin Ki Ts (z+1)/(2(z-1))).
+    #[arg(long, value_enum, default_value_t = DiscretizeArg::Zoh, requires = "discrete")]
+    pub discretize: DiscretizeArg,
+    /// With --discrete: the PLC's sample time (s); must be the model's (default).
+    #[arg(long, value_name = "SECONDS", requires = "discrete")]
+    pub ts: Option<f64>,
+    /// With --discrete: keep only PIs whose sampled loop has Ms <= this (default none).
+    #[arg(long, value_name = "MS", requires = "discrete")]
+    pub ms_max: Option<f64>,
+    /// With --discrete: lowest gate value (input units) for the optimum's limited step.
+    #[arg(
+        long,
+        value_name = "U",
+        allow_hyphen_values = true,
+        requires = "discrete"
+    )]
+    pub u_min: Option<f64>,
+    /// With --discrete: highest gate value (input units) for the optimum's limited step.
+    #[arg(
+        long,
+        value_name = "U",
+        allow_hyphen_values = true,
+        requires = "discrete"
+    )]
+    pub u_max: Option<f64>,
+    /// With --discrete: largest gate speed (input units per second) for the limited step.
+    #[arg(long, value_name = "U_PER_S", requires = "discrete")]
+    pub rate_max: Option<f64>,
     /// With --refine: the tolerance of the jump locations and golden sections, relative to
     /// the grid optimum's w_c (and design PM), between 1e-12 and 1e-2 (default 1e-6).
     #[arg(long, value_name = "FRACTION", requires = "refine")]
     pub refine_tol: Option<f64>,
+}
+
+/// `--discretize`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscretizeArg {
+    /// Step-invariant equivalent of the integrator, Ki Ts/(z - 1).
+    Zoh,
+    /// Trapezoidal, Ki Ts (z + 1)/(2 (z - 1)).
+    Tustin,
+    /// Forward Euler, Ki Ts/(z - 1).
+    Forward,
+}
+
+/// `tune pi --model M --discrete`: the sampled PI tuned on the discrete model itself.
+fn run_tune_discrete(a: &TunePiArgs, p: &IdentifiedPlant) -> Result<()> {
+    use canalid_design::digital::{
+        digital_step, pi_coefficients, tune_digital_pi, DiscretePlant, Discretization, Limits,
+        ANTI_WINDUP,
+    };
+    let ts = p.model.sample_time_s;
+    if let Some(t) = a.ts {
+        if (t - ts).abs() > 1e-9 * ts {
+            return Err(bad_input(format!(
+                "--ts {t}: the discrete model is sampled at {ts} s; tuning at another sample time needs the model resampled, which is not done here (leave --ts out)"
+            )));
+        }
+    }
+    if let Some(m) = a.ms_max.filter(|m| !(m.is_finite() && *m > 1.0)) {
+        return Err(bad_input(format!(
+            "--ms-max {m}: a sensitivity peak above 1, e.g. 2"
+        )));
+    }
+    let method = match a.discretize {
+        DiscretizeArg::Zoh => Discretization::Zoh,
+        DiscretizeArg::Tustin => Discretization::Tustin,
+        DiscretizeArg::Forward => Discretization::Forward,
+    };
+    let g = DiscretePlant::new(
+        p.model.b.clone(),
+        p.model.g_denominator(),
+        p.model.orders.nk,
+        ts,
+    )
+    .map_err(|e| bad_input(format!("--model {}: {e}", p.file)))?;
+    let band = band_arg(a.band)?;
+    let wcs = wc_grid(a)?;
+    let t = tune_digital_pi(&g, a.phase_margin, band, &wcs, method, a.ms_max)
+        .map_err(|e| design_error("--wc", e))?;
+    let c = pi_coefficients(&t.best, ts, method);
+    let limits = Limits {
+        u_min: a.u_min,
+        u_max: a.u_max,
+        rate_max_per_s: a.rate_max,
+    };
+    let limited = if a.u_min.is_some() || a.u_max.is_some() || a.rate_max.is_some() {
+        let horizon = 3.0 * t.metrics.settling_time_s.unwrap_or(0.0).max(1.0);
+        let n = (horizon / ts).ceil() as usize;
+        let r = digital_step(&g, c, n, &limits)
+            .map_err(|e| design_error("--u-min/--u-max/--rate-max", e))?;
+        let m = canalid_design::metrics::step_metrics(&r.t, &r.y, 0.0, 1.0, band, Some(&r.u))
+            .map_err(|e| design_error("--band", e))?;
+        Some(json!({
+            "u_min": a.u_min, "u_max": a.u_max, "rate_max_per_s": a.rate_max,
+            "anti_windup": ANTI_WINDUP,
+            "limited_samples": r.limited_samples,
+            "metrics": metrics_json(&m),
+        }))
+    } else {
+        None
+    };
+    let out = json!({
+        "kp": t.best.kp,
+        "ki": t.best.ki,
+        "wc": t.best.wc,
+        "settling_time_s": t.metrics.settling_time_s,
+        "peak": t.metrics.peak,
+        "overshoot_percent": t.metrics.overshoot_percent,
+        "control_peak": t.metrics.control_peak,
+        "phase_margin_deg": a.phase_margin,
+        "band": band,
+        "discrete": {
+            "ts_s": ts,
+            "discretize": method,
+            "form": "velocity: u_k = u_{k-1} + c0 e_k + c1 e_{k-1}",
+            "c0": c[0],
+            "c1": c[1],
+            "ms_max": a.ms_max,
+            "metrics_at": "the samples",
+        },
+        "limited_step": limited,
+        "margins": margins_json(&t.margins),
+        "sweep": t.sweep,
+        "model": identified_json(p),
+    });
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            say_identified(p);
+            say!(
+                "sampled PI ({:?}, Ts {ts} s): Kp {:.6}, Ki {:.6} at w_c {} rad/s, settling {:.1} s, peak {:.4}, {}",
+                method,
+                t.best.kp,
+                t.best.ki,
+                t.best.wc,
+                t.metrics.settling_time_s.unwrap_or(f64::NAN),
+                t.metrics.peak,
+                margins_text(&t.margins)
+            );
+            if let Some(l) = &limited {
+                say!("with limits ({ANTI_WINDUP}): {}", l["metrics"]);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The refinement options of `--refine-tol` (`scan` intervals per line search).
@@ -773,6 +921,12 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
         Some(path) => Some(identified_plant(path)?),
         None => None,
     };
+    if a.discrete {
+        let p = ident
+            .as_ref()
+            .ok_or_else(|| bad_input("--discrete needs --model MODEL.json"))?;
+        return run_tune_discrete(&a, p);
+    }
     // One N/D e^{-tau s} (an identified model's exact continuous equivalent with --model),
     // or a plant with several delayed paths (tuned through its diagram).
     let (tf_plant, quasi_plant) = match (&ident, a.plant.as_deref()) {

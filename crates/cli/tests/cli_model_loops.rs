@@ -289,3 +289,96 @@ fn model_and_plant_together_is_a_usage_error() {
     assert_eq!(missing.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("model.json"));
 }
+
+#[test]
+fn tune_pi_discrete_meets_the_phase_margin_on_the_sampled_loop() {
+    // The sampled PI tuned on the discrete model itself: at its w_c, |C G| = 1 and
+    // arg C G = -135° (PM 45°) by the z-domain product written out here,
+    // C = (c0 + c1 q)/(1 - q), G = q^nk B(q)/A(q), q = e^{-j w_c Ts}.
+    let file = report().to_str().unwrap();
+    let v = run_json(&[
+        "tune",
+        "pi",
+        "--model",
+        file,
+        "--discrete",
+        "--discretize",
+        "tustin",
+        "--phase-margin",
+        "45",
+        "--band",
+        "0.05",
+        "--wc",
+        "0.0002..0.004",
+        "--wc-step",
+        "0.0002",
+        "--u-min",
+        "-30",
+        "--u-max",
+        "30",
+        "--rate-max",
+        "0.5",
+        "--json",
+        "-",
+    ]);
+    let id: Value = serde_json::from_str(&std::fs::read_to_string(report()).unwrap()).unwrap();
+    let (a, b) = (floats(&id["A"]), floats(&id["B"]));
+    let nk = id["orders"]["nk"].as_u64().unwrap() as i32;
+    let ts = id["sample_time_s"].as_f64().unwrap();
+    let (kp, ki, wc) = (
+        v["kp"].as_f64().unwrap(),
+        v["ki"].as_f64().unwrap(),
+        v["wc"].as_f64().unwrap(),
+    );
+    // Tustin: c0 = Kp + Ki Ts/2, c1 = Ki Ts/2 - Kp.
+    let (c0, c1) = (kp + 0.5 * ki * ts, 0.5 * ki * ts - kp);
+    assert!((v["discrete"]["c0"].as_f64().unwrap() - c0).abs() < 1e-9 * c0.abs());
+    let th = wc * ts;
+    let q = |k: i32| (-(k as f64) * th).cos_sin();
+    let poly = |p: &[f64]| {
+        p.iter().enumerate().fold((0.0, 0.0), |acc, (k, c)| {
+            let (re, im) = q(k as i32);
+            (acc.0 + c * re, acc.1 + c * im)
+        })
+    };
+    let mul = |x: (f64, f64), y: (f64, f64)| (x.0 * y.0 - x.1 * y.1, x.0 * y.1 + x.1 * y.0);
+    let num = mul(mul(poly(&b), q(nk)), poly(&[c0, c1]));
+    let den = mul(poly(&a), poly(&[1.0, -1.0]));
+    let l = num_div(num, den);
+    let mag = (l.0 * l.0 + l.1 * l.1).sqrt();
+    let arg = l.1.atan2(l.0).to_degrees();
+    assert!((mag - 1.0).abs() < 1e-9, "{mag}");
+    assert!((arg + 135.0).abs() < 1e-6, "{arg}");
+    assert!((v["margins"]["phase_margin_deg"].as_f64().unwrap() - 45.0).abs() < 1e-6);
+    let lim = &v["limited_step"];
+    assert!(lim["anti_windup"]
+        .as_str()
+        .unwrap()
+        .contains("conditional integration"));
+    assert!(lim["metrics"]["control_peak"].as_f64().unwrap() <= 30.0 + 1e-12);
+    // Another sample time than the model's is refused, naming the flag.
+    let out = canalid()
+        .args(["tune", "pi", "--model", file, "--discrete", "--ts", "30"])
+        .args([
+            "--phase-margin",
+            "45",
+            "--band",
+            "0.05",
+            "--wc",
+            "0.0002..0.004",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--ts"));
+}
+
+trait CosSin {
+    fn cos_sin(self) -> (f64, f64);
+}
+
+impl CosSin for f64 {
+    fn cos_sin(self) -> (f64, f64) {
+        (self.cos(), self.sin())
+    }
+}

@@ -28,6 +28,8 @@
 //!   corners of a box of `K e^{-tau s}/((T_1 s + 1)(T_2 s + 1))`): every member's margins,
 //!   settling time and peak, and the worst case; robust PI tuning (least worst-case settling
 //!   time with phase and gain margins on every member), refined inside the grid cell.
+//! * [`digital`]: the PI as it runs in a PLC: sampled, velocity form, gate and rate limits
+//!   with anti-windup, the margins and step of the sampled loop, tuning on it.
 //! * [`pade`]: the `(m, n)` Padé approximation of `e^{-T s}`, an explicit option only.
 //!
 //! ```
@@ -42,6 +44,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_loop;
+pub mod digital;
 pub mod frequency;
 pub mod interconnect;
 pub mod margins;
