@@ -66,6 +66,12 @@ pub struct StepArgs {
     /// metrics stay those of the exact delay.
     #[arg(long, value_name = "N")]
     pub pade: Option<usize>,
+    /// Instead of the reference step: a unit step load disturbance entering at the plant
+    /// input (an offtake change), r = 0. Reported: the peak deviation and its time, the time
+    /// to recover into --band times the peak deviation, IAE, ISE, the control peak max |u|
+    /// and the final control (-1 with integral action: the gate cancels the disturbance).
+    #[arg(long, value_enum, value_name = "WHERE", conflicts_with_all = ["compare", "pade"])]
+    pub disturbance: Option<DisturbanceArg>,
     /// Another controller on the same plant (repeatable; paper 001, Fig. 11): the JSON
     /// gains "compare": [{"controller", "stable", metrics, "margins"}], the text output a
     /// line per controller, and --plot becomes two panels, (a) y and (b) u of every
@@ -159,6 +165,11 @@ pub struct TunePiArgs {
     /// (w_c, design PM) with the margins kept on every member.
     #[arg(long)]
     pub refine: bool,
+    /// What the sweep minimises: the settling time of the set-point step (setpoint), or the
+    /// IAE of the response to a unit load disturbance at the plant input (disturbance; the
+    /// JSON's settling_time_s is then the recovery time and peak the peak deviation).
+    #[arg(long, value_enum, default_value_t = ObjectiveArg::Setpoint)]
+    pub objective: ObjectiveArg,
     /// With --model: tune on the identified discrete model itself with the sampled PI in
     /// velocity form at the model's sample time (the loop in z: margins at z = e^{jwTs},
     /// stability by Schur-Cohn, settling of the sampled step); --wc must stay below pi/Ts.
@@ -197,6 +208,158 @@ pub struct TunePiArgs {
     /// the grid optimum's w_c (and design PM), between 1e-12 and 1e-2 (default 1e-6).
     #[arg(long, value_name = "FRACTION", requires = "refine")]
     pub refine_tol: Option<f64>,
+}
+
+/// `step --disturbance`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DisturbanceArg {
+    /// A unit step added to the plant input.
+    Input,
+}
+
+/// `canalid step --disturbance input`.
+fn run_step_disturbance(a: &StepArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -> Result<()> {
+    let c = model("--controller", &a.controller)?;
+    let band = band_arg(a.band)?;
+    let dt = horizon_step(a.t_end, a.dt)?;
+    let r = canalid_design::closed_loop::input_disturbance_step(g, &c, a.t_end, dt)
+        .map_err(|e| design_error("--t-end/--dt", e))?;
+    let m = canalid_design::metrics::disturbance_metrics(&r.t, &r.y, r.final_value, band)
+        .map_err(|e| design_error("--band", e))?;
+    let Some(rec) = m.settling_time_s else {
+        return Err(anyhow::anyhow!(
+            "the deviation is still outside {} % of its peak at --t-end {} s; give a longer --t-end",
+            100.0 * band,
+            a.t_end
+        ));
+    };
+    let l = c.mul(g);
+    let mg = margins(&l).ok();
+    let control_peak = r.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut out = json!({
+        "disturbance": "input",
+        "final_value": m.final_value,
+        "peak_deviation": m.peak - m.final_value,
+        "peak_time_s": m.peak_time_s,
+        "recovery_time_s": rec,
+        "band": band,
+        "band_definition": "|y - y_final| <= band * |peak deviation|",
+        "iae": m.iae,
+        "ise": m.ise,
+        "control_peak": control_peak,
+        "final_control": r.u.last(),
+        "dt": r.dt,
+        "error_estimate": r.error_estimate,
+        "loop": l.to_expression(),
+        "margins": mg.as_ref().map(margins_json),
+    });
+    if let Some(p) = ident {
+        out["model"] = identified_json(p);
+    }
+    if a.with_response {
+        out["t"] = json!(r.t);
+        out["y"] = json!(r.y);
+        out["u"] = json!(r.u);
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            say!(
+                "unit load disturbance at the plant input, L = {}",
+                l.to_expression()
+            );
+            say!(
+                "peak deviation     {:.6} at {:.4} s",
+                m.peak - m.final_value,
+                m.peak_time_s
+            );
+            say!(
+                "recovery           {rec:.4} s (within {} % of the peak)",
+                100.0 * band
+            );
+            say!("IAE, ISE           {:.6}, {:.6}", m.iae, m.ise);
+            say!("control peak       {control_peak:.6}");
+            say!("dt {:.3e} s, error estimate {:.2e}", r.dt, r.error_estimate);
+        }
+    }
+    if let Some(p) = &a.plot {
+        let plot = LinePlot {
+            title: format!("input disturbance, C = {}", c.to_expression()),
+            x_label: "t (s)".into(),
+            y_label: "y, u".into(),
+            series: vec![
+                Series {
+                    label: "y".into(),
+                    x: r.t.clone(),
+                    y: r.y.clone(),
+                },
+                Series {
+                    label: "u".into(),
+                    x: r.t.clone(),
+                    y: r.u.clone(),
+                },
+            ],
+            vlines: vec![(rec, "recovered".into())],
+        };
+        line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `tune pi --objective`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectiveArg {
+    /// Least settling time of the set-point step.
+    Setpoint,
+    /// Least IAE of the input-disturbance response.
+    Disturbance,
+}
+
+/// `tune pi --objective disturbance`.
+fn run_tune_disturbance(a: &TunePiArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -> Result<()> {
+    let band = band_arg(a.band)?;
+    let wcs = wc_grid(a)?;
+    let t = canalid_design::tune::tune_pi_disturbance(g, a.phase_margin, band, &wcs)
+        .map_err(|e| design_error("--wc", e))?;
+    let mg = margins(&t.best.tf().mul(g)).ok();
+    let mut out = json!({
+        "kp": t.best.kp,
+        "ki": t.best.ki,
+        "wc": t.best.wc,
+        "objective": "disturbance",
+        "objective_definition": "least IAE int |y| of the response to a unit step at the plant input; settling_time_s is the time to recover within band x the peak deviation, peak the peak deviation",
+        "iae": t.point.iae,
+        "settling_time_s": t.point.recovery_time_s,
+        "peak": t.point.peak_deviation,
+        "error_estimate": t.error_estimate,
+        "phase_margin_deg": a.phase_margin,
+        "band": band,
+        "controller": t.best.tf().to_expression(),
+        "margins": mg.as_ref().map(margins_json),
+        "sweep": t.sweep,
+    });
+    if let Some(p) = ident {
+        out["model"] = identified_json(p);
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            if let Some(p) = ident {
+                say_identified(p);
+            }
+            say!(
+                "least IAE: w_c = {} rad/s, R(s) = ({:.6} s + {:.6})/s, IAE {:.6}, recovery {:.4} s, peak deviation {:.6}",
+                t.best.wc,
+                t.best.kp,
+                t.best.ki,
+                t.point.iae.unwrap_or(f64::NAN),
+                t.point.recovery_time_s.unwrap_or(f64::NAN),
+                t.point.peak_deviation.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
 }
 
 /// `--discretize`.
@@ -561,6 +724,9 @@ pub fn run_step(a: StepArgs) -> Result<()> {
             ))
         }
     };
+    if a.disturbance.is_some() {
+        return run_step_disturbance(&a, &g, ident.as_ref());
+    }
     let c = model("--controller", &a.controller)?;
     let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
     let band = band_arg(a.band)?;
@@ -939,6 +1105,17 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
             ))
         }
     };
+    if a.objective == ObjectiveArg::Disturbance {
+        if a.refine {
+            return Err(bad_input("--refine applies to --objective setpoint"));
+        }
+        let Some(t) = &tf_plant else {
+            return Err(bad_input(
+                "--objective disturbance takes one N/D e^{-tau s} plant (or --model), not an interconnection",
+            ));
+        };
+        return run_tune_disturbance(&a, t, ident.as_ref());
+    }
     let g: &dyn canalid_design::closed_loop::LoopPlant = match (&tf_plant, &quasi_plant) {
         (Some(t), _) => t,
         (None, Some(q)) => q,

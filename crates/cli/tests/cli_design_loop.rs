@@ -385,3 +385,44 @@ fn step_of_an_open_loop_unstable_plant_is_right_for_every_horizon() {
         assert!(v["error_estimate"].as_f64().unwrap() < 1e-9);
     }
 }
+
+#[test]
+fn step_input_disturbance_reports_the_closed_form_metrics() {
+    // 1/(s + 1) under (s + 1)/s: a unit step at the plant input gives y = t e^{-t} (peak 1/e
+    // at 1 s, IAE 1 = 1/Ki, recovery where t e^{-t} = 0.05/e), and the gate ends at -1.
+    let out = canalid()
+        .args([
+            "step",
+            "--plant",
+            "1/(s+1)",
+            "--controller",
+            "(s+1)/s",
+            "--disturbance",
+            "input",
+            "--t-end",
+            "30",
+            "--band",
+            "0.05",
+            "--json",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let e1 = (-1f64).exp();
+    assert!((v["peak_deviation"].as_f64().unwrap() - e1).abs() < 1e-4);
+    assert!((v["peak_time_s"].as_f64().unwrap() - 1.0).abs() < 0.02);
+    assert!((v["iae"].as_f64().unwrap() - 1.0).abs() < 1e-4);
+    let rec = v["recovery_time_s"].as_f64().unwrap();
+    assert!(
+        (rec * (-rec).exp() - 0.05 * e1).abs() < 1e-4 && rec > 1.0,
+        "{rec}"
+    );
+    assert!((v["final_control"].as_f64().unwrap() + 1.0).abs() < 1e-4);
+    assert_eq!(v["disturbance"], "input");
+}

@@ -560,3 +560,131 @@ pub fn loop_metrics<P: LoopPlant + ?Sized>(
     let m = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, Some(&r.u))?;
     Ok((r, m))
 }
+
+/// The response of the loop to a unit step load disturbance at the plant input (an offtake
+/// change): `y = G (d + u)`, `u = -C y`, from rest.
+#[derive(Clone, Debug, Serialize)]
+pub struct DisturbanceStep {
+    /// Times `k h` (s).
+    pub t: Vec<f64>,
+    /// The output deviation `y`.
+    pub y: Vec<f64>,
+    /// The controller's output `u = -C y` (the plant input is `1 + u`).
+    pub u: Vec<f64>,
+    /// The step of the result (s).
+    pub dt: f64,
+    /// `max_k |y_h(t_k) - y_{h/2}(t_k)|`.
+    pub error_estimate: f64,
+    /// The analytic final value `G(0)/(1 + L(0))` (0 with integral action in `C`).
+    pub final_value: f64,
+}
+
+/// One run of the input-disturbance response at step `h`: `y = s_G - L * y` with `s_G` the
+/// exact step response of `G` and the hold weights of `L` (module docs); without delay and
+/// for an open-loop-unstable `L`, exactly as the step of `G D/(D + N)`.
+fn run_disturbance(
+    plant: &Tf,
+    controller: &Tf,
+    h: f64,
+    n: usize,
+) -> Result<(Vec<f64>, Vec<f64>), DesignError> {
+    let l = controller.mul(plant);
+    let opts = SimOptions {
+        dt: h,
+        method: Method::Exact,
+    };
+    let t_end = n as f64 * h;
+    let y = match scheme(controller, &l)? {
+        Scheme::Direct => {
+            let mut sg = simulate(plant, Excitation::Step, t_end, &opts)?.y;
+            sg.resize(n + 1, *sg.last().unwrap_or(&0.0));
+            let (s, r) = step_and_ramp(&l, h, n, Method::Exact)?;
+            let (w0, w) = weights(&s, &r, h, n);
+            let mut y = vec![0.0; n + 1];
+            y[0] = sg[0] / (1.0 + w0[0]);
+            for k in 1..=n {
+                let mut a = y[0] * w0[k];
+                for j in 1..k {
+                    a += y[j] * w[k - j];
+                }
+                y[k] = (sg[k] - a) / (1.0 + w[0]);
+            }
+            y
+        }
+        Scheme::Exact(..) => {
+            // G/(1 + L) = Ng Dc/(Dc Dg + Nc Ng), formed without the plant's unstable
+            // factor (a cancelled e^{pt} mode would grow from rounding).
+            let gs = Tf::new(
+                plant.num.mul(&controller.den),
+                controller
+                    .den
+                    .mul(&plant.den)
+                    .add(&controller.num.mul(&plant.num)),
+                0.0,
+            )?;
+            let mut y = simulate(&gs, Excitation::Step, t_end, &opts)?.y;
+            y.resize(n + 1, *y.last().unwrap_or(&0.0));
+            y
+        }
+        Scheme::Split(..) => {
+            return Err(DesignError::Undecided {
+                reason: "the input-disturbance response of an open-loop-unstable plant with a delay is not simulated (its step response grows without bound)".into(),
+            })
+        }
+    };
+    let e: Vec<f64> = y.iter().map(|v| -v).collect();
+    let u = control(controller, &e, h, n, Method::Exact)?;
+    Ok((y, u))
+}
+
+/// The response to a unit step load disturbance at the plant input over `[0, t_end]` (step
+/// `dt`, computed at `dt/2` too for the error estimate); an unstable loop is
+/// [`DesignError::Unstable`].
+pub fn input_disturbance_step(
+    plant: &Tf,
+    controller: &Tf,
+    t_end: f64,
+    dt: f64,
+) -> Result<DisturbanceStep, DesignError> {
+    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0 && dt <= t_end) {
+        return Err(DesignError::InvalidArgument {
+            name: "dt",
+            value: dt,
+            reason: format!("need 0 < dt <= t_end (t_end = {t_end} s)"),
+        });
+    }
+    let n = steps(t_end, dt)?;
+    let l = controller.mul(plant);
+    check_stable(&l)?;
+    let (y1, _) = run_disturbance(plant, controller, dt, n)?;
+    let h = dt / 2.0;
+    let (y2, u2) = run_disturbance(plant, controller, h, 2 * n)?;
+    let error_estimate = (0..=n).fold(0.0f64, |m, k| m.max((y1[k] - y2[2 * k]).abs()));
+    let l0 = l.static_gain();
+    // G(0)/(1 + L(0)): 0 with an integrator in C; 1/C(0) when only G has one.
+    let final_value = if l0.is_infinite() {
+        if pole_at_origin(controller) {
+            0.0
+        } else {
+            1.0 / controller.static_gain()
+        }
+    } else {
+        plant.static_gain() / (1.0 + l0)
+    };
+    Ok(DisturbanceStep {
+        t: (0..=2 * n).map(|k| k as f64 * h).collect(),
+        y: y2,
+        u: u2,
+        dt: h,
+        error_estimate,
+        final_value: if final_value.is_finite() {
+            final_value
+        } else {
+            0.0
+        },
+    })
+}
+
+fn pole_at_origin(g: &Tf) -> bool {
+    crate::frequency::pole_order_at_origin(g) > 0.0
+}

@@ -7,7 +7,7 @@
 //! The plant is a discrete transfer function in `q^{-1}` (Ljung's convention, the form of
 //! an identified model): `G(q) = q^{-nk} B(q^{-1})/A(q^{-1})`, `A` monic, which for an
 //! identified model *is* the plant with its hold ([`DiscretePlant`]). The PI in velocity form
-//! (Åström & Hägglund, *Advanced PID Control*, 2006, sec. 13.3):
+//! (Åström & Hägglund, *Advanced PID Control*, 2006, ch. 3, computer implementation):
 //!
 //! ```text
 //! du_k = Kp (e_k - e_{k-1}) + Ki Ts I_k,    u_k = u_{k-1} + du_k,
@@ -32,7 +32,7 @@
 //!   the limits `u_min <= u <= u_max` and `|u_k - u_{k-1}| <= rate_max Ts` when given. The
 //!   anti-windup is **conditional integration** by the velocity form: the increment is
 //!   applied to the *applied* (limited) previous output, so that nothing integrates while the
-//!   gate is at a limit (Åström & Hägglund 2006, sec. 3.5, "incremental algorithm").
+//!   gate is at a limit (Åström & Hägglund 2006, ch. 3, windup: the incremental algorithm).
 
 use crate::margins::Margins;
 use crate::metrics::{step_metrics, StepMetrics};
@@ -279,7 +279,7 @@ pub struct Limits {
 }
 
 /// The name of the anti-windup of [`digital_step`].
-pub const ANTI_WINDUP: &str = "conditional integration (velocity form: the increment is added to the applied, limited previous output; Astrom & Hagglund 2006, sec. 3.5)";
+pub const ANTI_WINDUP: &str = "conditional integration (velocity form: the increment is added to the applied, limited previous output; Astrom & Hagglund 2006, ch. 3, windup)";
 
 /// A sampled closed-loop response.
 #[derive(Clone, Debug, Serialize)]

@@ -823,3 +823,122 @@ mod tests {
         assert_eq!(band_crossings(&y, 1.0, 0.1), 1);
     }
 }
+
+/// One point of [`tune_pi_disturbance`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DisturbancePoint {
+    /// Crossover (rad/s).
+    pub wc: f64,
+    /// Proportional gain (NaN when infeasible).
+    pub kp: f64,
+    /// Integral gain (NaN when infeasible).
+    pub ki: f64,
+    /// Outcome.
+    pub status: PointStatus,
+    /// `int |y|` of the unit input-disturbance response, when it recovered.
+    pub iae: Option<f64>,
+    /// Time to recover into the band times the peak deviation (s).
+    pub recovery_time_s: Option<f64>,
+    /// The peak deviation.
+    pub peak_deviation: Option<f64>,
+}
+
+/// The result of [`tune_pi_disturbance`].
+#[derive(Clone, Debug, Serialize)]
+pub struct DisturbanceTuning {
+    /// The PI of least IAE.
+    pub best: Pi,
+    /// Its point of the sweep (IAE, recovery, peak deviation).
+    pub point: DisturbancePoint,
+    /// The step-halving error estimate of its response.
+    pub error_estimate: f64,
+    /// Every grid point.
+    pub sweep: Vec<DisturbancePoint>,
+}
+
+/// PI tuning for load-disturbance rejection: at each `w_c` of `wcs` the PI of the
+/// phase-margin condition ([`pi_at_crossover`]), the stability of its loop, and the response
+/// to a unit step at the plant input ([`crate::closed_loop::input_disturbance_step`], horizon
+/// `3 (tau + 2 pi/w_c)` with step `horizon/1000`, doubled up to 3 times until the deviation
+/// is back within `band` times its peak and ends below 1e-3 of it); the optimum is the least IAE `int |y|` (the
+/// criterion of Åström & Hägglund, *Advanced PID Control*, 2006, ch. 4: with integral
+/// action `int y = 1/K_i`, so IAE >= 1/K_i, equal when `y` keeps its sign).
+pub fn tune_pi_disturbance(
+    g: &Tf,
+    phase_margin_deg: f64,
+    band: f64,
+    wcs: &[f64],
+) -> Result<DisturbanceTuning, DesignError> {
+    use crate::closed_loop::input_disturbance_step;
+    use crate::metrics::disturbance_metrics;
+    if !(band > 0.0 && band < 1.0) {
+        return Err(DesignError::InvalidArgument {
+            name: "band",
+            value: band,
+            reason: "a fraction of the peak deviation in (0, 1), e.g. 0.05".into(),
+        });
+    }
+    let mut sweep = Vec::with_capacity(wcs.len());
+    let mut best: Option<(f64, Pi, usize, f64)> = None;
+    for &wc in wcs {
+        let mut point = DisturbancePoint {
+            wc,
+            kp: f64::NAN,
+            ki: f64::NAN,
+            status: PointStatus::Infeasible,
+            iae: None,
+            recovery_time_s: None,
+            peak_deviation: None,
+        };
+        let pi = match pi_at_crossover(g, wc, phase_margin_deg) {
+            Ok(p) => p,
+            Err(DesignError::InfeasiblePi { .. }) => {
+                sweep.push(point);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        (point.kp, point.ki) = (pi.kp, pi.ki);
+        let c = pi.tf();
+        point.status = PointStatus::Unstable;
+        if crate::stability::check_stable(&c.mul(g)).is_ok() {
+            point.status = PointStatus::NotSettled;
+            let mut t_end = horizon(g, wc);
+            for _ in 0..4 {
+                let Ok(r) = input_disturbance_step(g, &c, t_end, t_end / 1000.0) else {
+                    point.status = PointStatus::Unstable;
+                    break;
+                };
+                let m = disturbance_metrics(&r.t, &r.y, r.final_value, band)?;
+                // Recovered, and the tail left beyond the record small (1e-3 of the peak
+                // deviation), so that the IAE is not truncated.
+                let last = (r.y.last().copied().unwrap_or(0.0) - r.final_value).abs();
+                let tail_ok = last <= 1e-3 * (m.peak - m.final_value).abs();
+                if let (Some(rec), true) = (m.settling_time_s, tail_ok) {
+                    point.status = PointStatus::Ok;
+                    point.iae = Some(m.iae);
+                    point.recovery_time_s = Some(rec);
+                    point.peak_deviation = Some(m.peak - m.final_value);
+                    if best.as_ref().is_none_or(|b| m.iae < b.0) {
+                        best = Some((m.iae, pi, sweep.len(), r.error_estimate));
+                    }
+                    break;
+                }
+                t_end *= 2.0;
+            }
+        }
+        sweep.push(point);
+    }
+    let (_, pi, i, error_estimate) = best.ok_or(DesignError::InvalidArgument {
+        name: "wc grid",
+        value: wcs.len() as f64,
+        reason: "no crossover of the grid gives a stable loop that recovers from the disturbance"
+            .into(),
+    })?;
+    Ok(DisturbanceTuning {
+        best: pi,
+        point: sweep[i].clone(),
+        error_estimate,
+        sweep,
+    })
+}

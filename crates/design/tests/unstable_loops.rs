@@ -252,3 +252,113 @@ fn margins_of_an_unstable_closed_loop_are_those_of_the_open_loop() {
     let pm = 180.0 - wgc.atan().to_degrees() - wgc.to_degrees();
     assert!((m.phase_margin_deg.unwrap() - pm).abs() < 1e-7, "{:?}", m);
 }
+
+#[test]
+fn input_disturbance_response_matches_closed_forms_and_a_delay_line() {
+    use canalid_design::closed_loop::input_disturbance_step;
+    use canalid_design::metrics::disturbance_metrics;
+    // 1/(s + 1) under 1 + 1/s: Y = 1/(s + 1)^2 for a unit step at the plant input, y = t e^-t
+    // (peak 1/e at t = 1, IAE 1); u = -C y -> -1 (the controller cancels the disturbance).
+    let g = parse("1/(s+1)").unwrap();
+    let c = parse("(s+1)/s").unwrap();
+    let r = input_disturbance_step(&g, &c, 30.0, 0.01).unwrap();
+    // The hold of y is the only approximation: the error stays below the estimate.
+    for (t, y) in r.t.iter().zip(&r.y) {
+        let err = (y - t * (-t).exp()).abs();
+        assert!(
+            err < r.error_estimate && err < 1e-4,
+            "t {t}: {err} vs {}",
+            r.error_estimate
+        );
+    }
+    assert_eq!(r.final_value, 0.0);
+    assert!((r.u.last().unwrap() + 1.0).abs() < 1e-4);
+    let m = disturbance_metrics(&r.t, &r.y, r.final_value, 0.05).unwrap();
+    assert!((m.peak - (-1f64).exp()).abs() < 1e-4 && (m.peak_time_s - 1.0).abs() < 0.01);
+    assert!((m.iae - 1.0).abs() < 1e-4);
+    // Unstable plant without delay: 1/(s - 1) under 3 + 1/s, Y = 1/(s^2 + 2 s + 1) again.
+    let r = input_disturbance_step(
+        &parse("1/(s-1)").unwrap(),
+        &parse("(3*s+1)/s").unwrap(),
+        30.0,
+        0.01,
+    )
+    .unwrap();
+    for (t, y) in r.t.iter().zip(&r.y) {
+        assert!((y - t * (-t).exp()).abs() < 1e-9, "t {t}");
+    }
+    // With a delay: e^{-s}/(s + 1) under (0.5 s + 0.3)/s against RK4 with a delay line on
+    // the plant input v = 1 + u (h = 1e-3, delayed v interpolated on the grid).
+    let g = parse("1/(s+1)*exp(-s)").unwrap();
+    let c = parse("(0.5*s+0.3)/s").unwrap();
+    let r = input_disturbance_step(&g, &c, 40.0, 0.02).unwrap();
+    let h = 1e-3;
+    let n = 40_000usize;
+    let lag = 1000usize;
+    let (mut x, mut q) = (0.0f64, 0.0f64);
+    let mut v = vec![0.0f64; n + 2];
+    v[0] = 1.0;
+    let mut out = vec![0.0];
+    let dl = |v: &[f64], k: usize, frac: f64| {
+        if k < lag {
+            0.0
+        } else {
+            v[k - lag] + frac * (v[k - lag + 1] - v[k - lag])
+        }
+    };
+    for k in 0..n {
+        let (d0, d1, d2) = (dl(&v, k, 0.0), dl(&v, k, 0.5), dl(&v, k, 1.0));
+        let f = |x: f64, d: f64| (-x + d, -x);
+        let (a1, b1) = f(x, d0);
+        let (a2, b2) = f(x + 0.5 * h * a1, d1);
+        let (a3, b3) = f(x + 0.5 * h * a2, d1);
+        let (a4, b4) = f(x + h * a3, d2);
+        x += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+        q += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+        v[k + 1] = 1.0 - 0.5 * x + 0.3 * q;
+        if (k + 1) % 10 == 0 {
+            out.push(x);
+        }
+    }
+    let worst =
+        r.y.iter()
+            .zip(&out)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+    assert!(
+        worst < r.error_estimate.max(1e-5),
+        "{worst} vs {}",
+        r.error_estimate
+    );
+    assert!(r.y.last().unwrap().abs() < 1e-3);
+}
+
+#[test]
+fn disturbance_tuning_minimises_the_iae_bounded_by_one_over_ki() {
+    use canalid_design::tune::tune_pi_disturbance;
+    // Paper 001's integer G11. With integral action int y = 1/Ki for a unit step at the plant
+    // input (the final control is -1 = -Ki int y), so IAE >= 1/Ki at every point, equal when
+    // y keeps its sign; the optimum is the least IAE of the sweep and keeps PM = 60°.
+    let g = parse("2.056/(1+5.041*s)*exp(-1.05*s)").unwrap();
+    let wcs: Vec<f64> = (1..=24).map(|k| 0.05 * k as f64).collect();
+    let t = tune_pi_disturbance(&g, 60.0, 0.05, &wcs).unwrap();
+    let mut n_ok = 0;
+    for p in &t.sweep {
+        if let Some(iae) = p.iae {
+            n_ok += 1;
+            // 1e-3: the record ends once |y| < 1e-3 of the peak (the IAE tail left out).
+            assert!(
+                iae >= (1.0 / p.ki) * (1.0 - 1e-3),
+                "wc {}: {iae} vs {}",
+                p.wc,
+                1.0 / p.ki
+            );
+            assert!(iae >= t.point.iae.unwrap());
+        }
+    }
+    assert!(n_ok >= 5, "{n_ok}");
+    let best_iae = t.point.iae.unwrap();
+    assert!((best_iae - 1.0 / t.best.ki).abs() < 1e-2 * best_iae);
+    let m = margins(&t.best.tf().mul(&g)).unwrap();
+    assert!((m.phase_margin_deg.unwrap() - 60.0).abs() < 1e-6);
+}
