@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 const DEFINITIONS: &str = "Definitions: unit reference step at t = 0 into the unity-feedback \
 loop C G (delays exact, no Pade). Final value analytic, L(0)/(1+L(0)) (1 with integral action). \
 Settling time: the last time |y - y_final| > band * |y_final - y0| (y0 = 0), from the step. Rise \
-time 10-90 %. Overshoot in % of the step size. IAE, ISE of the error y_final - y. Control peak \
+time 10-90 %. Overshoot in % of the final value (the step size, from rest). IAE, ISE of the error y_final - y. Control peak \
 max |u|. Simulation: first-order hold of the error, exact step and ramp responses of L; the \
 result at dt/2 with max |y_dt - y_dt/2| as its error estimate.";
 
@@ -26,8 +26,18 @@ result at dt/2 with max |y_dt - y_dt/2| as its error estimate.";
 #[command(after_help = DEFINITIONS)]
 pub struct StepArgs {
     /// The plant G, e.g. '2.056/(1+4.0*s^0.91)*exp(-1.05*s)'.
-    #[arg(long, value_name = "EXPR")]
-    pub plant: String,
+    #[arg(
+        long,
+        value_name = "EXPR",
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub plant: Option<String>,
+    /// The plant as an identified model: the JSON of `canalid identify --json` (or a study's
+    /// `models/NAME.json`), used through its exact zero-order-hold continuous equivalent
+    /// with its zeros and delay (as `canalid convert d2c`); the JSON gains "model".
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
     /// The controller C, e.g. '(1.051*s+0.3175)/s'.
     #[arg(long, value_name = "EXPR")]
     pub controller: String,
@@ -56,6 +66,12 @@ pub struct StepArgs {
     /// metrics stay those of the exact delay.
     #[arg(long, value_name = "N")]
     pub pade: Option<usize>,
+    /// Instead of the reference step: a unit step load disturbance entering at the plant
+    /// input (an offtake change), r = 0. Reported: the peak deviation and its time, the time
+    /// to recover into --band times the peak deviation, IAE, ISE, the control peak max |u|
+    /// and the final control (-1 with integral action: the gate cancels the disturbance).
+    #[arg(long, value_enum, value_name = "WHERE", conflicts_with_all = ["compare", "pade"])]
+    pub disturbance: Option<DisturbanceArg>,
     /// Another controller on the same plant (repeatable; paper 001, Fig. 11): the JSON
     /// gains "compare": [{"controller", "stable", metrics, "margins"}], the text output a
     /// line per controller, and --plot becomes two panels, (a) y and (b) u of every
@@ -100,7 +116,7 @@ nominal design.")]
 pub struct TunePiArgs {
     /// The plant G (with --robust: the nominal plant of the condition; default the set's
     /// first member, the centre of a box).
-    #[arg(long, value_name = "EXPR", required_unless_present = "robust")]
+    #[arg(long, value_name = "EXPR", required_unless_present_any = ["robust", "model"], conflicts_with = "model")]
     pub plant: Option<String>,
     /// Robust tuning over a model set (give it with --plants, --plants-file, --box or
     /// --modelset): the PI of the phase-margin condition on the nominal plant at each
@@ -149,10 +165,315 @@ pub struct TunePiArgs {
     /// (w_c, design PM) with the margins kept on every member.
     #[arg(long)]
     pub refine: bool,
+    /// What the sweep minimises: the settling time of the set-point step (setpoint), or the
+    /// IAE of the response to a unit load disturbance at the plant input (disturbance; the
+    /// JSON's settling_time_s is then the recovery time and peak the peak deviation).
+    #[arg(long, value_enum, default_value_t = ObjectiveArg::Setpoint)]
+    pub objective: ObjectiveArg,
+    /// With --model: tune on the identified discrete model itself with the sampled PI in
+    /// velocity form at the model's sample time (the loop in z: margins at z = e^{jwTs},
+    /// stability by Schur-Cohn, settling of the sampled step); --wc must stay below pi/Ts.
+    #[arg(long, requires = "model")]
+    pub discrete: bool,
+    /// With --discrete: how the integral is discretised (zoh and forward give Ki Ts/(z-1),
+    /// tustin Ki Ts (z+1)/(2(z-1))).
+    #[arg(long, value_enum, default_value_t = DiscretizeArg::Zoh, requires = "discrete")]
+    pub discretize: DiscretizeArg,
+    /// With --discrete: the PLC's sample time (s); must be the model's (default).
+    #[arg(long, value_name = "SECONDS", requires = "discrete")]
+    pub ts: Option<f64>,
+    /// With --discrete: keep only PIs whose sampled loop has Ms <= this (default none).
+    #[arg(long, value_name = "MS", requires = "discrete")]
+    pub ms_max: Option<f64>,
+    /// With --discrete: lowest gate value (input units) for the optimum's limited step.
+    #[arg(
+        long,
+        value_name = "U",
+        allow_hyphen_values = true,
+        requires = "discrete"
+    )]
+    pub u_min: Option<f64>,
+    /// With --discrete: highest gate value (input units) for the optimum's limited step.
+    #[arg(
+        long,
+        value_name = "U",
+        allow_hyphen_values = true,
+        requires = "discrete"
+    )]
+    pub u_max: Option<f64>,
+    /// With --discrete: largest gate speed (input units per second) for the limited step.
+    #[arg(long, value_name = "U_PER_S", requires = "discrete")]
+    pub rate_max: Option<f64>,
     /// With --refine: the tolerance of the jump locations and golden sections, relative to
     /// the grid optimum's w_c (and design PM), between 1e-12 and 1e-2 (default 1e-6).
     #[arg(long, value_name = "FRACTION", requires = "refine")]
     pub refine_tol: Option<f64>,
+}
+
+/// `step --disturbance`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DisturbanceArg {
+    /// A unit step added to the plant input.
+    Input,
+}
+
+/// `canalid step --disturbance input`.
+fn run_step_disturbance(a: &StepArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -> Result<()> {
+    let c = model("--controller", &a.controller)?;
+    let band = band_arg(a.band)?;
+    let dt = horizon_step(a.t_end, a.dt)?;
+    let r = canalid_design::closed_loop::input_disturbance_step(g, &c, a.t_end, dt)
+        .map_err(|e| design_error("--t-end/--dt", e))?;
+    let m = canalid_design::metrics::disturbance_metrics(&r.t, &r.y, r.final_value, band)
+        .map_err(|e| design_error("--band", e))?;
+    let Some(rec) = m.settling_time_s else {
+        return Err(anyhow::anyhow!(
+            "the deviation is still outside {} % of its peak at --t-end {} s; give a longer --t-end",
+            100.0 * band,
+            a.t_end
+        ));
+    };
+    let l = c.mul(g);
+    let mg = margins(&l).ok();
+    let control_peak = r.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut out = json!({
+        "disturbance": "input",
+        "final_value": m.final_value,
+        "peak_deviation": m.peak - m.final_value,
+        "peak_time_s": m.peak_time_s,
+        "recovery_time_s": rec,
+        "band": band,
+        "band_definition": "|y - y_final| <= band * |peak deviation|",
+        "iae": m.iae,
+        "ise": m.ise,
+        "control_peak": control_peak,
+        "final_control": r.u.last(),
+        "dt": r.dt,
+        "error_estimate": r.error_estimate,
+        "loop": l.to_expression(),
+        "margins": mg.as_ref().map(margins_json),
+    });
+    if let Some(p) = ident {
+        out["model"] = identified_json(p);
+    }
+    if a.with_response {
+        out["t"] = json!(r.t);
+        out["y"] = json!(r.y);
+        out["u"] = json!(r.u);
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            say!(
+                "unit load disturbance at the plant input, L = {}",
+                l.to_expression()
+            );
+            say!(
+                "peak deviation     {:.6} at {:.4} s",
+                m.peak - m.final_value,
+                m.peak_time_s
+            );
+            say!(
+                "recovery           {rec:.4} s (within {} % of the peak)",
+                100.0 * band
+            );
+            say!("IAE, ISE           {:.6}, {:.6}", m.iae, m.ise);
+            say!("control peak       {control_peak:.6}");
+            say!("dt {:.3e} s, error estimate {:.2e}", r.dt, r.error_estimate);
+        }
+    }
+    if let Some(p) = &a.plot {
+        let plot = LinePlot {
+            title: format!("input disturbance, C = {}", c.to_expression()),
+            x_label: "t (s)".into(),
+            y_label: "y, u".into(),
+            series: vec![
+                Series {
+                    label: "y".into(),
+                    x: r.t.clone(),
+                    y: r.y.clone(),
+                },
+                Series {
+                    label: "u".into(),
+                    x: r.t.clone(),
+                    y: r.u.clone(),
+                },
+            ],
+            vlines: vec![(rec, "recovered".into())],
+        };
+        line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `tune pi --objective`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectiveArg {
+    /// Least settling time of the set-point step.
+    Setpoint,
+    /// Least IAE of the input-disturbance response.
+    Disturbance,
+}
+
+/// `tune pi --objective disturbance`.
+fn run_tune_disturbance(a: &TunePiArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -> Result<()> {
+    let band = band_arg(a.band)?;
+    let wcs = wc_grid(a)?;
+    let t = canalid_design::tune::tune_pi_disturbance(g, a.phase_margin, band, &wcs)
+        .map_err(|e| design_error("--wc", e))?;
+    let mg = margins(&t.best.tf().mul(g)).ok();
+    let mut out = json!({
+        "kp": t.best.kp,
+        "ki": t.best.ki,
+        "wc": t.best.wc,
+        "objective": "disturbance",
+        "objective_definition": "least IAE int |y| of the response to a unit step at the plant input; settling_time_s is the time to recover within band x the peak deviation, peak the peak deviation",
+        "iae": t.point.iae,
+        "settling_time_s": t.point.recovery_time_s,
+        "peak": t.point.peak_deviation,
+        "error_estimate": t.error_estimate,
+        "phase_margin_deg": a.phase_margin,
+        "band": band,
+        "controller": t.best.tf().to_expression(),
+        "margins": mg.as_ref().map(margins_json),
+        "sweep": t.sweep,
+    });
+    if let Some(p) = ident {
+        out["model"] = identified_json(p);
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            if let Some(p) = ident {
+                say_identified(p);
+            }
+            say!(
+                "least IAE: w_c = {} rad/s, R(s) = ({:.6} s + {:.6})/s, IAE {:.6}, recovery {:.4} s, peak deviation {:.6}",
+                t.best.wc,
+                t.best.kp,
+                t.best.ki,
+                t.point.iae.unwrap_or(f64::NAN),
+                t.point.recovery_time_s.unwrap_or(f64::NAN),
+                t.point.peak_deviation.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `--discretize`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscretizeArg {
+    /// Step-invariant equivalent of the integrator, Ki Ts/(z - 1).
+    Zoh,
+    /// Trapezoidal, Ki Ts (z + 1)/(2 (z - 1)).
+    Tustin,
+    /// Forward Euler, Ki Ts/(z - 1).
+    Forward,
+}
+
+/// `tune pi --model M --discrete`: the sampled PI tuned on the discrete model itself.
+fn run_tune_discrete(a: &TunePiArgs, p: &IdentifiedPlant) -> Result<()> {
+    use canalid_design::digital::{
+        digital_step, pi_coefficients, tune_digital_pi, DiscretePlant, Discretization, Limits,
+        ANTI_WINDUP,
+    };
+    let ts = p.model.sample_time_s;
+    if let Some(t) = a.ts {
+        if (t - ts).abs() > 1e-9 * ts {
+            return Err(bad_input(format!(
+                "--ts {t}: the discrete model is sampled at {ts} s; tuning at another sample time needs the model resampled, which is not done here (leave --ts out)"
+            )));
+        }
+    }
+    if let Some(m) = a.ms_max.filter(|m| !(m.is_finite() && *m > 1.0)) {
+        return Err(bad_input(format!(
+            "--ms-max {m}: a sensitivity peak above 1, e.g. 2"
+        )));
+    }
+    let method = match a.discretize {
+        DiscretizeArg::Zoh => Discretization::Zoh,
+        DiscretizeArg::Tustin => Discretization::Tustin,
+        DiscretizeArg::Forward => Discretization::Forward,
+    };
+    let g = DiscretePlant::new(
+        p.model.b.clone(),
+        p.model.g_denominator(),
+        p.model.orders.nk,
+        ts,
+    )
+    .map_err(|e| bad_input(format!("--model {}: {e}", p.file)))?;
+    let band = band_arg(a.band)?;
+    let wcs = wc_grid(a)?;
+    let t = tune_digital_pi(&g, a.phase_margin, band, &wcs, method, a.ms_max)
+        .map_err(|e| design_error("--wc", e))?;
+    let c = pi_coefficients(&t.best, ts, method);
+    let limits = Limits {
+        u_min: a.u_min,
+        u_max: a.u_max,
+        rate_max_per_s: a.rate_max,
+    };
+    let limited = if a.u_min.is_some() || a.u_max.is_some() || a.rate_max.is_some() {
+        let horizon = 3.0 * t.metrics.settling_time_s.unwrap_or(0.0).max(1.0);
+        let n = (horizon / ts).ceil() as usize;
+        let r = digital_step(&g, c, n, &limits)
+            .map_err(|e| design_error("--u-min/--u-max/--rate-max", e))?;
+        let m = canalid_design::metrics::step_metrics(&r.t, &r.y, 0.0, 1.0, band, Some(&r.u))
+            .map_err(|e| design_error("--band", e))?;
+        Some(json!({
+            "u_min": a.u_min, "u_max": a.u_max, "rate_max_per_s": a.rate_max,
+            "anti_windup": ANTI_WINDUP,
+            "limited_samples": r.limited_samples,
+            "metrics": metrics_json(&m),
+        }))
+    } else {
+        None
+    };
+    let out = json!({
+        "kp": t.best.kp,
+        "ki": t.best.ki,
+        "wc": t.best.wc,
+        "settling_time_s": t.metrics.settling_time_s,
+        "peak": t.metrics.peak,
+        "overshoot_percent": t.metrics.overshoot_percent,
+        "control_peak": t.metrics.control_peak,
+        "phase_margin_deg": a.phase_margin,
+        "band": band,
+        "discrete": {
+            "ts_s": ts,
+            "discretize": method,
+            "form": "velocity: u_k = u_{k-1} + c0 e_k + c1 e_{k-1}",
+            "c0": c[0],
+            "c1": c[1],
+            "ms_max": a.ms_max,
+            "metrics_at": "the samples",
+        },
+        "limited_step": limited,
+        "margins": margins_json(&t.margins),
+        "sweep": t.sweep,
+        "model": identified_json(p),
+    });
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            say_identified(p);
+            say!(
+                "sampled PI ({:?}, Ts {ts} s): Kp {:.6}, Ki {:.6} at w_c {} rad/s, settling {:.1} s, peak {:.4}, {}",
+                method,
+                t.best.kp,
+                t.best.ki,
+                t.best.wc,
+                t.metrics.settling_time_s.unwrap_or(f64::NAN),
+                t.metrics.peak,
+                margins_text(&t.margins)
+            );
+            if let Some(l) = &limited {
+                say!("with limits ({ANTI_WINDUP}): {}", l["metrics"]);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The refinement options of `--refine-tol` (`scan` intervals per line search).
@@ -170,6 +491,115 @@ pub(crate) fn refine_options(
         relative_tolerance: r,
         scan_intervals: scan,
     })
+}
+
+/// An identified model given with `--model`: its exact continuous equivalent (the loop
+/// tools' plant) and its continuous reading (the closest SOPDT among it, a reading only).
+pub(crate) struct IdentifiedPlant {
+    /// The file.
+    pub file: String,
+    /// The exact ZOH continuous equivalent, zeros and delay kept.
+    pub tf: Tf,
+    /// The identified (discrete) model.
+    pub model: canalid_ident::model::PolyModel,
+    /// Its continuous reading (gain, time constants, closest SOPDT).
+    pub report: canalid_ident::continuous::ContinuousReport,
+}
+
+/// Why the closest SOPDT of `r` is degenerate (a time constant at the fit's lower bound
+/// `Ts/1000`, or below `Ts/10`), `None` when it is not.
+pub(crate) fn sopdt_degenerate(
+    r: &canalid_ident::continuous::ContinuousReport,
+    ts: f64,
+) -> Option<String> {
+    let p = r.sopdt.as_ref()?;
+    let t2 = p.time_constants_s[1];
+    if t2 <= 1.01e-3 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s sits at the fit's lower bound Ts/1000 = {:.4} s",
+            1e-3 * ts
+        ))
+    } else if t2 < 0.1 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s is below Ts/10 = {:.4} s",
+            0.1 * ts
+        ))
+    } else {
+        None
+    }
+}
+
+/// Reads `--model`: the identified model and its exact continuous equivalent.
+pub(crate) fn identified_plant(path: &Path) -> Result<IdentifiedPlant> {
+    let (m, cov) = crate::convert_cmd::load_model(path)?;
+    let file = path.display().to_string();
+    let report = canalid_ident::continuous::continuous_report(&m, cov.as_ref()).map_err(|e| {
+        bad_input(format!(
+            "--model {file}: {e}; the loop tools need the model's continuous equivalent"
+        ))
+    })?;
+    let tf = report
+        .transfer_function
+        .to_tf()
+        .map_err(|e| bad_input(format!("--model {file}: {e}")))?;
+    if let Some(x) = tf.high_frequency_excess().filter(|x| *x > 1e-12) {
+        return Err(bad_input(format!(
+            "--model {file}: its continuous equivalent is improper (s^{x} at high frequency)"
+        )));
+    }
+    Ok(IdentifiedPlant {
+        file,
+        tf,
+        model: m,
+        report,
+    })
+}
+
+/// The "model" object of the JSON: the file, the sample time, the exact continuous plant
+/// used, and the closest SOPDT as a reading with its degeneracy flag.
+pub(crate) fn identified_json(p: &IdentifiedPlant) -> serde_json::Value {
+    let ts = p.model.sample_time_s;
+    json!({
+        "file": p.file,
+        "sample_time_s": ts,
+        "plant": p.tf.to_expression(),
+        "plant_kind": "exact zero-order-hold continuous equivalent (zeros and delay kept)",
+        "gain": p.report.gain,
+        "pole_time_constants_s": p.report.pole_time_constants_s,
+        "zero_time_constants_s": p.report.zero_time_constants_s,
+        "delay_s": p.report.delay_s,
+        "closest_sopdt": p.report.sopdt.as_ref().map(|s| json!({
+            "gain": s.gain,
+            "time_constants_s": s.time_constants_s,
+            "delay_s": s.delay_s,
+            "fit_error": s.fit_error,
+            "degenerate": sopdt_degenerate(&p.report, ts).is_some(),
+            "why_degenerate": sopdt_degenerate(&p.report, ts),
+            "use": "a reading only; the loop is computed on `plant`",
+        })),
+    })
+}
+
+/// The text lines about `--model`.
+pub(crate) fn say_identified(p: &IdentifiedPlant) {
+    say!(
+        "plant (exact continuous equivalent of {}) G = {}",
+        p.file,
+        p.tf.to_expression()
+    );
+    if let Some(s) = &p.report.sopdt {
+        say!(
+            "closest SOPDT (a reading): {:.5} e^(-{:.1} s)/(({:.2} s + 1)({:.2} s + 1)){}",
+            s.gain,
+            s.delay_s,
+            s.time_constants_s[0],
+            s.time_constants_s[1],
+            match sopdt_degenerate(&p.report, p.model.sample_time_s) {
+                Some(w) => format!(" DEGENERATE: {w}"),
+                None => String::new(),
+            }
+        );
+    }
 }
 
 /// A proper model from `text`, errors naming `flag`.
@@ -274,12 +704,29 @@ pub(crate) fn metrics_json(m: &StepMetrics) -> serde_json::Value {
 /// `canalid step`.
 pub fn run_step(a: StepArgs) -> Result<()> {
     check_outputs(&a.json, &a.plot)?;
-    if parse(&a.plant).is_err() {
-        // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the wider
-        // grammar reads it (its error is then the one to show).
-        return run_step_interconnection(&a, &interconnection_plant("--plant", &a.plant)?);
+    let (g, ident, plant_text) = match (&a.model, &a.plant) {
+        (Some(path), _) => {
+            let p = identified_plant(path)?;
+            let text = p.tf.to_expression();
+            (p.tf.clone(), Some(p), text)
+        }
+        (None, Some(text)) => {
+            if parse(text).is_err() {
+                // Not one N/D e^{-tau s}: an interconnection of delayed blocks when the
+                // wider grammar reads it (its error is then the one to show).
+                return run_step_interconnection(&a, &interconnection_plant("--plant", text)?);
+            }
+            (model("--plant", text)?, None, text.clone())
+        }
+        (None, None) => {
+            return Err(bad_input(
+                "give the plant: --plant EXPR or --model MODEL.json",
+            ))
+        }
+    };
+    if a.disturbance.is_some() {
+        return run_step_disturbance(&a, &g, ident.as_ref());
     }
-    let g = model("--plant", &a.plant)?;
     let c = model("--controller", &a.controller)?;
     let compared = crate::loop_cmd::parse_controllers("--compare", &a.compare)?;
     let band = band_arg(a.band)?;
@@ -314,6 +761,9 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     obj.insert("loop".into(), json!(l.to_expression()));
     obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
     obj.insert("definitions".into(), json!(DEFINITIONS));
+    if let Some(p) = &ident {
+        obj.insert("model".into(), identified_json(p));
+    }
     if a.with_response {
         obj.insert("t".into(), json!(r.t));
         obj.insert("y".into(), json!(r.y));
@@ -322,6 +772,9 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
+            if let Some(p) = &ident {
+                say_identified(p);
+            }
             say!("loop L = {}", l.to_expression());
             say!("final value        {:.6}", m.final_value);
             say!("peak               {:.6} at {:.4} s", m.peak, m.peak_time_s);
@@ -365,7 +818,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
             x: rp.t.clone(),
             y: rp.y.clone(),
         });
-        crate::loop_cmd::compare_figure(p, &a.plant, (&a.controller, &r), &compare, extra)?;
+        crate::loop_cmd::compare_figure(p, &plant_text, (&a.controller, &r), &compare, extra)?;
     } else if let Some(p) = &a.plot {
         let plot = LinePlot {
             title: format!("closed-loop step, C = {}", c.to_expression()),
@@ -630,17 +1083,39 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
             "a model set (--plants, --plants-file, --box, --modelset) is for robust tuning: add --robust",
         ));
     }
-    let Some(plant) = a.plant.as_deref() else {
-        return Err(bad_input(
-            "--plant EXPR is required (or --robust with a model set)",
-        ));
+    let ident = match &a.set.model {
+        Some(path) => Some(identified_plant(path)?),
+        None => None,
     };
-    // One N/D e^{-tau s}, or a plant with several delayed paths (tuned through its diagram).
-    let (tf_plant, quasi_plant) = if parse(plant).is_ok() {
-        (Some(model("--plant", plant)?), None)
-    } else {
-        (None, Some(interconnection_plant("--plant", plant)?))
+    if a.discrete {
+        let p = ident
+            .as_ref()
+            .ok_or_else(|| bad_input("--discrete needs --model MODEL.json"))?;
+        return run_tune_discrete(&a, p);
+    }
+    // One N/D e^{-tau s} (an identified model's exact continuous equivalent with --model),
+    // or a plant with several delayed paths (tuned through its diagram).
+    let (tf_plant, quasi_plant) = match (&ident, a.plant.as_deref()) {
+        (Some(p), _) => (Some(p.tf.clone()), None),
+        (None, Some(plant)) if parse(plant).is_ok() => (Some(model("--plant", plant)?), None),
+        (None, Some(plant)) => (None, Some(interconnection_plant("--plant", plant)?)),
+        (None, None) => {
+            return Err(bad_input(
+                "--plant EXPR or --model MODEL.json is required (or --robust with a model set)",
+            ))
+        }
     };
+    if a.objective == ObjectiveArg::Disturbance {
+        if a.refine {
+            return Err(bad_input("--refine applies to --objective setpoint"));
+        }
+        let Some(t) = &tf_plant else {
+            return Err(bad_input(
+                "--objective disturbance takes one N/D e^{-tau s} plant (or --model), not an interconnection",
+            ));
+        };
+        return run_tune_disturbance(&a, t, ident.as_ref());
+    }
     let g: &dyn canalid_design::closed_loop::LoopPlant = match (&tf_plant, &quasi_plant) {
         (Some(t), _) => t,
         (None, Some(q)) => q,
@@ -690,6 +1165,9 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
         "margins": mg.as_ref().map(margins_json),
         "sweep": t.sweep,
     });
+    if let Some(p) = &ident {
+        out["model"] = identified_json(p);
+    }
     if let Some(r) = &refined {
         out["grid_optimum"] = json!({
             "kp": t.best.kp,
@@ -718,6 +1196,9 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
+            if let Some(p) = &ident {
+                say_identified(p);
+            }
             say!("wc,kp,ki,status,settling_time_s,peak");
             for p in &t.sweep {
                 let st = match p.status {

@@ -28,8 +28,10 @@ lowest w where |T| falls below |T(0)|/sqrt(2), bisected on the exact |T| (search
 rad/s up to --w-max; null if |T| stays above). Mt = max |T| over the range. Margins as `canalid \
 step`. Default range: [w_lo/100, w_max], w_lo and w_hi the lowest and highest of the gain \
 crossovers and the phase crossover of the gain margin, w_max = 10/tau clamped to [10 w_hi, 1000 \
-w_hi] (100 w_hi without delay). An unstable closed loop: the open-loop data and the Nyquist \
-figure are written, then the command fails (exit 1).\n\nExample (paper 001, eq. 18 on the \
+w_hi] (100 w_hi without delay). Poles of L on the imaginary axis are passed on the right (the \
+Nyquist indentation); a biproper L is accepted (with a delay, |L(inf)| < 1). An unstable closed \
+loop: the open-loop data, its margins and the Nyquist figure are written, then the command fails \
+(exit 1).\n\nExample (paper 001, eq. 18 on the \
 fractional G11):\n  canalid loop --plant '2.056/(1+4.0*s^0.91)*exp(-1.05*s)' --controller \
 '(1.051*s+0.3175)/s' --json - --bode bode.svg --nyquist nyquist.svg";
 
@@ -45,8 +47,17 @@ const NYQUIST_RADIUS: f64 = 3.0;
 #[command(after_help = LOOP_HELP)]
 pub struct LoopArgs {
     /// The plant G, e.g. '2.056/(1+4.0*s^0.91)*exp(-1.05*s)'.
-    #[arg(long, value_name = "EXPR")]
-    pub plant: String,
+    #[arg(
+        long,
+        value_name = "EXPR",
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub plant: Option<String>,
+    /// The plant as an identified model (the JSON of `canalid identify --json`): its exact
+    /// zero-order-hold continuous equivalent, zeros and delay kept; the JSON gains "model".
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
     /// The controller C, e.g. '(1.051*s+0.3175)/s'.
     #[arg(long, value_name = "EXPR")]
     pub controller: String,
@@ -166,7 +177,19 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     if let Some(p) = &a.nyquist {
         check_figure(p, "--nyquist")?;
     }
-    let g = model("--plant", &a.plant)?;
+    let ident = match &a.model {
+        Some(path) => Some(crate::design_loop_cmd::identified_plant(path)?),
+        None => None,
+    };
+    let g = match (&ident, &a.plant) {
+        (Some(p), _) => p.tf.clone(),
+        (None, Some(text)) => model("--plant", text)?,
+        (None, None) => {
+            return Err(bad_input(
+                "give the plant: --plant EXPR or --model MODEL.json",
+            ))
+        }
+    };
     let c = model("--controller", &a.controller)?;
     let l = c.mul(&g);
     if l.num.is_zero() {
@@ -180,11 +203,13 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     let ol = open_loop_response(&l, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
     let n_samples = nyquist_encirclements(&ol.re, &ol.im, pole_order_at_origin(&l));
     let stable = z == 0;
-    let (mg, freq) = if stable {
-        let f = loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
-        (margins(&l).ok(), Some(f))
+    // The margins of L whether or not the closed loop is stable (python-control's
+    // stability_margins, MATLAB's margin): for an unstable loop, its distance to the boundary.
+    let mg = margins(&l).ok();
+    let freq = if stable {
+        Some(loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?)
     } else {
-        (None, None)
+        None
     };
     let mut notes = Vec::new();
     match &n_samples {
@@ -237,6 +262,9 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
     if let Some(f) = &freq {
         out["range"]["max_delay_step_rad"] = json!(f.max_delay_step_rad);
     }
+    if let Some(p) = &ident {
+        out["model"] = crate::design_loop_cmd::identified_json(p);
+    }
     for n in &notes {
         eprintln!("note: {n}");
     }
@@ -255,8 +283,10 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
         };
         return Err(anyhow::anyhow!(
             "the closed loop is unstable: {z} closed-loop pole(s) in the right half-plane \
-             (Nyquist count, {p} open-loop); margins, sensitivities and bandwidth are \
-             meaningless, only the open-loop data{} were written{skipped}",
+             (Nyquist count, {p} open-loop); the margins are those of L (its distance to \
+             the stability boundary, as python-control and MATLAB give them), sensitivities \
+             and bandwidth are meaningless; only the open-loop data and its margins{} were \
+             written{skipped}",
             if a.nyquist.is_some() {
                 " and the Nyquist figure"
             } else {
