@@ -137,3 +137,57 @@ pub fn expect_success(cmd: &mut Command) -> (String, String) {
 
 /// The PNG file signature.
 pub const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+
+/// Paper 000's experiment simulated in the tests themselves (not by `canalid demo`, so that it
+/// does not follow the demo's changes): eq. (17), `A y = B u(t - 6) + C e` at 60 s, a
+/// PRBS-like gate of +-100 cm held 10 to 50 samples, white innovations of standard deviation
+/// 0.05, 420 samples; columns `time_s,gate_cm,level`. Written once per test binary.
+pub fn eq17_experiment() -> &'static Path {
+    static FILE: OnceLock<PathBuf> = OnceLock::new();
+    FILE.get_or_init(|| {
+        let path = Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("{}-eq17.csv", env!("CARGO_CRATE_NAME")));
+        // SplitMix64 and Box-Muller: a fixed, self-contained sequence.
+        let mut state = 0x5eed_u64;
+        let mut uniform = || {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 420;
+        let (mut u, mut e) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut level = 100.0;
+        while u.len() < n {
+            let hold = 10 + (uniform() * 41.0) as usize;
+            for _ in 0..hold {
+                u.push(level);
+            }
+            level = -level;
+        }
+        u.truncate(n);
+        for _ in 0..n {
+            let (a, b) = (uniform().max(1e-300), uniform());
+            e.push(0.05 * (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos());
+        }
+        let (a, b, c) = ([-1.412, 0.4464], [0.01232, -0.01094], [-0.9772, 0.1741]);
+        let at = |v: &[f64], k: isize| if k < 0 { 0.0 } else { v[k as usize] };
+        let mut y = vec![0.0; n];
+        for k in 0..n {
+            let i = k as isize;
+            y[k] = -a[0] * at(&y, i - 1) - a[1] * at(&y, i - 2)
+                + b[0] * at(&u, i - 6)
+                + b[1] * at(&u, i - 7)
+                + e[k]
+                + c[0] * at(&e, i - 1)
+                + c[1] * at(&e, i - 2);
+        }
+        let mut text = String::from("time_s,gate_cm,level\n");
+        for k in 0..n {
+            text.push_str(&format!("{},{},{}\n", 60 * k, u[k], y[k]));
+        }
+        std::fs::write(&path, text).expect("write the experiment");
+        path
+    })
+}
