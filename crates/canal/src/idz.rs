@@ -298,8 +298,8 @@ mod tests {
     use super::*;
     use crate::asce;
 
-    /// Litrico and Fromion (2004), Tables 4-7, "model" columns, as copied in
-    /// `../shared/reference/canal-hydraulics.md` sec. 8: (pool, Q, tau_d, A_d, p21, p22).
+    /// Litrico and Fromion (2004), Tables 4-7, "model" columns: (pool, Q, tau_d, A_d, p21,
+    /// p22).
     const CORNING_LOW: [(usize, f64, f64, f64, f64, f64); 8] = [
         (1, 2.7, 1821.4, 83746.0, 0.0246, 0.0225),
         (2, 2.5, 754.4, 38247.0, 0.0260, 0.0204),

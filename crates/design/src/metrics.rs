@@ -24,7 +24,7 @@
 //!
 //! With `y_0 = 0` the settling and rise times equal python-control's `step_info`
 //! (`SettlingTimeThreshold = p`); MATLAB's `stepinfo` scales the band by the peak error
-//! instead (reference sec. 1.2).
+//! instead (MATLAB Control System Toolbox documentation, `stepinfo`, `SettlingTimeThreshold`).
 
 use crate::DesignError;
 use serde::Serialize;

@@ -1,4 +1,5 @@
-//! Reference values ported from python-control (reference sec. 9.1, 9.2, 9.3).
+//! Reference values ported from python-control's own test suite (`control/tests/margin_test.py`,
+//! `timeresp_test.py`, `delay_test.py`: margins, `step_info` and Padé approximants).
 
 use canalid_design::margins::margins;
 use canalid_design::metrics::step_metrics;

@@ -1,7 +1,7 @@
 //! Synthetic experiments with a known truth: paper 000's Bocal model and its PRBS.
 //!
-//! The benchmark case of the project (`../shared/reference/identification-and-control.md`,
-//! sec. 10.3): eq. (17) of paper 000,
+//! The benchmark case of the project: eq. (17) of paper 000 (the Bocal pool of the Aragon
+//! Imperial Canal),
 //! `A = 1 - 1.412 q^-1 + 0.4464 q^-2`, `B = 0.01232 - 0.01094 q^-1`, `nk = 6`,
 //! `C = 1 - 0.9772 q^-1 + 0.1741 q^-2`, at `Ts = 60 s`, driven by the paper's PRBS
 //! (±100 cm, switching on multiples of 600 s, holds of at most 3000 s) for 7 hours
