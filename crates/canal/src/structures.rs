@@ -5,7 +5,7 @@
 //! gives the mirrored law with a negative flow.
 //!
 //! **Gate, orifice law** ([`GateLaw::Orifice`], the check gates of the ASCE canals,
-//! reference sec. 4.3): with the effective opening `a = min(W, h1)` (a gate lifted out of
+//! Clemmens et al. 1998): with the effective opening `a = min(W, h1)` (a gate lifted out of
 //! the water does not touch the flow),
 //!
 //! ```text
@@ -16,7 +16,7 @@
 //! The law is continuous across both the free/submerged switch and `W = h1`, which keeps
 //! Newton's method of the solver on one smooth surface.
 //!
-//! **Gate, SIC CEM88(V)** ([`GateLaw::Cem88`], reference sec. 4.1,
+//! **Gate, SIC CEM88(V)** ([`GateLaw::Cem88`], the SIC software's documentation,
 //! <https://sic.g-eau.fr/CEM88-V-Weir-Undershot-gate-small?lang=en>): weir flow
 //! `Q = k_F mu_F L sqrt(2g) h1^1.5` when `h1 < W` (`mu_F = mu0 - 0.08`); gate flow
 //! `Q = L sqrt(2g) (k_F mu h1^1.5 - k_F1 mu1 (h1 - W)^1.5)` with

@@ -181,21 +181,7 @@ pub fn digital_margins(g: &DiscretePlant, c: [f64; 2]) -> Margins {
     let phase = |t: f64, guess: f64| near(rat(t), guess) - nk * t;
     let ph: Vec<f64> = th.iter().zip(&ph_rat).map(|(t, p)| p - nk * t).collect();
     let mag: Vec<f64> = th.iter().map(|&t| rat(t).norm()).collect();
-    let bisect = |mut a: f64, mut b: f64, f: &dyn Fn(f64) -> f64| {
-        let fa0 = f(a);
-        for _ in 0..200 {
-            let m = 0.5 * (a + b);
-            if (b - a) <= 1e-12 * m {
-                break;
-            }
-            if (f(m) > 0.0) == (fa0 > 0.0) {
-                a = m;
-            } else {
-                b = m;
-            }
-        }
-        0.5 * (a + b)
-    };
+    let bisect = crate::margins::bisect;
     let mut gain_crossovers = Vec::new();
     let mut phase_crossovers = Vec::new();
     for k in 1..th.len() {
@@ -453,15 +439,7 @@ pub fn tune_digital_pi(
         let pi = match digital_pi_at_crossover(g, wc, phase_margin_deg, method) {
             Ok(p) => p,
             Err(DesignError::InfeasiblePi { .. } | DesignError::InvalidArgument { .. }) => {
-                sweep.push(SweepPoint {
-                    wc,
-                    kp: f64::NAN,
-                    ki: f64::NAN,
-                    status: PointStatus::Infeasible,
-                    settling_time_s: None,
-                    peak: None,
-                    refined: false,
-                });
+                sweep.push(SweepPoint::infeasible(wc));
                 continue;
             }
             Err(e) => return Err(e),

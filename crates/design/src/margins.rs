@@ -156,6 +156,25 @@ struct LoopResponse<'a> {
     axis_poles: Vec<f64>,
 }
 
+/// The point in `[a, b]` where `f` changes sign, by bisection to a relative width of 1e-12
+/// (at most 200 halvings); `f(a)` and `f(b)` have opposite signs. Shared by the continuous
+/// and the sampled margin searches.
+pub(crate) fn bisect(mut a: f64, mut b: f64, f: &dyn Fn(f64) -> f64) -> f64 {
+    let fa0 = f(a);
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if (b - a) <= 1e-12 * m {
+            break;
+        }
+        if (f(m) > 0.0) == (fa0 > 0.0) {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    0.5 * (a + b)
+}
+
 /// The most frequencies of the margin grid (memory about 32 bytes each): enough to follow a
 /// 1000 s delay up to 100 rad/s in 0.05 rad steps.
 pub const MAX_GRID_POINTS: usize = 2_000_000;
@@ -214,21 +233,6 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
     let phase = |w: f64, guess: f64| near(rational(w), guess) - w * tau;
     let ph: Vec<f64> = ws.iter().zip(&ph_rat).map(|(w, p)| p - w * tau).collect();
     let mag: Vec<f64> = ws.iter().map(|&w| rational(w).norm()).collect();
-    let bisect = |mut a: f64, mut b: f64, f: &dyn Fn(f64) -> f64| {
-        let fa0 = f(a);
-        for _ in 0..200 {
-            let m = 0.5 * (a + b);
-            if (b - a) <= 1e-12 * m {
-                break;
-            }
-            if (f(m) > 0.0) == (fa0 > 0.0) {
-                a = m;
-            } else {
-                b = m;
-            }
-        }
-        0.5 * (a + b)
-    };
     let mut gain_crossovers = Vec::new();
     let mut phase_crossovers = Vec::new();
     let l0 = lr.static_gain;

@@ -165,6 +165,21 @@ pub struct SweepPoint {
     pub refined: bool,
 }
 
+impl SweepPoint {
+    /// The point of a crossover where no PI meets the condition.
+    pub fn infeasible(wc: f64) -> SweepPoint {
+        SweepPoint {
+            wc,
+            kp: f64::NAN,
+            ki: f64::NAN,
+            status: PointStatus::Infeasible,
+            settling_time_s: None,
+            peak: None,
+            refined: false,
+        }
+    }
+}
+
 /// How many of the best grid points are simulated again accurately.
 pub const REFINED: usize = 8;
 
@@ -242,15 +257,7 @@ pub fn tune_pi<P: LoopPlant + ?Sized>(
         let pi = match pi_at_crossover(g, wc, phase_margin_deg) {
             Ok(p) => p,
             Err(DesignError::InfeasiblePi { .. }) => {
-                sweep.push(SweepPoint {
-                    wc,
-                    kp: f64::NAN,
-                    ki: f64::NAN,
-                    status: PointStatus::Infeasible,
-                    settling_time_s: None,
-                    peak: None,
-                    refined: false,
-                });
+                sweep.push(SweepPoint::infeasible(wc));
                 continue;
             }
             Err(e) => return Err(e),

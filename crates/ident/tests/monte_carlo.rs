@@ -12,7 +12,7 @@
 //!
 //! The noise parameters (c) carry the O(1/N) finite-sample bias every maximum-likelihood MA
 //! estimate has (c1: -0.014 at N = 420, i.e. 0.3 of its sd; pysib shows -0.010 on the same
-//! case, reference sec. 10.5). At M = 400 that is 5.7 standard errors of the mean, so a
+//! case, measured with pysib's ARMAX on the same simulated records). At M = 400 that is 5.7 standard errors of the mean, so a
 //! 2-standard-error test on c would fail a correct estimator. The test therefore checks what
 //! theory says of it: the bias is small against the spread, and it shrinks like 1/N (four
 //! times the data, at most half the bias).
