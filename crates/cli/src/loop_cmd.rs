@@ -644,6 +644,7 @@ pub(crate) fn compare_figure(
     );
     a.series.extend(extra);
     let b = panel("(b) control signal".into(), "u", &|r| r.u.clone());
+    let (a, b) = (a.with_auto_time_axis(), b.with_auto_time_axis());
     stacked_line_plots(path, &[a, b]).with_context(|| format!("cannot draw {}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())

@@ -480,7 +480,8 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
             y_label: "Output".into(),
             series,
             vlines: vec![],
-        };
+        }
+        .with_auto_time_axis();
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());
     }
@@ -667,7 +668,8 @@ fn fit_figure(path: &Path, r: &FitReport, u: &[f64], y: &[f64], dt: f64) -> Resu
         y_label: "Output".into(),
         series,
         vlines: vec![],
-    };
+    }
+    .with_auto_time_axis();
     line_plot(path, &plot).with_context(|| format!("cannot draw {}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())

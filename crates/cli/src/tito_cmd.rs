@@ -461,6 +461,10 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
                 vlines: vec![],
             });
         }
+        let panels: Vec<LinePlot> = panels
+            .into_iter()
+            .map(LinePlot::with_auto_time_axis)
+            .collect();
         stacked_line_plots(p, &panels).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());
     }

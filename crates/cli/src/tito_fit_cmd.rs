@@ -354,7 +354,8 @@ fn figure(
         y_label: "y_dwe".into(),
         series,
         vlines: vec![],
-    };
+    }
+    .with_auto_time_axis();
     line_plot(path, &plot).with_context(|| format!("cannot draw {}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())

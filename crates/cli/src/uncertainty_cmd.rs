@@ -20,7 +20,8 @@ pub struct UncertaintyArgs {
     /// Parameter vectors drawn for the bands.
     #[arg(long, default_value_t = 1000)]
     pub samples: usize,
-    /// Step-response horizon, s (default: 40 samples... or 4 h, whichever is longer).
+    /// Step-response horizon, s (default: 1.5 times the model's 2 % settling time, at least
+    /// 20 samples).
     #[arg(long)]
     pub horizon: Option<f64>,
     /// Parameter pairs for ellipses, e.g. `a1,a2` (repeat the flag).
@@ -122,7 +123,7 @@ pub fn run(a: UncertaintyArgs) -> Result<()> {
             }
         }
     }
-    let horizon = a.horizon.unwrap_or((40.0 * m.sample_time_s).max(14_400.0));
+    let horizon = a.horizon.unwrap_or_else(|| m.step_horizon_s());
     let r = uncertainty(&m, &cov, a.probability, a.samples, horizon, &pairs, a.seed).ok_or_else(
         || {
             bad_input(format!(
@@ -162,7 +163,8 @@ pub fn run(a: UncertaintyArgs) -> Result<()> {
                 y_label: "Output per unit input".into(),
                 series: band_series(&r.step, &r.step.x, "step"),
                 vlines: vec![],
-            },
+            }
+            .with_auto_time_axis(),
         )
         .with_context(|| format!("cannot draw {}", p.display()))?;
     }

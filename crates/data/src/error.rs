@@ -461,6 +461,10 @@ pub enum DataError {
 /// A number rounded to 10 significant digits: float noise such as
 /// `1.2000000000000002` would only distract in a message.
 fn short(x: f64) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-6..1e15).contains(&x.abs()) {
+        // Scientific: `1e308`, not 309 digits.
+        return crate::fmt::short(x);
+    }
     let rounded = format!("{x:.9e}").parse::<f64>().unwrap_or(x);
     format!("{rounded}")
 }

@@ -181,11 +181,15 @@ pub fn check_excitation(name: &str, x: &[f64]) -> Result<(), DataError> {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
             (lo.min(v), hi.max(v))
         });
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    if max - min <= 1e-12 * mean.abs().max(1.0) {
+    // Halves and a mean of scaled samples, so that values near f64::MAX neither overflow
+    // the range (1e308 - (-1e308) = inf would pass as "varies") nor the mean ("constant at
+    // inf" for a constant 1e308).
+    let n = x.len() as f64;
+    let mean: f64 = x.iter().map(|v| v / n).sum();
+    if max / 2.0 - min / 2.0 <= 0.5e-12 * mean.abs().max(1.0) {
         return Err(DataError::NoExcitation {
             name: name.to_string(),
-            value: mean,
+            value: x[0],
         });
     }
     Ok(())
@@ -321,6 +325,11 @@ mod tests {
         let msg = e.to_string();
         assert!(matches!(e, DataError::NoExcitation { .. }));
         assert!(msg.contains("`gate_m` never changes"), "{msg}");
+        // Near f64::MAX: the constant is named as it is, and a swing of the full range
+        // is excitation.
+        let e = check_excitation("u", &[1e308, 1e308, 1e308]).unwrap_err();
+        assert!(e.to_string().contains("constant at 1e308"), "{e}");
+        assert!(check_excitation("u", &[1e308, -1e308, 1e308]).is_ok());
         assert!(msg.contains("nothing can be identified"), "{msg}");
         // Rounding noise on a large constant is still a constant.
         let big = [1e6, 1e6 + 1e-7, 1e6];

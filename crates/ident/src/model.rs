@@ -285,6 +285,30 @@ impl PolyModel {
         poly::is_stable(&self.g_denominator())
     }
 
+    /// A step horizon from the model's own time scale, s: 1.5 times the time after which
+    /// its unit step stays within 2 % of its final value, at least 20 samples; for a model
+    /// that does not settle within [`MAX_STEP_SAMPLES`] samples (integrating, unstable or
+    /// very slow), that many samples. A lab canal settling in a minute gets a minute-scale
+    /// axis, a pool settling in two hours a three-hour one.
+    pub fn step_horizon_s(&self) -> f64 {
+        let ts = self.sample_time_s;
+        let y = self.simulate(&vec![1.0; MAX_STEP_SAMPLES]);
+        let last = y.last().copied().unwrap_or(0.0);
+        // Settled: the last tenth of the long step moves by less than the 2 % band.
+        let tail_moves = y[MAX_STEP_SAMPLES * 9 / 10..]
+            .iter()
+            .fold(0.0_f64, |d, v| d.max((v - last).abs()));
+        if !last.is_finite() || tail_moves.is_nan() || tail_moves > 0.02 * last.abs() {
+            return MAX_STEP_SAMPLES as f64 * ts;
+        }
+        let band = 0.02 * last.abs();
+        let settled = y
+            .iter()
+            .rposition(|v| (v - last).abs() > band)
+            .map_or(0, |k| k + 1);
+        (1.5 * settled as f64).max(20.0) * ts
+    }
+
     /// Simulated output `B/(A F) u(t - nk)` from rest (zero initial conditions; the input
     /// before the first sample is taken as zero, as for data in deviation variables).
     pub fn simulate(&self, u: &[f64]) -> Vec<f64> {
@@ -412,9 +436,55 @@ pub fn parameter_names(o: &Orders) -> Vec<String> {
     names
 }
 
+/// The longest step [`PolyModel::step_horizon_s`] simulates, samples.
+pub const MAX_STEP_SAMPLES: usize = 20_000;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn first_order(a: f64, nk: usize) -> PolyModel {
+        PolyModel::from_theta(
+            Structure::Arx,
+            Orders {
+                na: 1,
+                nb: 1,
+                nk,
+                ..Default::default()
+            },
+            60.0,
+            &[-a, 1.0 - a],
+        )
+    }
+
+    #[test]
+    fn step_horizon_follows_the_model_time_scale() {
+        // y(k) = a y(k-1) + (1-a) u(k-1-...): the unit step is 1 - a^(k-nk+1) from k = nk;
+        // it stays within 2 % once a^m <= 0.02, m = ceil(ln 0.02 / ln a).
+        for (a, nk) in [(0.9, 1), (0.99, 3), (0.5, 1)] {
+            let m = (0.02f64.ln() / f64::ln(a)).ceil();
+            let settled = m + nk as f64 - 1.0;
+            let expect = (1.5 * settled).max(20.0) * 60.0;
+            let h = first_order(a, nk).step_horizon_s();
+            assert!(
+                (h - expect).abs() <= 1.5 * 60.0 + 1e-9,
+                "a {a}: {h} vs {expect}"
+            );
+        }
+        // An integrator never settles: the cap.
+        let int = PolyModel::from_theta(
+            Structure::Arx,
+            Orders {
+                na: 1,
+                nb: 1,
+                nk: 1,
+                ..Default::default()
+            },
+            60.0,
+            &[-1.0, 0.5],
+        );
+        assert_eq!(int.step_horizon_s(), MAX_STEP_SAMPLES as f64 * 60.0);
+    }
 
     fn eq17() -> PolyModel {
         crate::synthetic::paper000_eq17()

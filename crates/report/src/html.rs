@@ -128,6 +128,10 @@ pub enum Block {
     },
     /// Preformatted text (command lines).
     Code(String),
+    /// Links to files beside the page, `(relative path, text)`: model files, report.json.
+    /// A path with a URL scheme or an absolute path is shown as text, not linked, so the
+    /// page never points outside its folder.
+    Links(Vec<(String, String)>),
 }
 
 /// A section, with an anchor `id` for the table of contents.
@@ -314,7 +318,32 @@ fn block(h: &mut String, b: &Block) {
         Block::Code(t) => {
             let _ = writeln!(h, "<pre>{}</pre>", escape(t));
         }
+        Block::Links(links) => {
+            h.push_str("<ul class=\"links\">\n");
+            for (path, text) in links {
+                if is_relative_file(path) {
+                    let _ = writeln!(
+                        h,
+                        "<li><a href=\"{}\">{}</a></li>",
+                        escape(path),
+                        escape(text)
+                    );
+                } else {
+                    let _ = writeln!(h, "<li>{} ({})</li>", escape(text), escape(path));
+                }
+            }
+            h.push_str("</ul>\n");
+        }
     }
+}
+
+/// A path relative to the page's folder: no scheme (`x:`), not absolute, no `..`.
+fn is_relative_file(path: &str) -> bool {
+    !path.is_empty()
+        && !path.contains(':')
+        && !path.starts_with('/')
+        && !path.starts_with('\\')
+        && !path.split(['/', '\\']).any(|c| c == "..")
 }
 
 fn table(h: &mut String, t: &Table) {
@@ -372,6 +401,26 @@ fn looks_numeric(text: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn links_stay_inside_the_folder() {
+        let mut h = String::new();
+        block(
+            &mut h,
+            &Block::Links(vec![
+                ("models/a b.json".into(), "model <a>".into()),
+                ("https://example.org/x".into(), "web".into()),
+                ("/etc/passwd".into(), "abs".into()),
+                ("../up.json".into(), "up".into()),
+            ]),
+        );
+        assert!(
+            h.contains("<a href=\"models/a b.json\">model &lt;a&gt;</a>"),
+            "{h}"
+        );
+        assert_eq!(h.matches("<a ").count(), 1, "{h}");
+        assert!(h.contains("web (https://example.org/x)"), "{h}");
+    }
 
     #[test]
     fn text_is_escaped_and_svg_inlined() {

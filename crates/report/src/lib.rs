@@ -62,8 +62,11 @@
 //! ```
 #![deny(missing_docs)]
 
+mod axis;
 pub mod folder;
 pub mod html;
+
+pub use axis::{TimeAxis, CLOCK_EPOCH_FROM_S};
 
 use std::fs::{self, File};
 use std::ops::Range;
@@ -355,18 +358,21 @@ pub fn compare_plot_sized(
         )?;
     }
 
-    let (plot, styles) = compare_series(title, t_s, measured, simulated);
+    let c = ComparePlot {
+        title: title.to_string(),
+        t_s: t_s.to_vec(),
+        measured: measured.to_vec(),
+        simulated: simulated.to_vec(),
+        ..Default::default()
+    };
+    let (plot, styles) = compare_series(&c);
     let figure = LineFigure::new(&plot, styles)?;
     render(path, size, &figure)
 }
 
 /// The line plot of [`compare_plot`] and the styles of its curves.
-fn compare_series(
-    title: &str,
-    t_s: &[f64],
-    measured: &[f64],
-    simulated: &[(String, Vec<f64>)],
-) -> (LinePlot, Vec<CurveStyle>) {
+fn compare_series(c: &ComparePlot) -> (LinePlot, Vec<CurveStyle>) {
+    let (title, t_s, measured, simulated) = (&c.title, &c.t_s, &c.measured, &c.simulated);
     let mut series = Vec::with_capacity(simulated.len() + 1);
     let mut styles = Vec::with_capacity(simulated.len() + 1);
     series.push(Series {
@@ -397,11 +403,17 @@ fn compare_series(
     let plot = LinePlot {
         title: title.to_string(),
         x_label: "Time (s)".into(),
-        y_label: "Output".into(),
+        y_label: if c.y_label.is_empty() {
+            "Output".into()
+        } else {
+            c.y_label.clone()
+        },
         series,
         vlines: Vec::new(),
     };
-    (plot, styles)
+    // Seconds, minutes or hours after the span; clock time when the record had dates.
+    let axis = TimeAxis::for_record(t_s);
+    (plot.with_time_axis(&axis), styles)
 }
 
 /// The measured output against simulated ones, the data of [`compare_plot`].
@@ -409,12 +421,103 @@ fn compare_series(
 pub struct ComparePlot {
     /// Caption above the axes.
     pub title: String,
-    /// Time of each sample, s.
+    /// Time of each sample, s (clock times since the Unix epoch for timestamped data: the
+    /// axis then reads clock time, [`TimeAxis::for_record`]).
     pub t_s: Vec<f64>,
     /// The measured output, as many samples as `t_s`.
     pub measured: Vec<f64>,
     /// `(model name, simulated output)`, each as many samples as `t_s`.
     pub simulated: Vec<(String, Vec<f64>)>,
+    /// The vertical axis description (channel and unit); empty gives `Output`.
+    pub y_label: String,
+}
+
+/// One frequency response of a [`BodePlot`], with an optional uncertainty band.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BodeCurve {
+    /// Legend entry (the band, when there is one, is named in the caption).
+    pub label: String,
+    /// |G(jω)| in dB at each frequency of the plot.
+    pub magnitude_db: Vec<f64>,
+    /// arg G(jω) in degrees at each frequency (unwrapped by the caller).
+    pub phase_deg: Vec<f64>,
+    /// `(lower, upper)` magnitude in dB at each frequency: a shaded band in the curve's
+    /// colour, e.g. the spread of models drawn from the parameter uncertainty.
+    pub magnitude_band_db: Option<(Vec<f64>, Vec<f64>)>,
+    /// `(lower, upper)` phase in degrees at each frequency.
+    pub phase_band_deg: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// A Bode diagram: magnitude (dB) and phase (degrees) panels against frequency on a
+/// logarithmic axis, one colour per curve, each with its optional band.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BodePlot {
+    /// Caption above the magnitude panel.
+    pub title: String,
+    /// The frequencies, rad/s (> 0; others are skipped).
+    pub w_rad_s: Vec<f64>,
+    /// The responses, each with as many samples as `w_rad_s`.
+    pub curves: Vec<BodeCurve>,
+}
+
+/// The two panels of a Bode plot (x = log10 ω) and their bands.
+fn bode_panels(b: &BodePlot) -> Result<([LinePlot; 2], [Vec<Band>; 2]), ReportError> {
+    if b.curves.is_empty() {
+        return Err(ReportError::EmptySeries {
+            what: format!("the curves of '{}'", b.title),
+        });
+    }
+    let n = b.w_rad_s.len();
+    let lx: Vec<f64> = b
+        .w_rad_s
+        .iter()
+        .map(|w| if *w > 0.0 { w.log10() } else { f64::NAN })
+        .collect();
+    let mut mag = LinePlot {
+        title: b.title.clone(),
+        x_label: "Frequency (rad/s)".into(),
+        y_label: "Magnitude (dB)".into(),
+        ..Default::default()
+    };
+    let mut phase = LinePlot {
+        title: "Phase".into(),
+        x_label: "Frequency (rad/s)".into(),
+        y_label: "Phase (deg)".into(),
+        ..Default::default()
+    };
+    let (mut mb, mut pb) = (Vec::new(), Vec::new());
+    for (i, c) in b.curves.iter().enumerate() {
+        check_len(
+            &format!("magnitude of '{}'", c.label),
+            n,
+            c.magnitude_db.len(),
+        )?;
+        check_len(&format!("phase of '{}'", c.label), n, c.phase_deg.len())?;
+        mag.series.push(Series {
+            label: c.label.clone(),
+            x: lx.clone(),
+            y: c.magnitude_db.clone(),
+        });
+        phase.series.push(Series {
+            label: String::new(),
+            x: lx.clone(),
+            y: c.phase_deg.clone(),
+        });
+        for (band, out, what) in [
+            (&c.magnitude_band_db, &mut mb, "magnitude band"),
+            (&c.phase_band_deg, &mut pb, "phase band"),
+        ] {
+            if let Some((lo, hi)) = band {
+                check_len(&format!("{what} of '{}'", c.label), n, lo.len())?;
+                check_len(&format!("{what} of '{}'", c.label), n, hi.len())?;
+                out.push(Band {
+                    color: palette(i),
+                    points: (0..n).map(|k| (lx[k], lo[k], hi[k])).collect(),
+                });
+            }
+        }
+    }
+    Ok(([mag, phase], [mb, pb]))
 }
 
 /// A figure as data: what one of the drawing functions of this crate draws, kept so that
@@ -431,6 +534,8 @@ pub enum Figure {
     Correlation(Vec<CorrelationPlot>),
     /// As [`compare_plot`].
     Compare(ComparePlot),
+    /// A Bode diagram with uncertainty bands ([`BodePlot`]).
+    Bode(BodePlot),
 }
 
 impl Figure {
@@ -441,6 +546,7 @@ impl Figure {
             Figure::Stacked(p) => stacked_size(p.len()),
             Figure::EqualAxes(_) => EQUAL_AXES_SIZE,
             Figure::Correlation(p) => correlation_size(p.len()),
+            Figure::Bode(_) => stacked_size(2),
         }
     }
 }
@@ -494,6 +600,17 @@ fn emit(figure: &Figure, out: Output<'_>) -> Result<Option<String>, ReportError>
             go!(StackedFigure { panels })
         }
         Figure::Correlation(panels) => go!(CorrelationFigure::new(panels)?),
+        Figure::Bode(b) => {
+            let (plots, bands) = bode_panels(b)?;
+            let [mb, pb] = bands;
+            let mut panels = Vec::with_capacity(2);
+            for (plot, band) in plots.iter().zip([mb, pb]) {
+                let mut f = LineFigure::new(plot, styled(plot))?.with_bands(band);
+                f.log_x = true;
+                panels.push(f);
+            }
+            go!(StackedFigure { panels })
+        }
         Figure::Compare(c) => {
             if c.t_s.is_empty() {
                 return Err(ReportError::EmptySeries {
@@ -508,7 +625,7 @@ fn emit(figure: &Figure, out: Output<'_>) -> Result<Option<String>, ReportError>
                     sim.len(),
                 )?;
             }
-            let (plot, styles) = compare_series(&c.title, &c.t_s, &c.measured, &c.simulated);
+            let (plot, styles) = compare_series(c);
             go!(LineFigure::new(&plot, styles)?)
         }
     }
@@ -928,6 +1045,8 @@ struct AxesLayout {
     y_ticks: usize,
     y_area: u32,
     right_margin: u32,
+    /// The x values are log10 of the quantity: ticks are labelled with 10^x.
+    log_x: bool,
 }
 
 impl AxesLayout {
@@ -978,6 +1097,7 @@ impl AxesLayout {
                     y_ticks,
                     y_area,
                     right_margin,
+                    log_x: false,
                 });
             }
             x_ticks -= 1;
@@ -1097,8 +1217,14 @@ fn styled_chart<'a, DB: DrawingBackend>(
         .x_label_area_size(X_LABEL_AREA)
         .y_label_area_size(layout.y_area)
         .build_cartesian_2d(x_range.clone(), y_range.clone())?;
-    let (x_fmt, y_fmt) = (layout.x_fmt, layout.y_fmt);
-    let x_label = move |v: &f64| x_fmt.format(*v);
+    let (x_fmt, y_fmt, log_x) = (layout.x_fmt, layout.y_fmt, layout.log_x);
+    let x_label = move |v: &f64| {
+        if log_x {
+            pow10_label(*v)
+        } else {
+            x_fmt.format(*v)
+        }
+    };
     let y_label = move |v: &f64| y_fmt.format(*v);
     chart
         .configure_mesh()
@@ -1117,9 +1243,34 @@ fn styled_chart<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
+/// The label of a tick at `v` on a log10 axis: `10^v` in plain decimals for whole decades
+/// from 0.001 to 1000, with two significant digits otherwise.
+fn pow10_label(v: f64) -> String {
+    let r = v.round();
+    if (v - r).abs() < 1e-9 && (-3.0..=3.0).contains(&r) {
+        let x = 10f64.powi(r as i32);
+        if r < 0.0 {
+            format!("{x:.*}", (-r) as usize)
+        } else {
+            format!("{x:.0}")
+        }
+    } else if (v - r).abs() < 1e-9 {
+        format!("1e{r:.0}")
+    } else {
+        format!("{:.1e}", 10f64.powf(v))
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Line plots (also used by the compare figure)
 // ---------------------------------------------------------------------------
+
+/// A shaded band between two curves `(x, lower, upper)`, drawn under the lines.
+#[derive(Debug, Clone)]
+struct Band {
+    color: RGBColor,
+    points: Vec<(f64, f64, f64)>,
+}
 
 #[derive(Debug, Clone, Copy)]
 struct CurveStyle {
@@ -1135,6 +1286,10 @@ struct LineFigure<'a> {
     runs: Vec<Vec<Vec<(f64, f64)>>>,
     x_range: Range<f64>,
     y_range: Range<f64>,
+    /// Shaded bands drawn under the curves (the y range covers them).
+    bands: Vec<Band>,
+    /// The abscissae are log10 values (tick labels 10^x).
+    log_x: bool,
 }
 
 impl<'a> LineFigure<'a> {
@@ -1174,7 +1329,31 @@ impl<'a> LineFigure<'a> {
             runs,
             x_range: padded_range(x0, x1),
             y_range: padded_range(y0, y1),
+            bands: Vec::new(),
+            log_x: false,
         })
+    }
+
+    /// Adds shaded bands (finite points only) and widens the y range to cover them.
+    fn with_bands(mut self, bands: Vec<Band>) -> Self {
+        let mut bands = bands;
+        for b in &mut bands {
+            b.points
+                .retain(|(x, lo, hi)| x.is_finite() && lo.is_finite() && hi.is_finite());
+        }
+        let ext = finite_extent(
+            bands
+                .iter()
+                .flat_map(|b| b.points.iter().flat_map(|p| [p.1, p.2])),
+        );
+        if let Some((lo, hi)) = ext {
+            let (y0, y1) = (self.y_range.start, self.y_range.end);
+            // Undo the padding of the curves' range before widening.
+            let pad = (y1 - y0) / 12.0;
+            self.y_range = padded_range((y0 + pad).min(lo), (y1 - pad).max(hi));
+        }
+        self.bands = bands;
+        self
     }
 
     /// Markers that fall inside the x range; others would be drawn off-chart.
@@ -1241,7 +1420,8 @@ impl LineFigure<'_> {
         } else {
             (self.x_range.clone(), self.y_range.clone())
         };
-        let layout = AxesLayout::measure(root, &x_range, &y_range, MAX_TICKS, caption)?;
+        let mut layout = AxesLayout::measure(root, &x_range, &y_range, MAX_TICKS, caption)?;
+        layout.log_x = self.log_x;
         let mut chart = styled_chart(
             root,
             &plot.title,
@@ -1252,6 +1432,22 @@ impl LineFigure<'_> {
             &plot.x_label,
             &plot.y_label,
         )?;
+
+        for band in &self.bands {
+            if band.points.len() < 2 {
+                continue;
+            }
+            let outline: Vec<(f64, f64)> = band
+                .points
+                .iter()
+                .map(|p| (p.0, p.2))
+                .chain(band.points.iter().rev().map(|p| (p.0, p.1)))
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                outline,
+                band.color.mix(0.22).filled(),
+            )))?;
+        }
 
         let mut labels = Vec::new();
         for (i, (series, runs)) in plot.series.iter().zip(&self.runs).enumerate() {
@@ -1570,6 +1766,63 @@ mod tests {
     }
 
     #[test]
+    fn log_tick_labels() {
+        assert_eq!(pow10_label(-3.0), "0.001");
+        assert_eq!(pow10_label(0.0), "1");
+        assert_eq!(pow10_label(2.0), "100");
+        assert_eq!(pow10_label(-5.0), "1e-5");
+        assert_eq!(pow10_label(-3.5), "3.2e-4");
+    }
+
+    #[test]
+    fn bode_with_band_renders_and_checks_lengths() {
+        let w: Vec<f64> = (0..50)
+            .map(|k| 10f64.powf(-4.0 + k as f64 * 0.06))
+            .collect();
+        let mag: Vec<f64> = w
+            .iter()
+            .map(|w| -10.0 * (1.0 + (100.0 * w).powi(2)).log10())
+            .collect();
+        let ph: Vec<f64> = w.iter().map(|w| -(100.0 * w).atan().to_degrees()).collect();
+        let lo: Vec<f64> = mag.iter().map(|m| m - 3.0).collect();
+        let hi: Vec<f64> = mag.iter().map(|m| m + 3.0).collect();
+        let fig = Figure::Bode(BodePlot {
+            title: "G".into(),
+            w_rad_s: w.clone(),
+            curves: vec![BodeCurve {
+                label: "model".into(),
+                magnitude_db: mag.clone(),
+                phase_deg: ph.clone(),
+                magnitude_band_db: Some((lo.clone(), hi.clone())),
+                phase_band_deg: None,
+            }],
+        });
+        let svg = render_svg(&fig).unwrap();
+        // The band is a filled polygon; the log axis labels whole decades in decimals.
+        assert!(svg.contains("<polygon"), "no band drawn");
+        let text: String = svg.split_whitespace().collect();
+        assert!(
+            text.contains(">0.001<") && text.contains(">0.01<"),
+            "decade labels"
+        );
+        let bad = Figure::Bode(BodePlot {
+            title: "G".into(),
+            w_rad_s: w,
+            curves: vec![BodeCurve {
+                label: "model".into(),
+                magnitude_db: mag,
+                phase_deg: ph,
+                magnitude_band_db: Some((lo, vec![0.0])),
+                phase_band_deg: None,
+            }],
+        });
+        assert!(matches!(
+            render_svg(&bad),
+            Err(ReportError::LengthMismatch { .. })
+        ));
+    }
+
+    #[test]
     fn render_svg_is_the_text_save_writes() {
         let dir = tempfile::tempdir().unwrap();
         let fig = Figure::Compare(ComparePlot {
@@ -1577,6 +1830,7 @@ mod tests {
             t_s: vec![0.0, 60.0, 120.0],
             measured: vec![1.0, 2.0, 1.5],
             simulated: vec![("ARX".into(), vec![1.1, 1.9, 1.4])],
+            ..Default::default()
         });
         let svg = render_svg(&fig).unwrap();
         assert!(svg.contains("<svg") && svg.contains("level"), "{svg}");

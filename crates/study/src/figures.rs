@@ -4,8 +4,14 @@
 
 use canalid_data::Prepared;
 use canalid_ident::identify::scored_simulation;
-use canalid_ident::{identify, IdentifyOptions, ModelReport, Record, SearchReport, Structure};
-use canalid_report::{ComparePlot, CorrelationPlot, Figure};
+use canalid_ident::model::MAX_STEP_SAMPLES;
+use canalid_ident::uncertainty::UncertaintyReport;
+use canalid_ident::{
+    identify, IdentifyOptions, ModelReport, PolyModel, Record, SearchReport, Structure,
+};
+use canalid_report::{
+    BodeCurve, BodePlot, ComparePlot, CorrelationPlot, Figure, LinePlot, Series, TimeAxis,
+};
 
 /// The best model of each structure in a search, for the comparison figure: the best
 /// candidate of each structure, estimated again (a candidate that fails is left out).
@@ -87,6 +93,7 @@ pub fn comparison(
         t_s: t,
         measured,
         simulated: sims,
+        y_label: String::new(),
     });
     let rt = &main.residual_tests;
     let residuals = Figure::Correlation(vec![
@@ -104,4 +111,126 @@ pub fn comparison(
         },
     ]);
     (compare, residuals)
+}
+
+/// The raw experiment: the input and the output as read (in the file's units), stacked,
+/// with the estimation/validation split marked.
+pub fn data_figure(
+    name: &str,
+    time_s: &[f64],
+    (input_name, input): (&str, &[f64]),
+    (output_name, output): (&str, &[f64]),
+    split_s: Option<f64>,
+) -> Figure {
+    let axis = TimeAxis::for_record(time_s);
+    let vlines: Vec<(f64, String)> = split_s
+        .map(|t| vec![(t, "validation".to_string())])
+        .unwrap_or_default();
+    let panel = |title: String, label: &str, y: &[f64], vl: Vec<(f64, String)>| {
+        LinePlot {
+            title,
+            x_label: String::new(),
+            y_label: label.to_string(),
+            series: vec![Series {
+                label: String::new(),
+                x: time_s.to_vec(),
+                y: y.to_vec(),
+            }],
+            vlines: vl,
+        }
+        .with_time_axis(&axis)
+    };
+    Figure::Stacked(vec![
+        panel(
+            format!("{name}: input {input_name} as measured"),
+            input_name,
+            input,
+            vlines.clone(),
+        ),
+        panel(
+            format!("{name}: output {output_name} as measured"),
+            output_name,
+            output,
+            vlines,
+        ),
+    ])
+}
+
+/// The frequency response of a model with its band from the parameter ellipsoid
+/// (`canalid uncertainty`'s magnitude and phase percentiles).
+pub fn bode_band_figure(r: &UncertaintyReport, name: &str) -> Figure {
+    let pct = (100.0 * r.probability).round();
+    Figure::Bode(BodePlot {
+        title: format!("{name}: frequency response with its {pct} % band"),
+        w_rad_s: r.magnitude_db.x.clone(),
+        curves: vec![BodeCurve {
+            label: format!("{name} (band: {pct} % of {} samples)", r.samples),
+            magnitude_db: r.magnitude_db.nominal.clone(),
+            phase_deg: r.phase_deg.nominal.clone(),
+            magnitude_band_db: Some((r.magnitude_db.lower.clone(), r.magnitude_db.upper.clone())),
+            phase_band_deg: Some((r.phase_deg.lower.clone(), r.phase_deg.upper.clone())),
+        }],
+    })
+}
+
+/// The step responses of the experiments' models overlaid (per unit of input, from rest),
+/// on one time axis long enough for the slowest of them ([`PolyModel::step_horizon_s`]); `models` are
+/// `(experiment, model)`.
+pub fn steps_figure(models: &[(String, PolyModel)]) -> Option<Figure> {
+    let horizon = models
+        .iter()
+        .map(|(_, m)| m.step_horizon_s())
+        .fold(0.0, f64::max);
+    if models.is_empty() || horizon <= 0.0 {
+        return None;
+    }
+    let series = models
+        .iter()
+        .map(|(name, m)| {
+            let n = ((horizon / m.sample_time_s).ceil() as usize).clamp(2, MAX_STEP_SAMPLES);
+            let y = m.simulate(&vec![1.0; n]);
+            Series {
+                label: name.clone(),
+                x: (0..n).map(|k| k as f64 * m.sample_time_s).collect(),
+                y,
+            }
+        })
+        .collect();
+    let plot = LinePlot {
+        title: "Unit step responses of the identified models, overlaid".into(),
+        x_label: String::new(),
+        y_label: "Output per unit input (from rest)".into(),
+        series,
+        vlines: vec![],
+    };
+    Some(Figure::Line(
+        plot.with_time_axis(&TimeAxis::for_span(horizon)),
+    ))
+}
+
+/// Names the output channel on the comparison figure's vertical axis.
+pub fn label_compare(figure: &mut Figure, output: &str) {
+    if let Figure::Compare(c) = figure {
+        c.y_label = output.to_string();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn data_figure_reads_clock_time_for_timestamped_records() {
+        let t: Vec<f64> = (0..100)
+            .map(|k| 1_714_550_400.0 + 600.0 * k as f64)
+            .collect();
+        let y: Vec<f64> = (0..100).map(|k| k as f64).collect();
+        let Figure::Stacked(p) = data_figure("e", &t, ("u", &y), ("y", &y), Some(t[70])) else {
+            panic!("stacked");
+        };
+        assert_eq!(p[0].x_label, "Time (h from 2024-05-01 08:00 UTC)");
+        assert_eq!(p[1].series[0].x[6], 1.0);
+        assert!((p[1].vlines[0].0 - 70.0 * 600.0 / 3600.0).abs() < 1e-9);
+        assert_eq!(p[0].y_label, "u");
+    }
 }

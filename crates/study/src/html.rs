@@ -93,6 +93,7 @@ pub fn render(r: &StudyReport) -> String {
         model_set_section(r),
         controller_section(r),
         commands_section(r),
+        files_section(r),
     ];
     render_html(&Document {
         title: format!("Study: {}", r.study.name),
@@ -257,19 +258,30 @@ fn experiments_section(r: &StudyReport) -> Section {
             ]
         })
         .collect();
+    let mut blocks = vec![
+        Block::Paragraph("The data of each experiment as read, and its split into an estimation and a validation part. The detrending is computed on the estimation part (u0, y0: means of what was removed).".into()),
+        Block::Table(Table {
+            caption: None,
+            header: ["experiment", "operating point", "data", "samples", "Ts (s)", "duration (s)", "estimation / validation", "input", "output", "detrend"]
+                .map(String::from)
+                .to_vec(),
+            rows,
+        }),
+    ];
+    for e in &r.experiments {
+        blocks.extend(figure(
+            r,
+            &e.figures.data,
+            format!(
+                "{}: the raw data, input {} and output {} as read, the validation part after the dashed line",
+                e.name, e.input, e.output
+            ),
+        ));
+    }
     Section {
         id: "experiments".into(),
         title: "Experiments".into(),
-        blocks: vec![
-            Block::Paragraph("The data of each experiment as read, and its split into an estimation and a validation part. The detrending is computed on the estimation part (u0, y0: means of what was removed).".into()),
-            Block::Table(Table {
-                caption: None,
-                header: ["experiment", "operating point", "data", "samples", "Ts (s)", "duration (s)", "estimation / validation", "input", "output", "detrend"]
-                    .map(String::from)
-                    .to_vec(),
-                rows,
-            }),
-        ],
+        blocks,
     }
 }
 
@@ -602,11 +614,24 @@ fn uncertainty_section(r: &StudyReport) -> Section {
         .to_vec(),
         rows,
     }));
+    b.extend(figure(
+        r,
+        &r.steps_figure,
+        "The unit step responses of the experiments' models overlaid: how the pool's dynamics move with the operating point".into(),
+    ));
     for e in &r.experiments {
         b.extend(figure(
             r,
             &e.figures.step_band,
             format!("{}: unit step response with its band", e.name),
+        ));
+        b.extend(figure(
+            r,
+            &e.figures.bode_band,
+            format!(
+                "{}: frequency response of the discrete model (up to the Nyquist frequency) with the band of the same parameter samples",
+                e.name
+            ),
         ));
     }
     Section {
@@ -886,6 +911,35 @@ fn commands_section(r: &StudyReport) -> Section {
         blocks: vec![
             Block::Paragraph("The same steps, one subcommand each, on the same files (add --json FILE to any of them): their numbers are those of this report.".into()),
             Block::Code(text),
+        ],
+    }
+}
+
+/// Links to the files of the run beside the page: report.json, the model files (as
+/// `canalid identify --json` writes them), the model set and the figures.
+fn files_section(r: &StudyReport) -> Section {
+    let f = &r.files;
+    let mut links = vec![(
+        f.report_json.clone(),
+        format!("{}: every number of this page", f.report_json),
+    )];
+    for e in &r.experiments {
+        if let Some(m) = &e.model_file {
+            links.push((m.clone(), format!("{}: model of experiment {}", m, e.name)));
+        }
+    }
+    if let Outcome::Ok(s) = &r.model_set {
+        links.push((s.file.clone(), format!("{}: the model set", s.file)));
+    }
+    for fig in &f.figures {
+        links.push((fig.clone(), fig.clone()));
+    }
+    Section {
+        id: "files".into(),
+        title: "Files".into(),
+        blocks: vec![
+            Block::Paragraph("The files of this run, in the report's folder: each model file is read back by `canalid tune pi --model`, `canalid uncertainty --model` and `canalid convert`.".into()),
+            Block::Links(links),
         ],
     }
 }

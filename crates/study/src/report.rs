@@ -74,6 +74,8 @@ pub struct StudyReport {
     pub study: StudyInfo,
     /// One per `[[experiment]]`, in the study's order.
     pub experiments: Vec<ExperimentResult>,
+    /// The unit steps of every experiment's model overlaid, when at least one has a model.
+    pub steps_figure: Option<String>,
     /// The model set over the experiments (eq. 20).
     pub model_set: Outcome<ModelSetResult>,
     /// The controller (`skipped` without `[controller]`).
@@ -186,6 +188,10 @@ pub struct ExperimentFigures {
     pub residuals: Option<String>,
     /// Unit step with its confidence band.
     pub step_band: Option<String>,
+    /// The raw data: input and output as read, with the split.
+    pub data: Option<String>,
+    /// Bode diagram with the band of the parameter ellipsoid.
+    pub bode_band: Option<String>,
 }
 
 /// One experiment, from its data to its model set `U_p`.

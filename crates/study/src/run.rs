@@ -16,7 +16,9 @@
 //! without a continuous equivalent, a tuning without a feasible PI) is written into the
 //! report as failed, with its reason, and the steps that need it are marked as such.
 
-use crate::figures::{best_per_structure, comparison};
+use crate::figures::{
+    best_per_structure, bode_band_figure, comparison, data_figure, label_compare, steps_figure,
+};
 use crate::html::pi_text;
 use crate::observe::{Event, Observe};
 use crate::report::*;
@@ -35,7 +37,7 @@ use canalid_ident::modelset::{self, OperatingPoint};
 use canalid_ident::uncertainty::{uncertainty, UncertaintyReport};
 use canalid_ident::{search_ranked, ModelReport, Record};
 use canalid_lti::continuous::Tf;
-use canalid_report::{render_svg, Figure, LinePlot, Series};
+use canalid_report::{render_svg, Figure, LinePlot, Series, TimeAxis};
 use std::path::{Path, PathBuf};
 
 /// How [`Study::run`] runs.
@@ -262,6 +264,15 @@ fn execute(
         });
         experiments.push(r);
     }
+    let models: Vec<(String, canalid_ident::PolyModel)> = experiments
+        .iter()
+        .filter_map(|e| e.model.as_ref().map(|m| (e.name.clone(), m.model())))
+        .collect();
+    let steps = steps_figure(&models).and_then(|fig| {
+        acc.figure("figures/steps.svg".into(), &fig)
+            .map_err(|err| acc.warnings.push(format!("no overlaid step figure: {err}")))
+            .ok()
+    });
     observer.event(&Event::Step {
         name: format!("model set over {n} experiment(s)"),
     });
@@ -298,6 +309,7 @@ fn execute(
             controller: study.controller.clone(),
         },
         experiments,
+        steps_figure: steps,
         model_set,
         controller,
         failures: acc.failures,
@@ -373,6 +385,23 @@ fn experiment(
         figures: ExperimentFigures::default(),
         model_file: None,
     };
+    // The raw data first (issue 14): what the experiment was, before any model.
+    if raw_u.len() == p.time_s.len() && raw_y.len() == p.time_s.len() {
+        let split = p.time_s.get(p.n_estimation).copied();
+        let fig = data_figure(
+            &e.name,
+            &p.time_s,
+            (&e.input, raw_u),
+            (&e.output, raw_y),
+            split,
+        );
+        match acc.figure(format!("figures/data-{slug}.svg"), &fig) {
+            Ok(path) => r.figures.data = Some(path),
+            Err(err) => acc
+                .warnings
+                .push(format!("experiment `{}`: no data figure: {err}", e.name)),
+        }
+    }
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -466,7 +495,8 @@ fn experiment(
     };
     // The figures of `identify --plot`.
     let per = best_per_structure(&rec, &spec.structures, &sr, &opts);
-    let (compare, residuals) = comparison(p, &rec, &per, &model);
+    let (mut compare, residuals) = comparison(p, &rec, &per, &model);
+    label_compare(&mut compare, &e.output);
     match render_svg(&compare).and_then(|c| Ok((c, render_svg(&residuals)?))) {
         Ok((c, res)) => {
             for (path, svg) in [
@@ -497,7 +527,9 @@ fn experiment(
         }
     } else {
         let pm = model.model();
-        let horizon = (40.0 * pm.sample_time_s).max(14_400.0);
+        // From the model's own time scale: a lab canal settling in a minute does not get a
+        // four-hour axis.
+        let horizon = pm.step_horizon_s();
         match uncertainty(&pm, &cov, u.confidence, u.samples, horizon, &[], u.seed) {
             None => Outcome::Failed {
                 reason: "the covariance is not positive definite".into(),
@@ -510,6 +542,16 @@ fn experiment(
                     Ok(path) => r.figures.step_band = Some(path),
                     Err(err) => acc.warnings.push(format!(
                         "experiment `{}`: no step-band figure: {err}",
+                        e.name
+                    )),
+                }
+                match acc.figure(
+                    format!("figures/bode-band-{slug}.svg"),
+                    &bode_band_figure(&ur, &e.name),
+                ) {
+                    Ok(path) => r.figures.bode_band = Some(path),
+                    Err(err) => acc.warnings.push(format!(
+                        "experiment `{}`: no Bode-band figure: {err}",
                         e.name
                     )),
                 }
@@ -541,17 +583,21 @@ fn band_figure(r: &UncertaintyReport, name: &str) -> Figure {
         x: x.clone(),
         y: y.to_vec(),
     };
-    Figure::Line(LinePlot {
-        title: format!("{name}: unit step response with its {pct} % band"),
-        x_label: "Time (s)".into(),
-        y_label: "Output per unit input".into(),
-        series: vec![
-            s("nominal step", &r.step.nominal),
-            s("lower bound", &r.step.lower),
-            s("upper bound", &r.step.upper),
-        ],
-        vlines: vec![],
-    })
+    let axis = TimeAxis::for_times(x);
+    Figure::Line(
+        LinePlot {
+            title: format!("{name}: unit step response with its {pct} % band"),
+            x_label: "Time (s)".into(),
+            y_label: "Output per unit input".into(),
+            series: vec![
+                s("nominal step", &r.step.nominal),
+                s(&format!("lower {pct} % bound"), &r.step.lower),
+                s(&format!("upper {pct} % bound"), &r.step.upper),
+            ],
+            vlines: vec![],
+        }
+        .with_time_axis(&axis),
+    )
 }
 
 /// The model set of `canalid modelset` and the members of its box (centre and corners, as

@@ -115,6 +115,29 @@ fn a_small_study_runs_in_memory_and_writes_on_request() {
     assert!(svg.contains("<svg"));
     let html = report.to_html();
     assert!(html.contains("two regimes") && html.contains("<svg"));
+    // Issue 14's figures: the raw data first, each model's Bode band, the steps overlaid,
+    // and links to the files beside the page (never outside it).
+    for e in &report.experiments {
+        for f in [&e.figures.data, &e.figures.bode_band] {
+            let f = f.as_ref().expect("figure drawn");
+            assert!(report.figure_svg(f).is_some(), "{f}");
+        }
+    }
+    assert_eq!(report.steps_figure.as_deref(), Some("figures/steps.svg"));
+    let data_at = html
+        .find("the raw data, input")
+        .expect("data figure caption");
+    let compare_at = html
+        .find("(figures/compare-a.svg)")
+        .expect("compare caption");
+    assert!(data_at < compare_at, "the raw data come before the models");
+    assert!(
+        html.contains("<a href=\"report.json\">") && html.contains("<a href=\"models/a.json\">")
+    );
+    // Self-contained: the only URLs are the SVG namespaces.
+    assert!(html
+        .match_indices("://")
+        .all(|(i, _)| html[..i].ends_with("http") && html[i..].starts_with("://www.w3.org/")));
 
     report.write(&out).unwrap();
     for f in report
