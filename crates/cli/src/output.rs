@@ -80,9 +80,21 @@ pub fn stdout(text: &str) {
     }
 }
 
-/// Prints JSON to stdout (`-`) or writes it atomically to a file.
+/// The `schema_version` of a subcommand's JSON that does not carry its own: incremented when
+/// a key is renamed or removed (adding keys keeps it).
+pub const JSON_SCHEMA_VERSION: u32 = 1;
+
+/// Prints JSON to stdout (`-`) or writes it atomically to a file, with a `schema_version`
+/// ([`JSON_SCHEMA_VERSION`] unless the value carries its own).
 pub fn emit_json<T: serde::Serialize>(target: &str, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).context("cannot serialise the result")?;
+    let mut value = serde_json::to_value(value).context("cannot serialise the result")?;
+    // Every subcommand's JSON says its schema, so that scripts can tell a change (issue 13);
+    // reports that carry their own (identify, run) keep theirs.
+    if let serde_json::Value::Object(map) = &mut value {
+        map.entry("schema_version")
+            .or_insert(serde_json::Value::from(JSON_SCHEMA_VERSION));
+    }
+    let text = serde_json::to_string_pretty(&value).context("cannot serialise the result")?;
     if target == "-" {
         stdout(&format!("{text}\n"));
         Ok(())
