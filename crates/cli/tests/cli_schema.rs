@@ -1,9 +1,29 @@
 //! Every subcommand's JSON says its schema (`schema_version`), so that scripts can tell a
-//! change of keys from a change of numbers.
+//! change of keys from a change of numbers; and the schema itself (keys and value types,
+//! not numbers) is a snapshot (insta, `tests/snapshots/`), as is the study page's skeleton,
+//! so that a schema change is deliberate: `cargo insta review` (or `INSTA_UPDATE=always`)
+//! after a change that is meant.
 
 mod common;
 
 use common::*;
+
+use serde_json::Value;
+
+/// The keys and value types of `v`, numbers and texts left out: an array shows the skeleton
+/// of its first element (and `[]` when empty).
+fn skeleton(v: &Value) -> Value {
+    match v {
+        Value::Null => Value::from("null"),
+        Value::Bool(_) => Value::from("bool"),
+        Value::Number(_) => Value::from("number"),
+        Value::String(_) => Value::from("string"),
+        Value::Array(a) => Value::Array(a.first().map(skeleton).into_iter().collect()),
+        Value::Object(m) => {
+            Value::Object(m.iter().map(|(k, v)| (k.clone(), skeleton(v))).collect())
+        }
+    }
+}
 
 fn json_of(args: &[&str]) -> serde_json::Value {
     let (out, _) = expect_success(canalid().args(args));
@@ -120,5 +140,54 @@ fn every_subcommand_json_has_a_schema_version() {
             v["schema_version"].as_u64().is_some_and(|n| n >= 1),
             "{args:?}: no schema_version"
         );
+        let name = args[..2]
+            .iter()
+            .filter(|a| !a.starts_with('-'))
+            .copied()
+            .collect::<Vec<_>>()
+            .join("-");
+        insta::assert_snapshot!(
+            format!("json-{name}"),
+            serde_json::to_string_pretty(&skeleton(&v)).unwrap()
+        );
     }
+}
+
+/// The study page's outline (section and sub-headings, figures and tables per section) and
+/// the schema of its report.json, on the demo.
+#[test]
+fn the_study_report_skeleton_is_deliberate() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    expect_success(canalid().arg("demo").arg("--out").arg(&out));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let mut outline = String::new();
+    for section in html.split("<section").skip(1) {
+        let title = section
+            .split("<h2")
+            .nth(1)
+            .and_then(|h| h.split('>').nth(1))
+            .and_then(|t| t.split('<').next())
+            .unwrap_or("?");
+        outline.push_str(&format!(
+            "{title}: {} figure(s), {} table(s), {} note(s)\n",
+            section.matches("<figure>").count(),
+            section.matches("<table>").count(),
+            section.matches("class=\"note").count(),
+        ));
+        for h3 in section.split("<h3>").skip(1) {
+            // The heading's kind, not its numbers (an experiment's chosen model is a
+            // decision tested elsewhere).
+            let t = h3.split('<').next().unwrap_or("");
+            let kind = t.split_once(": ").map_or(t, |(name, _)| name);
+            outline.push_str(&format!("  - {kind}\n"));
+        }
+    }
+    insta::assert_snapshot!("html-study-outline", outline);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    insta::assert_snapshot!(
+        "json-run-report",
+        serde_json::to_string_pretty(&skeleton(&report)).unwrap()
+    );
 }
