@@ -89,6 +89,7 @@ pub mod continuous;
 pub mod error;
 pub mod estimate;
 pub mod fit;
+pub mod grid;
 pub mod identify;
 pub mod lm;
 pub mod lsq;

@@ -1,0 +1,93 @@
+//! Conversions shared by the bindings: arrays in (checked), JSON values out, errors.
+
+use crate::{AnalysisError, InputError};
+use numpy::{AllowTypeChange, PyArrayLike1};
+use pyo3::prelude::*;
+
+/// An input error naming the argument `what`.
+pub fn input_err(what: &str, e: impl std::fmt::Display) -> PyErr {
+    InputError::new_err(format!("{what}: {e}"))
+}
+
+/// An analysis error, with what was being done in front.
+pub fn analysis_err(what: &str, e: impl std::fmt::Display) -> PyErr {
+    AnalysisError::new_err(format!("{what}: {e}"))
+}
+
+/// A one-dimensional array of floats (a numpy array, a list, anything numpy converts)
+/// copied out, every value finite: a NaN or an infinity is an [`InputError`] naming the
+/// argument and the index.
+pub fn finite_vec(name: &str, a: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Vec<f64>> {
+    let v: Vec<f64> = a.as_array().iter().copied().collect();
+    if let Some((k, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(InputError::new_err(format!(
+            "{name}[{k}] is {x}: every sample must be a finite number; remove or interpolate \
+             the missing samples first"
+        )));
+    }
+    Ok(v)
+}
+
+/// Two arrays of the same length, or an [`InputError`] that gives both lengths.
+pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> PyResult<()> {
+    if a.1.len() != b.1.len() {
+        return Err(InputError::new_err(format!(
+            "{} has {} samples but {} has {}: give arrays of the same length",
+            a.0,
+            a.1.len(),
+            b.0,
+            b.1.len()
+        )));
+    }
+    Ok(())
+}
+
+/// A serialisable value as Python objects (dicts, lists, floats, `None`) through its JSON
+/// text, parsed by Python's `json` module: exactly what `json.loads` of the command line's
+/// `--json` output gives.
+pub fn to_py<'py, T: serde::Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value)
+        .map_err(|e| AnalysisError::new_err(format!("cannot serialise the result: {e}")))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A positive finite number of seconds, or an [`InputError`] naming `name`.
+pub fn positive(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(InputError::new_err(format!(
+            "{name}={v}: must be a positive finite number"
+        )))
+    }
+}
+
+/// `IdentError` as a Python exception: the user's data or orders are [`InputError`]s (as the
+/// command line's exit code 2), the rest [`AnalysisError`]s.
+pub fn ident_err(e: canalid_ident::IdentError) -> PyErr {
+    use canalid_ident::IdentError as E;
+    match e {
+        E::TooFewSamples { .. } => input_err("split", e),
+        E::ValidationTooShort { .. } => InputError::new_err(format!(
+            "split: {e}. Give a smaller split, a separate validation record, or split=\"all\""
+        )),
+        E::InvalidOrders { .. }
+        | E::LengthMismatch { .. }
+        | E::NonFiniteData { .. }
+        | E::RankDeficient { .. } => InputError::new_err(e.to_string()),
+        E::NoAdmissibleCandidate { .. } => InputError::new_err(format!(
+            "{e}. Widen the orders, or give allow_unstable=True to rank unstable and \
+             integrating models too"
+        )),
+        other => analysis_err("identification failed", other),
+    }
+}
+
+/// `DesignError` as a Python exception: bad arguments and models are [`InputError`]s.
+pub fn design_err(what: &str, e: canalid_design::DesignError) -> PyErr {
+    use canalid_design::DesignError as E;
+    match e {
+        E::InvalidArgument { .. } | E::Model(_) => input_err(what, e),
+        other => analysis_err(what, other),
+    }
+}

@@ -1,0 +1,878 @@
+//! Data and identification: `read_csv`, `identify`, `search`, `read_model`, `Model`,
+//! `prbs`, `demo_experiment`.
+
+use crate::conv::{finite_vec, ident_err, input_err, positive, same_length, to_py};
+use crate::InputError;
+use canalid_data::{
+    prepare, prepare_with_validation, CsvOptions, Dataset, Detrend, PrbsSpec, PrepareOptions,
+    Prepared, Split,
+};
+use canalid_ident::grid::{search_space, GivenOrders};
+use canalid_ident::model::MAX_ORDER;
+use canalid_ident::{
+    identify, search_ranked, IdentifyOptions, InitialCondition, ModelReport, Orders, PemOptions,
+    PolyModel, RankBy, Record, SearchReport, Structure,
+};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString, PyTuple};
+use std::ops::RangeInclusive;
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDataset>()?;
+    m.add_class::<Model>()?;
+    m.add_class::<SearchResult>()?;
+    m.add_function(wrap_pyfunction!(read_csv, m)?)?;
+    m.add_function(wrap_pyfunction!(py_identify, m)?)?;
+    m.add_function(wrap_pyfunction!(py_search, m)?)?;
+    m.add_function(wrap_pyfunction!(read_model, m)?)?;
+    m.add_function(wrap_pyfunction!(prbs, m)?)?;
+    m.add_function(wrap_pyfunction!(demo_experiment, m)?)?;
+    Ok(())
+}
+
+/// An experiment record read from a CSV file: named channels at a uniform sample time.
+#[pyclass(module = "canalid", name = "Dataset", frozen)]
+pub struct PyDataset {
+    pub(crate) inner: Dataset,
+}
+
+#[pymethods]
+impl PyDataset {
+    /// Channel names, in the file's order (the time column excluded).
+    #[getter]
+    fn names(&self) -> Vec<String> {
+        self.inner.names.clone()
+    }
+    /// Sample time, seconds.
+    #[getter]
+    fn sample_time_s(&self) -> f64 {
+        self.inner.sample_time_s
+    }
+    /// Time of the first sample, seconds (since the Unix epoch for ISO 8601 time stamps).
+    #[getter]
+    fn start_time_s(&self) -> f64 {
+        self.inner.start_time_s
+    }
+    /// The time of each sample from the start, seconds.
+    #[getter]
+    fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.time_s().into_pyarray(py)
+    }
+    /// The samples of channel `name` as a numpy array.
+    fn __getitem__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = self
+            .inner
+            .channel(name)
+            .map_err(|e| pyo3::exceptions::PyKeyError::new_err(e.to_string()))?;
+        Ok(v.to_vec().into_pyarray(py))
+    }
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+    fn __contains__(&self, name: &str) -> bool {
+        self.inner.channel_index(name).is_some()
+    }
+    /// `{name: numpy array}` of every channel.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (n, c) in self.inner.names.iter().zip(&self.inner.columns) {
+            d.set_item(n, c.clone().into_pyarray(py))?;
+        }
+        Ok(d)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Dataset({} samples at {} s: {})",
+            self.inner.len(),
+            self.inner.sample_time_s,
+            self.inner.names.join(", ")
+        )
+    }
+}
+
+/// Reads an experiment CSV (a header row of channel names) with the checks of
+/// `canalid identify --data`: every defect is an `InputError` naming the file, line and
+/// column.
+///
+/// `time` names the time column (seconds or ISO 8601, or `time_format` in strftime
+/// notation); without it `ts` gives the sample time. `resample=True` interpolates gapped
+/// or non-uniform time stamps onto a uniform grid. `require` lists channels that must be
+/// present.
+#[pyfunction]
+#[pyo3(signature = (path, *, time=None, ts=None, time_format=None, resample=false, require=None))]
+fn read_csv(
+    path: std::path::PathBuf,
+    time: Option<String>,
+    ts: Option<f64>,
+    time_format: Option<String>,
+    resample: bool,
+    require: Option<Vec<String>>,
+) -> PyResult<PyDataset> {
+    let opts = match (time, ts) {
+        (Some(col), None) => CsvOptions::with_time_column(col).with_time_format(time_format),
+        (None, Some(ts)) => CsvOptions::with_sample_time(positive("ts", ts)?),
+        (Some(_), Some(_)) => {
+            return Err(InputError::new_err(
+                "time and ts both give the sample time: keep one",
+            ))
+        }
+        (None, None) => {
+            return Err(InputError::new_err(
+                "give time=\"COLUMN\" (a time column) or ts=SECONDS (the sample time)",
+            ))
+        }
+    }
+    .require(require.unwrap_or_default())
+    .with_resample(resample);
+    let ds =
+        canalid_data::read_csv(&path, &opts).map_err(|e| InputError::new_err(e.to_string()))?;
+    Ok(PyDataset { inner: ds })
+}
+
+/// An order argument: an int, a `(lo, hi)` pair (inclusive), or the text `"lo..hi"`.
+fn order_range(
+    name: &str,
+    v: Option<&Bound<'_, PyAny>>,
+    allow_range: bool,
+) -> PyResult<Option<RangeInclusive<usize>>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    let bad = || {
+        InputError::new_err(format!(
+            "{name}={v}: orders are whole numbers >= 0{}",
+            if allow_range {
+                ", a pair (lo, hi) or the text \"lo..hi\""
+            } else {
+                " (ranges are for canalid.search)"
+            }
+        ))
+    };
+    let r = if let Ok(n) = v.extract::<usize>() {
+        n..=n
+    } else if let Ok(s) = v.cast::<PyString>() {
+        let s = s.to_cow()?;
+        match s.split_once("..") {
+            Some((lo, hi)) => {
+                let hi = hi.strip_prefix('=').unwrap_or(hi);
+                let lo: usize = lo.trim().parse().map_err(|_| bad())?;
+                let hi: usize = hi.trim().parse().map_err(|_| bad())?;
+                lo..=hi
+            }
+            None => {
+                let n: usize = s.trim().parse().map_err(|_| bad())?;
+                n..=n
+            }
+        }
+    } else if let Ok((lo, hi)) = v.extract::<(usize, usize)>() {
+        lo..=hi
+    } else {
+        return Err(bad());
+    };
+    if !allow_range && r.start() != r.end() {
+        return Err(bad());
+    }
+    if r.start() > r.end() {
+        return Err(InputError::new_err(format!(
+            "{name}={v}: the range is empty (lo > hi)"
+        )));
+    }
+    if *r.end() > MAX_ORDER {
+        return Err(InputError::new_err(format!(
+            "{name}={v}: {} is above the supported maximum order {MAX_ORDER}",
+            r.end()
+        )));
+    }
+    Ok(Some(r))
+}
+
+/// `structure`: one name, a comma-separated list, or a list of names.
+fn structures(v: &Bound<'_, PyAny>) -> PyResult<Vec<Structure>> {
+    let names: Vec<String> = if let Ok(s) = v.extract::<String>() {
+        s.split(',').map(|x| x.trim().to_string()).collect()
+    } else {
+        v.extract::<Vec<String>>().map_err(|_| {
+            InputError::new_err("structure: give \"armax\", \"arx,oe,armax\" or a list of names")
+        })?
+    };
+    let mut out = Vec::new();
+    for n in names {
+        let s: Structure = n.parse().map_err(|e: String| input_err("structure", e))?;
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    Ok(out)
+}
+
+/// `split`: a fraction (0.7), a sample count (300) or `"all"`.
+fn split_of(v: &Bound<'_, PyAny>) -> PyResult<Split> {
+    let text = if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(InputError::new_err(
+            "split: give a fraction (0.7), a sample count (300) or \"all\"",
+        ));
+    } else if let Ok(n) = v.extract::<i64>() {
+        n.to_string()
+    } else if let Ok(f) = v.extract::<f64>() {
+        format!("{f:?}")
+    } else if let Ok(s) = v.extract::<String>() {
+        s
+    } else {
+        return Err(InputError::new_err(
+            "split: give a fraction (0.7), a sample count (300) or \"all\"",
+        ));
+    };
+    text.parse()
+        .map_err(|e| input_err(&format!("split={text}"), e))
+}
+
+fn initial_condition(name: &str, v: &str, allowed: &[&str]) -> PyResult<InitialCondition> {
+    if !allowed.contains(&v) {
+        return Err(InputError::new_err(format!(
+            "{name}=\"{v}\": give one of {}",
+            allowed.join(", ")
+        )));
+    }
+    Ok(match v {
+        "zero" => InitialCondition::Zero,
+        "carry" => InitialCondition::Carry,
+        _ => InitialCondition::Estimate,
+    })
+}
+
+/// The record, options and preparation every identification call shares.
+struct Setup {
+    prepared: Prepared,
+    options: IdentifyOptions,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn setup(
+    u: &PyArrayLike1<'_, f64, AllowTypeChange>,
+    y: &PyArrayLike1<'_, f64, AllowTypeChange>,
+    ts: f64,
+    split: &Bound<'_, PyAny>,
+    detrend: &str,
+    u0: Option<f64>,
+    y0: Option<f64>,
+    ic: &str,
+    estimation_ic: &str,
+    horizon: usize,
+    allow_unstable: bool,
+    max_iterations: usize,
+    validation: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Setup> {
+    let u = finite_vec("u", u)?;
+    let y = finite_vec("y", y)?;
+    same_length(("u", &u), ("y", &y))?;
+    let ts = positive("ts", ts)?;
+    for (name, v) in [("u0", u0), ("y0", y0)] {
+        if let Some(v) = v.filter(|v| !v.is_finite()) {
+            return Err(InputError::new_err(format!(
+                "{name}={v}: the operating point must be a finite number"
+            )));
+        }
+    }
+    let detrend: Detrend = detrend
+        .parse()
+        .map_err(|e| input_err(&format!("detrend=\"{detrend}\""), e))?;
+    let ds = Dataset::new(ts, vec!["u".into(), "y".into()], vec![u, y])
+        .map_err(|e| input_err("u, y", e))?;
+    let vds = match validation.filter(|v| !v.is_none()) {
+        None => None,
+        Some(v) => {
+            let (vu, vy): (
+                PyArrayLike1<'_, f64, AllowTypeChange>,
+                PyArrayLike1<'_, f64, AllowTypeChange>,
+            ) = v
+                .extract()
+                .map_err(|_| InputError::new_err("validation: give a pair (u, y) of arrays"))?;
+            let vu = finite_vec("validation u", &vu)?;
+            let vy = finite_vec("validation y", &vy)?;
+            same_length(("validation u", &vu), ("validation y", &vy))?;
+            Some(
+                Dataset::new(ts, vec!["u".into(), "y".into()], vec![vu, vy])
+                    .map_err(|e| input_err("validation", e))?,
+            )
+        }
+    };
+    let popts = PrepareOptions {
+        input: "u".into(),
+        output: "y".into(),
+        split: if vds.is_some() {
+            Split::All
+        } else {
+            split_of(split)?
+        },
+        detrend,
+        u0,
+        y0,
+    };
+    let prepared = match &vds {
+        None => prepare(&ds, &popts),
+        Some(v) => prepare_with_validation(&ds, v, &popts),
+    }
+    .map_err(|e| InputError::new_err(e.to_string()))?;
+    let options = IdentifyOptions {
+        pem: PemOptions {
+            max_iterations,
+            initial_condition: initial_condition(
+                "estimation_ic",
+                estimation_ic,
+                &["estimate", "zero"],
+            )?,
+            ..Default::default()
+        },
+        initial_condition: initial_condition("ic", ic, &["carry", "estimate", "zero"])?,
+        prediction_horizon: horizon.max(1),
+        max_lag: 25,
+        allow_unstable,
+        separate_validation: vds.is_some(),
+    };
+    Ok(Setup { prepared, options })
+}
+
+fn record(p: &Prepared) -> Record<'_> {
+    Record {
+        y: &p.y,
+        u: &p.u,
+        n_estimation: p.n_estimation,
+        sample_time_s: p.sample_time_s,
+    }
+}
+
+fn given_orders(
+    [na, nb, nc, nd, nf, nk]: [Option<&Bound<'_, PyAny>>; 6],
+    allow_range: bool,
+) -> PyResult<GivenOrders> {
+    Ok(GivenOrders {
+        na: order_range("na", na, allow_range)?,
+        nb: order_range("nb", nb, allow_range)?,
+        nc: order_range("nc", nc, allow_range)?,
+        nd: order_range("nd", nd, allow_range)?,
+        nf: order_range("nf", nf, allow_range)?,
+        nk: order_range("nk", nk, allow_range)?,
+    })
+}
+
+/// Identifies one polynomial model `A y = B/F u(t - nk) + C/D e` (Ljung's convention,
+/// `B = b1 + b2 q^-1 + ...`) from the input `u` and output `y` sampled every `ts` seconds.
+///
+/// The keywords are the flags of `canalid identify` with underscores, with the same
+/// defaults: `split` (fraction, sample count or "all"), `detrend` ("mean", "linear",
+/// "none"), `u0`, `y0`, `ic` (simulation FIT: "carry", "estimate", "zero"),
+/// `estimation_ic` ("estimate", "zero"), `horizon`, `allow_unstable`, `max_iterations`,
+/// `continuous`. `validation=(u_val, y_val)` validates on a separate record (the whole of
+/// `u`, `y` estimates). Returns a `Model`; `Model.to_dict()` is the JSON of
+/// `canalid identify --json`. The GIL is released during the estimate.
+#[pyfunction(name = "identify")]
+#[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
+    split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
+    allow_unstable=false, max_iterations=100, continuous=false, validation=None))]
+#[allow(clippy::too_many_arguments)]
+fn py_identify(
+    py: Python<'_>,
+    u: PyArrayLike1<'_, f64, AllowTypeChange>,
+    y: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ts: f64,
+    structure: &str,
+    na: Option<&Bound<'_, PyAny>>,
+    nb: Option<&Bound<'_, PyAny>>,
+    nc: Option<&Bound<'_, PyAny>>,
+    nd: Option<&Bound<'_, PyAny>>,
+    nf: Option<&Bound<'_, PyAny>>,
+    nk: Option<&Bound<'_, PyAny>>,
+    split: Option<&Bound<'_, PyAny>>,
+    detrend: &str,
+    u0: Option<f64>,
+    y0: Option<f64>,
+    ic: &str,
+    estimation_ic: &str,
+    horizon: usize,
+    allow_unstable: bool,
+    max_iterations: usize,
+    continuous: bool,
+    validation: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Model> {
+    let default_split = PyString::new(py, "0.7").into_any();
+    let s = setup(
+        &u,
+        &y,
+        ts,
+        split.unwrap_or(&default_split),
+        detrend,
+        u0,
+        y0,
+        ic,
+        estimation_ic,
+        horizon,
+        allow_unstable,
+        max_iterations,
+        validation,
+    )?;
+    let st: Structure = structure
+        .parse()
+        .map_err(|e: String| input_err("structure", e))?;
+    let space = search_space(&[st], &given_orders([na, nb, nc, nd, nf, nk], false)?)
+        .map_err(|e| InputError::new_err(e.to_string()))?;
+    let orders = Orders {
+        na: *space.na.start(),
+        nb: *space.nb.start(),
+        nc: *space.nc.start(),
+        nd: *space.nd.start(),
+        nf: *space.nf.start(),
+        nk: *space.nk.start(),
+    };
+    let report = py
+        .detach(|| {
+            identify(&record(&s.prepared), st, orders, &s.options).map(|r| {
+                if continuous {
+                    r.with_continuous_or_warning()
+                } else {
+                    r
+                }
+            })
+        })
+        .map_err(ident_err)?;
+    Ok(Model::from_report(report))
+}
+
+/// Searches structures, orders and delays (`canalid identify --search`): every candidate
+/// of the grid estimated and validated in parallel, ranked by `rank_by` ("fit", "aic",
+/// "aicc", "mdl"); only admissible models are chosen unless `allow_unstable`.
+///
+/// Orders are ints, `(lo, hi)` pairs or "lo..hi" texts; `structure` is a list or a
+/// comma-separated text ("arx,oe,armax"). Other keywords as `identify`. Returns a
+/// `SearchResult` (`best`, `candidates`, `to_dict()` = the JSON of
+/// `canalid identify --search --json`). The GIL is released during the search.
+#[pyfunction(name = "search")]
+#[pyo3(signature = (u, y, ts, *, structure=None, na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
+    split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
+    allow_unstable=false, max_iterations=100, continuous=false, rank_by="fit", validation=None))]
+#[allow(clippy::too_many_arguments)]
+fn py_search(
+    py: Python<'_>,
+    u: PyArrayLike1<'_, f64, AllowTypeChange>,
+    y: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ts: f64,
+    structure: Option<&Bound<'_, PyAny>>,
+    na: Option<&Bound<'_, PyAny>>,
+    nb: Option<&Bound<'_, PyAny>>,
+    nc: Option<&Bound<'_, PyAny>>,
+    nd: Option<&Bound<'_, PyAny>>,
+    nf: Option<&Bound<'_, PyAny>>,
+    nk: Option<&Bound<'_, PyAny>>,
+    split: Option<&Bound<'_, PyAny>>,
+    detrend: &str,
+    u0: Option<f64>,
+    y0: Option<f64>,
+    ic: &str,
+    estimation_ic: &str,
+    horizon: usize,
+    allow_unstable: bool,
+    max_iterations: usize,
+    continuous: bool,
+    rank_by: &str,
+    validation: Option<&Bound<'_, PyAny>>,
+) -> PyResult<SearchResult> {
+    let default_split = PyString::new(py, "0.7").into_any();
+    let default_structures = PyString::new(py, "arx,oe,armax").into_any();
+    let s = setup(
+        &u,
+        &y,
+        ts,
+        split.unwrap_or(&default_split),
+        detrend,
+        u0,
+        y0,
+        ic,
+        estimation_ic,
+        horizon,
+        allow_unstable,
+        max_iterations,
+        validation,
+    )?;
+    let list = structures(structure.unwrap_or(&default_structures))?;
+    let space = search_space(&list, &given_orders([na, nb, nc, nd, nf, nk], true)?)
+        .map_err(|e| InputError::new_err(e.to_string()))?;
+    let rank = match rank_by {
+        "fit" => RankBy::FitValidation,
+        "aic" => RankBy::Aic,
+        "aicc" => RankBy::Aicc,
+        "mdl" => RankBy::Mdl,
+        other => {
+            return Err(InputError::new_err(format!(
+                "rank_by=\"{other}\": give one of fit, aic, aicc, mdl"
+            )))
+        }
+    };
+    let mut report = py
+        .detach(|| search_ranked(&record(&s.prepared), &space, &s.options, rank))
+        .map_err(ident_err)?;
+    if continuous {
+        report.best = report.best.with_continuous_or_warning();
+    }
+    Ok(SearchResult { report })
+}
+
+/// A model read from the JSON of `canalid identify --json` (or of a search: its `best`),
+/// every key checked, for `tune_pi`, `robust` or a look at its numbers.
+#[pyfunction]
+fn read_model(path: std::path::PathBuf) -> PyResult<Model> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| InputError::new_err(format!("cannot read `{name}`: {e}; check the path")))?;
+    let file = canalid_ident::model_file::read_model_json(&text, &name)
+        .map_err(|e| InputError::new_err(e.to_string()))?;
+    // The full report when the file is one (identify --json, or a search's best).
+    let report = serde_json::from_str::<ModelReport>(&text).ok().or_else(|| {
+        serde_json::from_str::<SearchReport>(&text)
+            .ok()
+            .map(|s| s.best)
+    });
+    Ok(match report {
+        Some(r) if r.model() == file.model => Model::from_report(r),
+        _ => Model {
+            model: file.model,
+            covariance: file.covariance,
+            report: None,
+        },
+    })
+}
+
+/// Paper 000's PRBS: levels `±amplitude` switching only at multiples of `base_interval`
+/// seconds, holds of at most `max_hold` seconds, `duration` seconds at `ts` (as
+/// `canalid design prbs`).
+#[pyfunction]
+#[pyo3(signature = (*, amplitude, base_interval, max_hold, duration, ts, seed=1))]
+fn prbs<'py>(
+    py: Python<'py>,
+    amplitude: f64,
+    base_interval: f64,
+    max_hold: f64,
+    duration: f64,
+    ts: f64,
+    seed: u64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let spec = PrbsSpec {
+        amplitude,
+        base_interval_s: base_interval,
+        max_hold_s: max_hold,
+        duration_s: duration,
+        sample_time_s: ts,
+        seed,
+    };
+    let u = spec
+        .generate()
+        .map_err(|e| InputError::new_err(e.to_string()))?;
+    Ok(u.into_pyarray(py))
+}
+
+/// The experiment of `canalid demo`: paper 000's eq. (17) (ARMAX(2,2,2,6) at 60 s) driven by
+/// its PRBS (±100 cm, 600 s base interval, holds <= 3000 s, 7 h: 420 samples) with white
+/// innovations N(0, 0.05²), seed `seed`. Returns `(u, y)`; the sample time is 60 s, and
+/// `canalid demo --seed SEED` writes the same samples to `bocal-prbs.csv`.
+#[pyfunction]
+#[pyo3(signature = (seed=1))]
+fn demo_experiment<'py>(py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyTuple>> {
+    let e = canalid_ident::synthetic::bocal_experiment(seed)
+        .map_err(|e| InputError::new_err(e.to_string()))?;
+    PyTuple::new(py, [e.u.into_pyarray(py), e.y.into_pyarray(py)])
+}
+
+/// An identified polynomial model `A y = B/F u(t - nk) + C/D e` with its estimate's report.
+#[pyclass(module = "canalid", frozen)]
+pub struct Model {
+    pub(crate) model: PolyModel,
+    pub(crate) covariance: Option<nalgebra::DMatrix<f64>>,
+    pub(crate) report: Option<ModelReport>,
+}
+
+impl Model {
+    pub(crate) fn from_report(r: ModelReport) -> Model {
+        let cov = r.covariance_matrix();
+        let ok = cov.nrows() == r.parameters.len() && cov.iter().all(|v| v.is_finite());
+        Model {
+            model: r.model(),
+            covariance: ok.then_some(cov),
+            report: Some(r),
+        }
+    }
+
+    fn report(&self) -> PyResult<&ModelReport> {
+        self.report.as_ref().ok_or_else(|| {
+            InputError::new_err(
+                "this model was read from a file without its estimate's report (FIT, residual \
+                 tests); only the model and its covariance are known",
+            )
+        })
+    }
+
+    /// The exact zero-order-hold continuous equivalent (zeros and delay kept), proper: the
+    /// plant of the loop tools, as `canalid tune pi --model` takes it.
+    pub(crate) fn plant_tf(&self) -> PyResult<canalid_lti::continuous::Tf> {
+        let r = canalid_ident::continuous::continuous_report_with(
+            &self.model,
+            self.covariance.as_ref(),
+            false,
+        )
+        .map_err(|e| {
+            InputError::new_err(format!(
+                "model: {e}; the loop tools need the model's continuous equivalent"
+            ))
+        })?;
+        let tf = r
+            .transfer_function
+            .to_tf()
+            .map_err(|e| input_err("model", e))?;
+        if let Some(x) = tf.high_frequency_excess().filter(|x| *x > 1e-12) {
+            return Err(InputError::new_err(format!(
+                "model: its continuous equivalent is improper (s^{x} at high frequency)"
+            )));
+        }
+        Ok(tf)
+    }
+}
+
+fn arr<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    v.to_vec().into_pyarray(py)
+}
+
+#[pymethods]
+#[allow(non_snake_case)]
+impl Model {
+    /// `[1, a1, ..., a_na]`.
+    #[getter]
+    fn A<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.model.a)
+    }
+    /// `[b1, ..., b_nb]` (without the nk leading zeros).
+    #[getter]
+    fn B<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.model.b)
+    }
+    /// `[1, c1, ...]`.
+    #[getter]
+    fn C<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.model.c)
+    }
+    /// `[1, d1, ...]`.
+    #[getter]
+    fn D<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.model.d)
+    }
+    /// `[1, f1, ...]`.
+    #[getter]
+    fn F<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.model.f)
+    }
+    /// "arx", "oe", "armax" or "bj".
+    #[getter]
+    fn structure(&self) -> &'static str {
+        self.model.structure.name()
+    }
+    /// Sample time, seconds.
+    #[getter]
+    fn sample_time_s(&self) -> f64 {
+        self.model.sample_time_s
+    }
+    /// `{"na", "nb", "nc", "nd", "nf", "nk"}`.
+    #[getter]
+    fn orders<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.model.orders)
+    }
+    /// Names of the free parameters, in the order of `theta`, `std` and `covariance`.
+    #[getter]
+    fn parameter_names(&self) -> Vec<String> {
+        self.model.parameter_names()
+    }
+    /// The free parameters as a vector.
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.model.theta().into_pyarray(py)
+    }
+    /// Standard deviations of `theta` (NaN where not identifiable).
+    #[getter]
+    fn std<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(self
+            .report()?
+            .parameters
+            .iter()
+            .map(|p| p.std)
+            .collect::<Vec<_>>()
+            .into_pyarray(py))
+    }
+    /// `[{"name", "value", "std"}, ...]`.
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report()?.parameters)
+    }
+    /// Covariance of `theta` (a square numpy array), `None` when unknown.
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(c) = &self.covariance else {
+            return Ok(None);
+        };
+        let rows: Vec<Vec<f64>> = (0..c.nrows())
+            .map(|i| (0..c.ncols()).map(|j| c[(i, j)]).collect())
+            .collect();
+        Ok(Some(
+            PyArray2::from_vec2(py, &rows).map_err(|e| input_err("covariance", e))?,
+        ))
+    }
+    /// FIT % by simulation on the validation part (`None` without validation data).
+    #[getter]
+    fn fit(&self) -> PyResult<Option<f64>> {
+        Ok(self.report()?.fit_percent.validation)
+    }
+    /// Every FIT % with its conventions (`fit_percent` of the JSON).
+    #[getter]
+    fn fit_percent<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report()?.fit_percent)
+    }
+    /// Residual whiteness and independence tests (`residual_tests` of the JSON).
+    #[getter]
+    fn residual_tests<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report()?.residual_tests)
+    }
+    /// AIC, AICc, MDL, FPE.
+    #[getter]
+    fn information_criteria<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report()?.information_criteria)
+    }
+    /// Innovation variance.
+    #[getter]
+    fn noise_variance(&self) -> PyResult<f64> {
+        Ok(self.report()?.noise_variance)
+    }
+    /// Loss on the estimation data.
+    #[getter]
+    fn loss(&self) -> PyResult<f64> {
+        Ok(self.report()?.loss)
+    }
+    /// Static gain `B(1)/(A(1) F(1))`.
+    #[getter]
+    fn static_gain(&self) -> f64 {
+        self.model.static_gain()
+    }
+    /// Whether `A F` is stable and the noise model has no root at the unit circle.
+    #[getter]
+    fn admissible(&self) -> bool {
+        self.model.inadmissible_reason().is_none()
+    }
+    /// What a user should know before trusting the model.
+    #[getter]
+    fn warnings(&self) -> PyResult<Vec<String>> {
+        Ok(self.report()?.warnings.clone())
+    }
+    /// The continuous-time reading (exact ZOH equivalent, gain, time constants, delay,
+    /// closest SOPDT, with standard deviations when the covariance is known): the
+    /// `continuous` object of `canalid identify --continuous --json`.
+    fn continuous<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let r = canalid_ident::continuous::continuous_report(&self.model, self.covariance.as_ref())
+            .map_err(ident_err)?;
+        to_py(py, &r)
+    }
+    /// The exact continuous equivalent as a `Tf` (for `step`, `freq`, `tune_pi`).
+    fn tf(&self) -> PyResult<crate::lti::PyTf> {
+        Ok(crate::lti::PyTf::from_tf(self.plant_tf()?))
+    }
+    /// The noise-free output for the input `u` from rest.
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let u = finite_vec("u", &u)?;
+        Ok(self.model.simulate(&u).into_pyarray(py))
+    }
+    /// The k-step-ahead prediction of `y` from `y` and `u` (zero initial conditions).
+    #[pyo3(signature = (y, u, k=1))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        y: PyArrayLike1<'_, f64, AllowTypeChange>,
+        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let y = finite_vec("y", &y)?;
+        let u = finite_vec("u", &u)?;
+        same_length(("u", &u), ("y", &y))?;
+        Ok(self.model.predict(&y, &u, k.max(1)).into_pyarray(py))
+    }
+    /// The JSON of `canalid identify --json` as Python objects (the same serialisation).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, self.report()?)
+    }
+    /// The same as JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string_pretty(self.report()?)
+            .map_err(|e| crate::conv::analysis_err("to_json", e))
+    }
+    fn __repr__(&self) -> String {
+        let m = &self.model;
+        let fit = self
+            .report
+            .as_ref()
+            .and_then(|r| r.fit_percent.validation)
+            .map(|f| format!(", validation FIT {f:.2} %"))
+            .unwrap_or_default();
+        format!(
+            "Model({} {}, Ts = {} s{fit})",
+            m.structure.name().to_uppercase(),
+            m.orders.label(m.structure),
+            m.sample_time_s
+        )
+    }
+}
+
+/// The result of `canalid.search`: the ranked candidates and the chosen model.
+#[pyclass(module = "canalid", frozen)]
+pub struct SearchResult {
+    report: SearchReport,
+}
+
+#[pymethods]
+impl SearchResult {
+    /// The chosen model.
+    #[getter]
+    fn best(&self) -> Model {
+        Model::from_report(self.report.best.clone())
+    }
+    /// Its rank (1 unless a better-ranked model failed the residual tests).
+    #[getter]
+    fn best_rank(&self) -> usize {
+        self.report.best_rank
+    }
+    /// The criterion that ranked the search.
+    #[getter]
+    fn ranked_by(&self) -> String {
+        self.report.ranked_by.to_string()
+    }
+    /// Every candidate, ranked (`candidates` of the JSON).
+    #[getter]
+    fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.candidates)
+    }
+    /// Warnings of the search.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.report.warnings.clone()
+    }
+    fn __len__(&self) -> usize {
+        self.report.candidates.len()
+    }
+    /// The JSON of `canalid identify --search --json` as Python objects.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "SearchResult({} candidates ranked by {}, best {})",
+            self.report.candidates.len(),
+            self.report.ranked_by,
+            Model::from_report(self.report.best.clone()).__repr__()
+        )
+    }
+}
