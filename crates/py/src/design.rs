@@ -18,6 +18,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tune_pi, m)?)?;
     m.add_function(wrap_pyfunction!(robust, m)?)?;
     m.add_function(wrap_pyfunction!(margins, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_step, m)?)?;
     Ok(())
 }
 
@@ -365,9 +366,13 @@ fn robust<'py>(
     } else {
         for (i, v) in plants.try_iter()?.enumerate() {
             let v = v?;
-            let name = match v.cast::<PyTf>() {
-                Ok(t) => t.get().expression(),
-                Err(_) => format!("G{}", i + 1),
+            // Named as `canalid robust --plants` names them: by the expression.
+            let name = if let Ok(t) = v.cast::<PyTf>() {
+                t.get().expression()
+            } else if let Ok(s) = v.extract::<String>() {
+                s
+            } else {
+                format!("G{}", i + 1)
             };
             push(name, &v)?;
         }
@@ -399,4 +404,63 @@ fn margins<'py>(
     }
     .map_err(|e| design_err("margins", e))?;
     to_py(py, &m)
+}
+
+/// The unit set-point step of the unity-feedback loop `u = C (r - y)`, `y = G u` with every
+/// delay exact (`canalid step --plant G --controller C`): over `[0, t_end]` at the step
+/// `dt` (default `t_end/1000`), with its metrics in the settling `band`. Returns `{"t",
+/// "y", "u"}` (numpy), `dt`, `error_estimate` (step halving), `final_value`, `metrics`
+/// (peak, overshoot, rise and settling times, IAE, ...) and `margins`. An unstable loop is
+/// an `AnalysisError`.
+#[pyfunction]
+#[pyo3(signature = (plant, controller, *, t_end, band=0.05, dt=None))]
+fn loop_step<'py>(
+    py: Python<'py>,
+    plant: &Bound<'py, PyAny>,
+    controller: &Bound<'py, PyAny>,
+    t_end: f64,
+    band: f64,
+    dt: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use numpy::IntoPyArray;
+    let Inner::Tf(g) = plant_of("plant", plant)? else {
+        return Err(InputError::new_err(
+            "plant: loop_step takes one N(s)/D(s) e^(-tau s); simulate an interconnection with \
+             canalid.tf(\"feedback(C*G, 1)\").step(t_end)",
+        ));
+    };
+    proper("plant", &Inner::Tf(g.clone()))?;
+    let Inner::Tf(c) = plant_of("controller", controller)? else {
+        return Err(InputError::new_err(
+            "controller: give one transfer function N(s)/D(s)",
+        ));
+    };
+    proper("controller", &Inner::Tf(c.clone()))?;
+    let t_end = positive("t_end", t_end)?;
+    let dt = dt.unwrap_or(t_end / 1000.0);
+    if !(dt.is_finite() && dt > 0.0 && dt <= t_end) {
+        return Err(InputError::new_err(format!(
+            "dt={dt}: must be positive and at most t_end"
+        )));
+    }
+    if !(band > 0.0 && band < 1.0) {
+        return Err(InputError::new_err(format!(
+            "band={band}: a fraction of the step size in (0, 1), e.g. 0.05"
+        )));
+    }
+    let (r, m) = py
+        .detach(|| canalid_design::closed_loop::closed_loop_metrics(&g, &c, t_end, dt, band))
+        .map_err(|e| design_err("loop_step", e))?;
+    let mg = tf_margins(&c.mul(&g)).ok();
+    let d = PyDict::new(py);
+    d.set_item("t", r.t.into_pyarray(py))?;
+    d.set_item("y", r.y.into_pyarray(py))?;
+    d.set_item("u", r.u.into_pyarray(py))?;
+    d.set_item("dt", r.dt)?;
+    d.set_item("error_estimate", r.error_estimate)?;
+    d.set_item("final_value", r.final_value)?;
+    d.set_item("metrics", to_py(py, &m)?)?;
+    d.set_item("margins", to_py(py, &mg)?)?;
+    d.set_item("loop", c.mul(&g).to_expression())?;
+    Ok(d)
 }
