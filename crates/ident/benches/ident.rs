@@ -49,6 +49,31 @@ fn armax_2226_420_samples() -> f64 {
     .loss
 }
 
+/// The whole `identify()` call of `canalid.identify(u, y, 60, structure="armax", na=2,
+/// nb=2, nc=2, nk=6, split="all", detrend="none")` from Python: the estimate of
+/// `armax_2226_420_samples` plus the report (FIT by simulation and prediction, residual
+/// tests, information criteria). `bench/peers/py_identify.py` times the Python call.
+#[divan::bench]
+fn identify_armax_2226_420_samples() -> f64 {
+    let e = bocal();
+    let o = Orders {
+        na: 2,
+        nb: 2,
+        nc: 2,
+        nk: 6,
+        ..Default::default()
+    };
+    let rec = Record {
+        y: divan::black_box(&e.y),
+        u: &e.u,
+        n_estimation: e.y.len(),
+        sample_time_s: 60.0,
+    };
+    canalid_ident::identify(&rec, Structure::Armax, o, &IdentifyOptions::default())
+        .unwrap()
+        .loss
+}
+
 /// OE(2,2,6) on the same data.
 #[divan::bench]
 fn oe_226_420_samples() -> f64 {

@@ -177,3 +177,16 @@ def test_search_releases_the_gil(demo):
     # time is far below what it does when the GIL is free, far above zero.
     assert elapsed > 0.05, elapsed
     assert count > 10_000, (count, elapsed)
+
+
+def test_example_script_runs(tmp_path, monkeypatch):
+    # python/examples/bocal.py as a user runs it (its figure, if matplotlib is there, goes
+    # to the working directory).
+    import pathlib
+    import runpy
+    monkeypatch.chdir(tmp_path)
+    script = pathlib.Path(__file__).resolve().parents[1] / "examples" / "bocal.py"
+    ns = runpy.run_path(str(script))
+    assert ns["m"].orders["nk"] == 6
+    # README's PI on this model: (22.14 s + 0.1011)/s.
+    assert (round(ns["pi"].kp, 2), round(ns["pi"].ki, 4)) == (22.14, 0.1011)

@@ -1,0 +1,321 @@
+"""Type stubs of the extension module canalid._canalid (the Rust side of the package)."""
+
+from os import PathLike
+from typing import Any, Callable, Literal, Mapping, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = npt.ArrayLike
+FloatArray = npt.NDArray[np.float64]
+Path = Union[str, PathLike[str]]
+Order = Union[int, tuple[int, int], str]
+Split = Union[float, int, str]
+Plant = Union["Tf", "Model", str]
+CANAL_SCENARIOS: list[str]
+
+class InputError(ValueError):
+    """Bad input: NaN in an array, arrays of different lengths, an unknown keyword value, a
+    file that cannot be read. The message names the argument and the fix."""
+
+class AnalysisError(RuntimeError):
+    """An analysis that failed on valid input (a diverged estimate, an unstable loop)."""
+
+class Dataset:
+    """An experiment record read from CSV: named channels at a uniform sample time."""
+    @property
+    def names(self) -> list[str]: ...
+    @property
+    def sample_time_s(self) -> float: ...
+    @property
+    def start_time_s(self) -> float: ...
+    @property
+    def time_s(self) -> FloatArray: ...
+    def __getitem__(self, name: str) -> FloatArray: ...
+    def __len__(self) -> int: ...
+    def __contains__(self, name: str) -> bool: ...
+    def to_dict(self) -> dict[str, FloatArray]: ...
+
+def read_csv(
+    path: Path,
+    *,
+    time: str | None = None,
+    ts: float | None = None,
+    time_format: str | None = None,
+    resample: bool = False,
+    require: Sequence[str] | None = None,
+) -> Dataset:
+    """Reads an experiment CSV with the checks of `canalid identify --data`."""
+
+class Model:
+    """An identified model A y = B/F u(t - nk) + C/D e (Ljung's convention)."""
+    @property
+    def A(self) -> FloatArray: ...
+    @property
+    def B(self) -> FloatArray: ...
+    @property
+    def C(self) -> FloatArray: ...
+    @property
+    def D(self) -> FloatArray: ...
+    @property
+    def F(self) -> FloatArray: ...
+    @property
+    def structure(self) -> Literal["arx", "oe", "armax", "bj"]: ...
+    @property
+    def sample_time_s(self) -> float: ...
+    @property
+    def orders(self) -> dict[str, int]: ...
+    @property
+    def parameter_names(self) -> list[str]: ...
+    @property
+    def theta(self) -> FloatArray: ...
+    @property
+    def std(self) -> FloatArray: ...
+    @property
+    def parameters(self) -> list[dict[str, Any]]: ...
+    @property
+    def covariance(self) -> FloatArray | None: ...
+    @property
+    def fit(self) -> float | None:
+        """Validation FIT % by simulation."""
+    @property
+    def fit_percent(self) -> dict[str, Any]: ...
+    @property
+    def residual_tests(self) -> dict[str, Any]: ...
+    @property
+    def information_criteria(self) -> dict[str, Any]: ...
+    @property
+    def noise_variance(self) -> float: ...
+    @property
+    def loss(self) -> float: ...
+    @property
+    def static_gain(self) -> float: ...
+    @property
+    def admissible(self) -> bool: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def continuous(self) -> dict[str, Any]:
+        """The continuous-time reading (identify --continuous's `continuous` object)."""
+    def tf(self) -> Tf:
+        """The exact zero-order-hold continuous equivalent, zeros and delay kept."""
+    def simulate(self, u: ArrayLike) -> FloatArray: ...
+    def predict(self, y: ArrayLike, u: ArrayLike, k: int = 1) -> FloatArray: ...
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of `canalid identify --json`."""
+    def to_json(self) -> str: ...
+
+class SearchResult:
+    """The ranked candidates of a search and the chosen model."""
+    @property
+    def best(self) -> Model: ...
+    @property
+    def best_rank(self) -> int: ...
+    @property
+    def ranked_by(self) -> str: ...
+    @property
+    def candidates(self) -> list[dict[str, Any]]: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def __len__(self) -> int: ...
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of `canalid identify --search --json`."""
+
+def identify(
+    u: ArrayLike,
+    y: ArrayLike,
+    ts: float,
+    *,
+    structure: Literal["arx", "oe", "armax", "bj"] = "armax",
+    na: int | None = None,
+    nb: int | None = None,
+    nc: int | None = None,
+    nd: int | None = None,
+    nf: int | None = None,
+    nk: int | None = None,
+    split: Split | None = 0.7,
+    detrend: Literal["mean", "linear", "none"] = "mean",
+    u0: float | None = None,
+    y0: float | None = None,
+    ic: Literal["carry", "estimate", "zero"] = "carry",
+    estimation_ic: Literal["estimate", "zero"] = "estimate",
+    horizon: int = 1,
+    allow_unstable: bool = False,
+    max_iterations: int = 100,
+    continuous: bool = False,
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+) -> Model:
+    """Identifies one model (`canalid identify`); keywords are its flags."""
+
+def search(
+    u: ArrayLike,
+    y: ArrayLike,
+    ts: float,
+    *,
+    structure: str | Sequence[str] | None = "arx,oe,armax",
+    na: Order | None = None,
+    nb: Order | None = None,
+    nc: Order | None = None,
+    nd: Order | None = None,
+    nf: Order | None = None,
+    nk: Order | None = None,
+    split: Split | None = 0.7,
+    detrend: Literal["mean", "linear", "none"] = "mean",
+    u0: float | None = None,
+    y0: float | None = None,
+    ic: Literal["carry", "estimate", "zero"] = "carry",
+    estimation_ic: Literal["estimate", "zero"] = "estimate",
+    horizon: int = 1,
+    allow_unstable: bool = False,
+    max_iterations: int = 100,
+    continuous: bool = False,
+    rank_by: Literal["fit", "aic", "aicc", "mdl"] = "fit",
+    validation: tuple[ArrayLike, ArrayLike] | None = None,
+) -> SearchResult:
+    """Searches structures, orders and delays (`canalid identify --search`)."""
+
+def read_model(path: Path) -> Model:
+    """A model from the JSON of `canalid identify --json`."""
+
+def prbs(
+    *,
+    amplitude: float,
+    base_interval: float,
+    max_hold: float,
+    duration: float,
+    ts: float,
+    seed: int = 1,
+) -> FloatArray:
+    """Paper 000's PRBS (`canalid design prbs`)."""
+
+def demo_experiment(seed: int = 1) -> tuple[FloatArray, FloatArray]:
+    """(u, y) of `canalid demo`: eq. (17) of paper 000 under its PRBS, 420 samples at 60 s."""
+
+class Tf:
+    """A continuous model N(s)/D(s) e^{-tau s} (fractional powers allowed), or an
+    interconnection of such blocks with exact delays."""
+    def step(self, t_end: float, dt: float | None = None) -> tuple[FloatArray, FloatArray]: ...
+    def impulse(self, t_end: float, dt: float | None = None) -> tuple[FloatArray, FloatArray]: ...
+    def response(self, u: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]: ...
+    def freq(self, w: ArrayLike) -> dict[str, FloatArray]:
+        """{"w", "magnitude", "magnitude_db", "phase_deg"}."""
+    def __call__(self, s: complex) -> complex: ...
+    def __mul__(self, other: Tf | float) -> Tf: ...
+    def __rmul__(self, other: Tf | float) -> Tf: ...
+    @property
+    def static_gain(self) -> float: ...
+    @property
+    def delay_s(self) -> float: ...
+    @property
+    def expression(self) -> str: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+def tf(expr: str) -> Tf:
+    """A model from text, e.g. "2.056/(1+4*s^0.91)*exp(-1.05*s)"."""
+
+class PiTuning:
+    """The PI of `tune_pi`."""
+    @property
+    def kp(self) -> float: ...
+    @property
+    def ki(self) -> float: ...
+    @property
+    def wc(self) -> float: ...
+    @property
+    def settling_time_s(self) -> float | None: ...
+    @property
+    def peak(self) -> float: ...
+    @property
+    def overshoot_percent(self) -> float: ...
+    @property
+    def error_estimate(self) -> float: ...
+    @property
+    def phase_margin_deg(self) -> float: ...
+    @property
+    def band(self) -> float: ...
+    @property
+    def controller(self) -> Tf: ...
+    @property
+    def margins(self) -> dict[str, Any] | None: ...
+    @property
+    def metrics(self) -> dict[str, Any]: ...
+    @property
+    def sweep(self) -> list[dict[str, Any]]: ...
+    @property
+    def refinement(self) -> dict[str, Any] | None: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+def tune_pi(
+    plant: Plant,
+    *,
+    phase_margin: float = 60.0,
+    band: float = 0.05,
+    wc: tuple[float, float] | str | None = None,
+    wc_step: float | None = None,
+    refine: bool = False,
+    refine_tol: float | None = None,
+) -> PiTuning:
+    """PI by phase margin at the crossover, swept for the least settling time (`canalid tune pi`)."""
+
+def robust(
+    controller: Tf | str,
+    plants: Sequence[Plant] | Mapping[str, Plant],
+    *,
+    t_end: float,
+    band: float = 0.05,
+) -> dict[str, Any]:
+    """A controller on every member of a set: {"members": [...], "worst": {...}} (`canalid robust`)."""
+
+def margins(plant: Plant, controller: Tf | str) -> dict[str, Any]:
+    """Margins of the loop controller * plant."""
+
+def loop_step(
+    plant: Plant,
+    controller: Tf | str,
+    *,
+    t_end: float,
+    band: float = 0.05,
+    dt: float | None = None,
+) -> dict[str, Any]:
+    """The closed-loop unit step with exact delays and its metrics (`canalid step`)."""
+
+class StudyReport:
+    """A study's result; `to_dict()` is report.json."""
+    @property
+    def failures(self) -> list[str]: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_json(self) -> str: ...
+    def to_html(self) -> str: ...
+    def figure_svg(self, path: str) -> str | None: ...
+    def write(self, dir: Path | None = None) -> None: ...
+
+class Study:
+    """A study file (`canalid run`)."""
+    @staticmethod
+    def from_toml(path: Path) -> Study: ...
+    def run(
+        self,
+        *,
+        out_dir: Path | None = None,
+        progress: Callable[[str], object] | None = None,
+    ) -> StudyReport: ...
+    @property
+    def name(self) -> str: ...
+
+def canal_simulate(
+    scenario: str,
+    input: ArrayLike,
+    *,
+    ts: float = 60.0,
+    flow: float | None = None,
+    offtake_change: Sequence[tuple[float, int, float]] | None = None,
+    noise_std: float = 0.0,
+    quantisation: float = 0.0,
+    substeps: int = 1,
+    sensor_position: float | None = None,
+    seed: int = 1,
+) -> dict[str, Any]:
+    """An experiment on the virtual canal (`canalid canal simulate`)."""
