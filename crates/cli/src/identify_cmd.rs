@@ -140,6 +140,22 @@ pub struct IdentifyArgs {
     /// Iteration limit of the prediction-error search.
     #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
+    /// Track the parameters sample by sample over the estimation part (`--split all` for
+    /// the whole record): `rls` (ARX), `rels` (ARMAX, extended least squares) or `rpem`
+    /// (ARMAX, recursive prediction error). The final estimate is the model (--json).
+    #[arg(long, value_name = "rls|rels|rpem", conflicts_with = "search")]
+    pub recursive: Option<String>,
+    /// Forgetting factor of --recursive, in (0, 1]: memory about 1/(1 - F) samples.
+    #[arg(long, value_name = "F", conflicts_with = "random_walk")]
+    pub forgetting: Option<f64>,
+    /// Instead of forgetting, a Kalman filter for parameters that drift as a random walk:
+    /// the variance of their change per sample, in units of the noise variance.
+    #[arg(long, value_name = "Q")]
+    pub random_walk: Option<f64>,
+    /// CSV of the parameter trajectories of --recursive: time_s, then each parameter and
+    /// its standard deviation (<name>_std).
+    #[arg(long, value_name = "FILE.csv", requires = "recursive")]
+    pub out: Option<PathBuf>,
 }
 
 fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusive<usize>> {
@@ -183,7 +199,7 @@ fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusi
 
 /// Maps identification errors to exit codes: problems with the user's data or orders are
 /// bad input (2), the rest failed analyses (1).
-fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
+pub(crate) fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
     let data: &Path = &a.data;
     if let (IdentError::ValidationTooShort { .. }, Some(v)) = (&e, &a.validation_data) {
         return bad_input(format!(
@@ -218,7 +234,7 @@ fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
 
 /// The prepared record of `a` (with its separate validation record, if any) and the
 /// warnings about how it was read (resampling over gaps).
-fn read_and_prepare(a: &IdentifyArgs) -> Result<(Prepared, Vec<String>)> {
+pub(crate) fn read_and_prepare(a: &IdentifyArgs) -> Result<(Prepared, Vec<String>)> {
     let opts = csv_options(a)?;
     let ds =
         read_csv(&a.data, &opts).map_err(|e| crate::output::csv_error(e, a.offers_resample))?;
@@ -439,7 +455,7 @@ pub(crate) fn rank_by(a: &IdentifyArgs) -> RankBy {
     }
 }
 
-fn single_orders(s: &SearchSpace) -> Orders {
+pub(crate) fn single_orders(s: &SearchSpace) -> Orders {
     Orders {
         na: *s.na.start(),
         nb: *s.nb.start(),
@@ -471,6 +487,9 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
 }
 
 pub fn run(a: IdentifyArgs) -> Result<()> {
+    if a.recursive.is_some() {
+        return crate::recursive_cmd::run(&a);
+    }
     // Everything the user typed is checked before the data are read and the work starts.
     let g = grid(&a)?;
     if let Some(j) = a.json.as_deref().filter(|j| *j != "-") {

@@ -19,6 +19,7 @@ mod loop_cmd;
 mod model_cmd;
 mod modelset_cmd;
 mod output;
+mod recursive_cmd;
 mod robust_cmd;
 mod run_cmd;
 mod shell_cmd;

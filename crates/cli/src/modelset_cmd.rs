@@ -145,6 +145,10 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             rank_by: a.rank_by.clone(),
             continuous: true,
             max_iterations: 100,
+            recursive: None,
+            forgetting: None,
+            random_walk: None,
+            out: None,
         };
         let m = compute_best(&args)?;
         if m.continuous.is_none() {

@@ -95,6 +95,7 @@ pub mod lsq;
 pub mod model;
 pub mod model_file;
 pub mod modelset;
+pub mod recursive;
 pub mod search;
 pub mod steptest;
 pub mod synthetic;
