@@ -158,7 +158,11 @@ pub struct IdentifyArgs {
     pub out: Option<PathBuf>,
 }
 
-fn parse_range(flag: &str, text: &str, allow_range: bool) -> Result<RangeInclusive<usize>> {
+pub(crate) fn parse_range(
+    flag: &str,
+    text: &str,
+    allow_range: bool,
+) -> Result<RangeInclusive<usize>> {
     let num = |s: &str| -> Result<usize> {
         let v = s.trim().parse::<usize>().map_err(|_| {
             bad_input(format!(
@@ -288,12 +292,17 @@ pub(crate) fn csv_options(a: &IdentifyArgs) -> Result<CsvOptions> {
         }
         (None, None) => return Err(bad_input("give --time COL or --ts SECONDS")),
     }
-    .require([a.input.clone(), a.output.clone()])
+    .require(
+        a.input
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .chain([a.output.clone()]),
+    )
     .with_resample(a.resample);
-    if a.input == a.output {
+    if a.input.split(',').any(|i| i.trim() == a.output) {
         return Err(bad_input(format!(
             "--input and --output are both `{}`: a model needs two different channels",
-            a.input
+            a.output
         )));
     }
     Ok(opts)
@@ -489,6 +498,9 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
 pub fn run(a: IdentifyArgs) -> Result<()> {
     if a.recursive.is_some() {
         return crate::recursive_cmd::run(&a);
+    }
+    if a.input.contains(',') {
+        return crate::miso_cmd::run(&a);
     }
     // Everything the user typed is checked before the data are read and the work starts.
     let g = grid(&a)?;

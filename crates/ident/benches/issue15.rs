@@ -79,3 +79,74 @@ fn rls_arx_226_1e6_samples_every_100th_row() -> f64 {
     let tr = recursive(o, 60.0, divan::black_box(&e.y), &e.u, &opts).unwrap();
     tr.last.loss
 }
+
+fn two_input_pool() -> &'static (Vec<f64>, canalid_ident::miso::Inputs) {
+    use canalid_data::rng::Rng;
+    use canalid_ident::miso::{Inputs, MisoModel, MisoOrders};
+    static E: OnceLock<(Vec<f64>, Inputs)> = OnceLock::new();
+    E.get_or_init(|| {
+        let o = MisoOrders {
+            na: 2,
+            nb: vec![2, 2],
+            nc: 2,
+            nd: 0,
+            nf: vec![0, 0],
+            nk: vec![6, 2],
+        };
+        let m = MisoModel::from_theta(
+            canalid_ident::Structure::Armax,
+            o,
+            60.0,
+            &[-1.5, 0.7, 1.0, 0.5, -0.8, -0.3, 0.6, 0.2],
+        );
+        let n = 420;
+        let mut r = Rng::new(3);
+        let rbs = |r: &mut Rng| {
+            let mut u = Vec::with_capacity(n);
+            let mut level = 1.0;
+            while u.len() < n {
+                for _ in 0..3 + r.below(8) {
+                    u.push(level);
+                }
+                level = -level;
+            }
+            u.truncate(n);
+            u
+        };
+        let u = Inputs::from_columns(vec![rbs(&mut r), rbs(&mut r)]).unwrap();
+        let e: Vec<f64> = (0..n).map(|_| 0.3 * r.normal()).collect();
+        let noise = canalid_lti::filtered(&m.c, &m.a, &e);
+        let y = m
+            .simulate(&u)
+            .iter()
+            .zip(&noise)
+            .map(|(a, b)| a + b)
+            .collect();
+        (y, u)
+    })
+}
+
+/// MISO ARMAX(2, [2, 2], 2, [6, 2]) by the prediction-error method on 420 samples.
+#[divan::bench]
+fn miso_armax_2_22_2_62_420_samples() -> f64 {
+    use canalid_ident::miso::{estimate_miso, MisoOrders};
+    let (y, u) = two_input_pool();
+    let o = MisoOrders {
+        na: 2,
+        nb: vec![2, 2],
+        nc: 2,
+        nd: 0,
+        nf: vec![0, 0],
+        nk: vec![6, 2],
+    };
+    estimate_miso(
+        canalid_ident::Structure::Armax,
+        &o,
+        60.0,
+        divan::black_box(y),
+        u,
+        100,
+    )
+    .unwrap()
+    .loss
+}

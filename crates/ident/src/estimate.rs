@@ -341,7 +341,7 @@ fn long_order(n: usize, nc: usize, nd: usize) -> usize {
 }
 
 /// Hannan–Rissanen estimate of ARMA `D v = C e` for a series `v`: returns (c, d) monic.
-fn hannan_rissanen_arma(v: &[f64], nc: usize, nd: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn hannan_rissanen_arma(v: &[f64], nc: usize, nd: usize) -> (Vec<f64>, Vec<f64>) {
     let mut c = vec![1.0];
     c.resize(nc + 1, 0.0);
     let mut d = vec![1.0];

@@ -92,6 +92,7 @@ pub mod fit;
 pub mod identify;
 pub mod lm;
 pub mod lsq;
+pub mod miso;
 pub mod model;
 pub mod model_file;
 pub mod modelset;
