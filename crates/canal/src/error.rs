@@ -65,9 +65,13 @@ pub enum CanalError {
     /// Newton's method did not converge within its iteration limit.
     #[error(
         "the Preissmann step from t = {time_s} s did not converge in {iterations} Newton \
-         iterations (last update {last_update:.3e}); shorten the time step or smooth the inputs"
+         iterations (last update {last_update:.3e}), even split into 64 sub-steps; \
+         {detail}; the state there is probably physically impossible for the model \
+         (a pool emptying, a structure running dry): check the inputs at that time"
     )]
     NewtonNotConverged {
+        /// Where the largest update was, the state there and the structure next to it.
+        detail: String,
         /// Start of the step, seconds.
         time_s: f64,
         /// Iterations made.

@@ -73,6 +73,21 @@ pub const MAX_STEPS: usize = 10_000_000;
 /// or an offtake index out of range, and every solver error (dry section, non-subcritical
 /// flow, Newton failure) with the simulated time.
 pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecord, CanalError> {
+    match run_recording(scenario, spec)? {
+        (record, None) => Ok(record),
+        (_, Some(e)) => Err(e),
+    }
+}
+
+/// [`run`], keeping what was recorded when the solver stops: the record of the samples done
+/// (up to and including the one whose step failed) and the solver's error, so that a caller
+/// can write the record before reporting the failure.
+///
+/// Errors (`Err`): only the set-up errors of [`run`] (nothing was simulated).
+pub fn run_recording(
+    scenario: &Scenario,
+    spec: &ExperimentSpec,
+) -> Result<(ExperimentRecord, Option<CanalError>), CanalError> {
     positive("sample_time_s", spec.sample_time_s)?;
     non_negative("noise_std_m", spec.noise_std_m)?;
     non_negative("quantisation_m", spec.quantisation_m)?;
@@ -135,6 +150,7 @@ pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecor
     let names = sim.canal().structure_names();
     let mut actuator_regimes: Vec<String> = Vec::new();
     let dt = spec.sample_time_s / spec.substeps as f64;
+    let mut failure = None;
     for k in 0..n {
         let t = k as f64 * spec.sample_time_s;
         // Record the sample at t, then hold the input over [t, t + Ts).
@@ -195,7 +211,13 @@ pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecor
                     controls.offtakes[c.offtake] = c.value;
                 }
             }
-            sim.step(dt, &controls)?;
+            if let Err(e) = sim.step(dt, &controls) {
+                failure = Some(e);
+                break;
+            }
+        }
+        if failure.is_some() {
+            break;
         }
     }
     let b = sim.balance();
@@ -218,7 +240,7 @@ pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecor
         ],
         cols,
     )?;
-    Ok(ExperimentRecord {
+    let record = ExperimentRecord {
         data,
         final_regimes: sim
             .regimes()
@@ -230,7 +252,8 @@ pub fn run(scenario: &Scenario, spec: &ExperimentSpec) -> Result<ExperimentRecor
         relative_imbalance: imbalance,
         saturated_samples: saturated,
         sensor_node: (sensor, grid.node_x_m[sensor]),
-    })
+    };
+    Ok((record, failure))
 }
 
 #[cfg(test)]

@@ -178,6 +178,53 @@ pub struct IdzModel {
     pub froude_downstream: f64,
     /// The ID model with the same split.
     pub id: IdModel,
+    /// Where the pool lies outside the domain in which Litrico and Fromion (2004) derived
+    /// and checked the approximation (see [`domain_warnings`]); empty inside it.
+    pub warnings: Vec<String>,
+}
+
+/// The Froude number above which the IDZ gains are flagged: the approximation's gains
+/// contain `1/(1 - F)` and `1/(1 - F^2)` factors that blow up as `F -> 1` (A_d was found
+/// 2.8 times the exact linearised Saint-Venant value at F = 0.996).
+pub const IDZ_FROUDE_WARNING: f64 = 0.9;
+
+/// Warnings for a pool outside the validated domain of the IDZ approximation (Litrico and
+/// Fromion 2004 derive it for a falling bed with a backwater (M1) curve at subcritical flow):
+///
+/// - a drawdown (M2) profile, `y_X < y_n` (p21 was found 42 % off on such a pool);
+/// - a Froude number above [`IDZ_FROUDE_WARNING`] at the downstream end or at normal depth;
+/// - a horizontal or adverse bed (`S_b <= 0`: no uniform part, no normal depth).
+pub fn domain_warnings(
+    bed_slope: f64,
+    normal_depth_m: Option<f64>,
+    downstream_depth_m: f64,
+    froude_downstream: f64,
+    froude_normal: Option<f64>,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(yn) = normal_depth_m {
+        if downstream_depth_m < yn {
+            w.push(format!(
+                "drawdown profile: the downstream depth {downstream_depth_m:.4} m is below the normal depth {yn:.4} m; the IDZ approximation is derived for backwater (M1) profiles and its gains can be tens of percent off here"
+            ));
+        }
+    }
+    if froude_downstream > IDZ_FROUDE_WARNING {
+        w.push(format!(
+            "Froude number {froude_downstream:.3} at the downstream end (above {IDZ_FROUDE_WARNING}): the IDZ gains grow as 1/(1 - F) and overstate the response near critical flow"
+        ));
+    }
+    if let Some(f) = froude_normal.filter(|f| *f > IDZ_FROUDE_WARNING) {
+        w.push(format!(
+            "Froude number {f:.3} at normal depth (above {IDZ_FROUDE_WARNING}): the uniform part is near critical, the IDZ gains overstate the response"
+        ));
+    }
+    if !(bed_slope > 0.0) {
+        w.push(format!(
+            "bed slope {bed_slope}: a horizontal or adverse bed lies outside the falling-bed pools the IDZ approximation was validated on"
+        ));
+    }
+    w
 }
 
 /// ID and IDZ parameters of `reach` at flow `flow_m3s` with downstream depth
@@ -290,6 +337,7 @@ pub fn idz(reach: &Reach, flow_m3s: f64, downstream_depth_m: f64) -> Result<IdzM
             delay_s: id_delay,
             storage_area_m2: storage,
         },
+        warnings: domain_warnings(reach.bed_slope, yn, yx, fx, yn.map(|y| s.froude(q, y))),
     })
 }
 
@@ -492,5 +540,37 @@ mod tests {
         let m = idz(&flat, 2.7, 2.1).unwrap();
         assert_eq!(m.branch, Branch::Backwater);
         assert!(m.normal_depth_m.is_none());
+    }
+
+    #[test]
+    fn the_domain_warnings_flag_drawdown_near_critical_and_flat_beds() {
+        use crate::Section;
+        // Corning pool 1 at 2.7 m3/s under backwater (Litrico and Fromion's own case): none.
+        let pool = Reach::new(7000.0, Section::trapezoid(7.0, 1.5).unwrap(), 1e-4, 0.02).unwrap();
+        assert!(idz(&pool, 2.7, 2.1).unwrap().warnings.is_empty());
+        // The same pool drawn down below its normal depth: one warning, the drawdown.
+        let yn = pool.normal_depth_m(2.7).unwrap();
+        let m = idz(&pool, 2.7, 0.8 * yn).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        assert!(m.warnings[0].contains("drawdown"), "{:?}", m.warnings);
+        // A horizontal bed.
+        let flat = Reach::new(2000.0, Section::trapezoid(5.0, 1.5).unwrap(), 0.0, 0.02).unwrap();
+        let m = idz(&flat, 2.0, 1.5).unwrap();
+        assert!(
+            m.warnings.iter().any(|w| w.contains("bed slope")),
+            "{:?}",
+            m.warnings
+        );
+        // Near critical at the downstream end: a rectangle 1 m wide at 1 m3/s has
+        // y_c = (q^2/g)^(1/3) = 0.4672 m; at 1.05 y_c, F = 1.05^-1.5 = 0.929 > 0.9.
+        let rect = Reach::new(500.0, Section::trapezoid(1.0, 0.0).unwrap(), 0.0, 0.014).unwrap();
+        let yc = (1.0f64 / crate::G).powf(1.0 / 3.0);
+        let m = idz(&rect, 1.0, 1.05 * yc).unwrap();
+        assert!((m.froude_downstream - 1.05f64.powf(-1.5)).abs() < 1e-9);
+        assert!(
+            m.warnings.iter().any(|w| w.contains("Froude")),
+            "{:?}",
+            m.warnings
+        );
     }
 }

@@ -97,6 +97,13 @@ impl SolverOptions {
 
 const PSI: f64 = 0.5;
 
+/// The most times a Newton update is halved by the line search of [`Simulation::step`].
+pub const LINE_SEARCH_HALVINGS: usize = 8;
+
+/// The most times a failing step is split in two by [`Simulation::step`] (down to
+/// `dt / 64`).
+pub const STEP_HALVINGS: u32 = 6;
+
 /// What a stretch between consecutive nodes is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Segment {
@@ -239,9 +246,12 @@ fn withdrawal(
             } => {
                 let head = z_m - invert_elevation_m;
                 if head > 0.0 {
-                    let s = (2.0 * G * head).sqrt();
+                    // sqrt(2 g head), regularised below 1 mm of head (finite derivative).
+                    let r = (2.0 * G).sqrt();
+                    let s = r * crate::structures::regular_sqrt(head);
+                    let ds = r * crate::structures::regular_sqrt_slope(head);
                     q += c * cd * area_m2 * s;
-                    dq += c * cd * area_m2 * G / s;
+                    dq += c * cd * area_m2 * ds;
                 }
             }
         }
@@ -559,12 +569,108 @@ impl Simulation {
     /// Advances by `dt_s` to the inputs `next` (held at the end of the step; the scheme
     /// weights old and new inputs by `theta` where they enter the cell equations).
     ///
-    /// Errors: [`CanalError::NewtonNotConverged`], [`CanalError::Singular`],
-    /// [`CanalError::Dry`], [`CanalError::NotSubcritical`], and the control checks. On error
-    /// the state is left as it was before the step.
+    /// Newton's method is damped by a backtracking line search on the residual norm
+    /// `|F|_2` (the step is halved until `|F|` falls by the Armijo factor `1 - 1e-4 lambda`
+    /// and every depth stays positive, at most [`LINE_SEARCH_HALVINGS`] times; Dennis and
+    /// Schnabel 1996, *Numerical Methods for Unconstrained Optimization and Nonlinear
+    /// Equations*, sec. 6.3). It stops when the largest update is below the tolerance, or
+    /// when it is below 100 times the tolerance and the residual no longer halves (the
+    /// rounding floor of the step equations). When a step still fails, it is split in two
+    /// halves with the same inputs, recursively, down to `dt_s / 2^`[`STEP_HALVINGS`].
+    ///
+    /// Errors: [`CanalError::NewtonNotConverged`] (naming where the largest update was and
+    /// the structure next to it), [`CanalError::Singular`], [`CanalError::Dry`],
+    /// [`CanalError::NotSubcritical`], and the control checks. On error the state is left as
+    /// it was before the step.
     pub fn step(&mut self, dt_s: f64, next: &Controls) -> Result<(), CanalError> {
         positive("dt_s", dt_s)?;
         self.canal.check_controls(next)?;
+        let saved = (
+            self.state.clone(),
+            self.time_s,
+            self.balance,
+            self.controls.clone(),
+            self.iterations,
+            self.regimes.clone(),
+        );
+        let result = self.advance(dt_s, next, 0);
+        if result.is_err() {
+            (
+                self.state,
+                self.time_s,
+                self.balance,
+                self.controls,
+                self.iterations,
+                self.regimes,
+            ) = saved;
+        }
+        result
+    }
+
+    fn advance(&mut self, dt_s: f64, next: &Controls, depth: u32) -> Result<(), CanalError> {
+        match self.newton_step(dt_s, next) {
+            Err(
+                CanalError::NewtonNotConverged { .. }
+                | CanalError::Singular { .. }
+                | CanalError::Dry { .. },
+            ) if depth < STEP_HALVINGS => {
+                self.advance(0.5 * dt_s, next, depth + 1)?;
+                self.advance(0.5 * dt_s, next, depth + 1)
+            }
+            other => other,
+        }
+    }
+
+    /// Where Newton's largest update was: the node, its state, and the structure next to it
+    /// when there is one (its levels, control and flow at the guess).
+    fn newton_detail(&self, node: usize, q: &[f64], h: &[f64], next: &Controls) -> String {
+        let mut s = format!(
+            "largest update at {} (depth {:.4} m, flow {:.4} m3/s)",
+            self.location(node),
+            h[node],
+            q[node]
+        );
+        let p = self.grid.node_pool[node];
+        let n = self.grid.len();
+        let names = self.canal.structure_names();
+        for (k, (st, place)) in self.canal.structures().into_iter().enumerate() {
+            let (near, zu, zd) = match place {
+                Place::Head => (
+                    p == 0 && node <= self.grid.pool_first[0] + 1,
+                    next.upstream,
+                    self.grid.bed_m[0] + h[0],
+                ),
+                Place::Link(a) => {
+                    let (i, j) = (self.grid.pool_last[a], self.grid.pool_first[a + 1]);
+                    (
+                        node + 1 >= i && node <= j + 1,
+                        self.grid.bed_m[i] + h[i],
+                        self.grid.bed_m[j] + h[j],
+                    )
+                }
+                Place::End => (
+                    node + 2 >= n,
+                    self.grid.bed_m[n - 1] + h[n - 1],
+                    next.downstream,
+                ),
+            };
+            if near {
+                let c = next.structures[k];
+                let (f, r) = st.flow(zu, zd, c);
+                s.push_str(&format!(
+                    ", next to {} (levels {zu:.4} m upstream, {zd:.4} m downstream, head drop {:.2e} m, {} {c:.4} m, flow {f:.4} m3/s, {})",
+                    names[k],
+                    zu - zd,
+                    if st.is_gate() { "opening" } else { "crest" },
+                    r.name()
+                ));
+            }
+        }
+        s
+    }
+
+    /// One Preissmann step by damped Newton iterations (no time-step halving).
+    fn newton_step(&mut self, dt_s: f64, next: &Controls) -> Result<(), CanalError> {
         let n = self.grid.len();
         let nu = 2 * n;
         let old: Vec<NodeVals> = (0..n)
@@ -592,34 +698,97 @@ impl Simulation {
         let mut h = self.state.depth_m.clone();
         let mut band = Band::new(nu, 2, 2);
         let mut rhs = vec![0.0; nu];
+        let mut band_t = Band::new(nu, 2, 2);
+        let mut rhs_t = vec![0.0; nu];
+        let mut q_t = q.clone();
+        let mut h_t = h.clone();
         let qscale = q.iter().fold(1e-3f64, |m, v| m.max(v.abs()));
+        let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let tol = self.options.tolerance;
         let mut last = f64::INFINITY;
+        let mut worst_node = 0;
         let mut converged = false;
         let mut iterations = 0;
+        self.assemble(&q, &h, &old, &old_off, next, dt_s, &mut band, &mut rhs);
+        let mut fnorm = norm(&rhs);
         for it in 0..self.options.max_iterations {
             iterations = it + 1;
-            self.assemble(&q, &h, &old, &old_off, next, dt_s, &mut band, &mut rhs);
             band.solve(&mut rhs).map_err(|row| CanalError::Singular {
                 time_s: self.time_s,
                 row,
             })?;
             let mut worst = 0.0f64;
             for i in 0..n {
-                let (dq, dh) = (-rhs[2 * i], -rhs[2 * i + 1]);
-                q[i] += dq;
-                h[i] += dh;
-                worst = worst.max(dh.abs()).max(dq.abs() / qscale);
-                if !(h[i] > 0.0) || !h[i].is_finite() {
+                let u = rhs[2 * i + 1].abs().max(rhs[2 * i].abs() / qscale);
+                if u > worst {
+                    worst = u;
+                    worst_node = i;
+                }
+            }
+            if worst < tol {
+                for i in 0..n {
+                    q[i] -= rhs[2 * i];
+                    h[i] -= rhs[2 * i + 1];
+                }
+                if let Some(i) = (0..n).find(|&i| !(h[i] > 0.0 && h[i].is_finite())) {
                     return Err(CanalError::Dry {
                         location: self.location(i),
                         time_s: self.time_s + dt_s,
                         depth_m: h[i],
                     });
                 }
-            }
-            last = worst;
-            if worst < self.options.tolerance {
+                last = worst;
                 converged = true;
+                break;
+            }
+            // Backtracking line search on |F|.
+            let mut lambda = 1.0;
+            let mut halvings = 0;
+            loop {
+                for i in 0..n {
+                    q_t[i] = q[i] - lambda * rhs[2 * i];
+                    h_t[i] = h[i] - lambda * rhs[2 * i + 1];
+                }
+                let dry = (0..n).find(|&i| !(h_t[i] > 0.0 && h_t[i].is_finite()));
+                let last_try = halvings == LINE_SEARCH_HALVINGS;
+                if let Some(i) = dry {
+                    if last_try {
+                        return Err(CanalError::Dry {
+                            location: self.location(i),
+                            time_s: self.time_s + dt_s,
+                            depth_m: h_t[i],
+                        });
+                    }
+                } else {
+                    self.assemble(
+                        &q_t,
+                        &h_t,
+                        &old,
+                        &old_off,
+                        next,
+                        dt_s,
+                        &mut band_t,
+                        &mut rhs_t,
+                    );
+                    let fn_t = norm(&rhs_t);
+                    if fn_t <= (1.0 - 1e-4 * lambda) * fnorm || last_try {
+                        std::mem::swap(&mut q, &mut q_t);
+                        std::mem::swap(&mut h, &mut h_t);
+                        std::mem::swap(&mut band, &mut band_t);
+                        std::mem::swap(&mut rhs, &mut rhs_t);
+                        let stalled = fn_t > 0.5 * fnorm;
+                        fnorm = fn_t;
+                        last = worst * lambda;
+                        if stalled && last < 100.0 * tol {
+                            converged = true;
+                        }
+                        break;
+                    }
+                }
+                lambda *= 0.5;
+                halvings += 1;
+            }
+            if converged {
                 break;
             }
         }
@@ -628,6 +797,7 @@ impl Simulation {
                 time_s: self.time_s,
                 iterations,
                 last_update: last,
+                detail: self.newton_detail(worst_node, &q, &h, next),
             });
         }
         let previous = std::mem::replace(

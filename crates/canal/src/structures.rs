@@ -32,6 +32,22 @@
 //! **Weir** ([`Structure::Weir`]): the CEM88(V) weir law with coefficient `mu`
 //! (`Q = k_F mu L sqrt(2g) h1^1.5`, `alpha = 0.75`). Its control is the crest elevation
 //! (an overshot gate).
+//!
+//! **Regularisation near zero head.** Every law above has a factor `sqrt(dh)` in the head
+//! drop `dh` across the structure (`h1 - h2` submerged, `1 - h2/h1` in `k_F`), whose
+//! derivative is unbounded as the levels meet: Newton's method then stalls (a pool seiching
+//! against its tail level, a gate closing). Below the small head [`REGULAR_HEAD_M`] `d`,
+//! `sqrt(dh)` is replaced by the odd cubic
+//!
+//! ```text
+//! s(dh) = sqrt(d) (5/4 x - 1/4 x^3),   x = dh / d,   |dh| < d
+//! ```
+//!
+//! equal to `sqrt(d)` with slope `1/(2 sqrt(d))` at `dh = d` (continuous with its
+//! derivative), linear at `dh = 0` with the finite slope `5/(4 sqrt(d))`, and odd, so that
+//! the flow reverses smoothly through zero when the downstream level rises above the upstream
+//! one (the mirrored law). The flow changes only while the head drop is below `d` (1 mm);
+//! [`regular_sqrt`] is the function.
 
 use crate::error::{positive, CanalError};
 use crate::section::G;
@@ -115,13 +131,44 @@ impl Regime {
     }
 }
 
+/// The head drop below which the `sqrt` of the structure laws is regularised, metres (see
+/// the module docs): 1 mm, below the resolution of a level sensor in the field (paper 000
+/// quantises to the millimetre) and 1/30 of the smallest drop of the built-in scenarios.
+pub const REGULAR_HEAD_M: f64 = 1e-3;
+
+/// `sqrt(x)` for `|x| >= d` (signed: `-sqrt(-x)` below `-d`), the odd cubic
+/// `sqrt(d) (5/4 u - 1/4 u^3)`, `u = x/d`, between, with `d` = [`REGULAR_HEAD_M`]: continuous
+/// with its first derivative everywhere, and with a finite slope `5/(4 sqrt(d))` at 0.
+pub fn regular_sqrt(x: f64) -> f64 {
+    let d = REGULAR_HEAD_M;
+    if x.abs() >= d {
+        x.signum() * x.abs().sqrt()
+    } else {
+        let u = x / d;
+        d.sqrt() * (1.25 * u - 0.25 * u * u * u)
+    }
+}
+
+/// The derivative of [`regular_sqrt`]: `1/(2 sqrt|x|)` for `|x| >= d`, `(5/4 - 3/4 u^2)/sqrt(d)`
+/// between.
+pub fn regular_sqrt_slope(x: f64) -> f64 {
+    let d = REGULAR_HEAD_M;
+    if x.abs() >= d {
+        0.5 / x.abs().sqrt()
+    } else {
+        let u = x / d;
+        (1.25 - 0.75 * u * u) / d.sqrt()
+    }
+}
+
 /// The CEM88 submergence factor k_F for heads `h1 > 0`, `h2` and free-flow limit `alpha`.
 fn k_f(h1: f64, h2: f64, alpha: f64) -> f64 {
     let r = h2 / h1;
     if r <= alpha {
         return 1.0;
     }
-    let x = (1.0 - r).max(0.0).sqrt();
+    // sqrt(1 - h2/h1) = sqrt(h1 - h2) / sqrt(h1), regularised in the head drop.
+    let x = regular_sqrt((h1 - h2).max(0.0)) / h1.sqrt();
     let beta = -2.0 * alpha + 2.6;
     let s = (1.0 - alpha).sqrt();
     if x > 0.2 {
@@ -234,7 +281,7 @@ impl Structure {
                         let a = w.min(h1);
                         let jet = cc * a;
                         let head = h1 - h2.max(jet);
-                        let q = cd * width_m * a * (2.0 * G * head.max(0.0)).sqrt();
+                        let q = cd * width_m * a * (2.0 * G).sqrt() * regular_sqrt(head.max(0.0));
                         let regime = match (a < w, h2 > jet) {
                             (true, false) => Regime::WeirFree,
                             (true, true) => Regime::WeirSubmerged,
@@ -466,5 +513,55 @@ mod tests {
         }
         assert!(orifice().control_for_flow("g", 2.0, 1.9, 1e4).is_err());
         assert!(orifice().control_for_flow("g", 1.0, 1.9, 1.0).is_err());
+    }
+
+    #[test]
+    fn the_regularised_root_is_c1_and_odd() {
+        let d = REGULAR_HEAD_M;
+        // At |x| = d both sides agree in value and slope: sqrt(d) and 1/(2 sqrt d).
+        for x0 in [d, -d] {
+            let e = 1e-12;
+            assert!((regular_sqrt(x0 - e) - regular_sqrt(x0 + e)).abs() < 1e-10);
+            assert!((regular_sqrt_slope(x0 - e) - regular_sqrt_slope(x0 + e)).abs() < 1e-6);
+        }
+        assert!((regular_sqrt(d) - d.sqrt()).abs() < 1e-15);
+        assert!((regular_sqrt_slope(0.5 * d) - (1.25 - 0.75 * 0.25) / d.sqrt()).abs() < 1e-12);
+        assert_eq!(regular_sqrt(-0.3 * d), -regular_sqrt(0.3 * d));
+        assert_eq!(regular_sqrt(0.0), 0.0);
+        // The slope is the derivative (central differences, step 1e-9 d).
+        for x in [0.1 * d, 0.7 * d, 3.0 * d] {
+            let h = 1e-9 * d;
+            let fd = (regular_sqrt(x + h) - regular_sqrt(x - h)) / (2.0 * h);
+            assert!((fd - regular_sqrt_slope(x)).abs() < 1e-5 * fd, "{x}");
+        }
+        // Unchanged above d: the law by hand at a 1 cm drop.
+        assert_eq!(regular_sqrt(0.01), 0.01f64.sqrt());
+    }
+
+    #[test]
+    fn a_submerged_gate_reverses_smoothly_through_zero_head() {
+        // Submerged orifice: Q = Cd L W sqrt(2g) s(z_up - z_down), odd in the drop; its
+        // slope in z_down is finite at zero drop, -Cd L W sqrt(2g) 5/(4 sqrt d).
+        for g in [orifice(), cem()] {
+            let f = |zd: f64| g.flow(2.0, zd, 0.5).0;
+            let h = 1e-7;
+            let slope_at = |z: f64| (f(z + h) - f(z - h)) / (2.0 * h);
+            assert!(f(2.0).abs() < 1e-12);
+            assert!(f(2.0 - 1e-4) > 0.0 && f(2.0 + 1e-4) < 0.0);
+            let s0 = slope_at(2.0);
+            assert!(s0.is_finite() && s0 < 0.0);
+            // Continuous slope across zero and across the regularisation edge.
+            assert!((slope_at(2.0 - 1e-6) - s0).abs() < 1e-3 * s0.abs());
+            assert!(
+                (slope_at(2.0 - REGULAR_HEAD_M - 1e-6) - slope_at(2.0 - REGULAR_HEAD_M + 1e-6))
+                    .abs()
+                    < 1e-2 * s0.abs()
+            );
+        }
+        let g = orifice();
+        let h = 1e-7;
+        let s0 = (g.flow(2.0, 2.0 + h, 0.5).0 - g.flow(2.0, 2.0 - h, 0.5).0) / (2.0 * h);
+        let want = -0.61 * 7.0 * 0.5 * (2.0 * G).sqrt() * 1.25 / REGULAR_HEAD_M.sqrt();
+        assert!((s0 - want).abs() < 1e-6 * want.abs(), "{s0} {want}");
     }
 }

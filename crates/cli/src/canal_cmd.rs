@@ -445,8 +445,17 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
         quantisation_m: a.quantisation,
         seed: a.seed ^ 0x5EED_0000_0000_0002,
     };
-    let rec = experiment::run(&sc, &spec).map_err(canal_error)?;
+    let (rec, failure) = experiment::run_recording(&sc, &spec).map_err(canal_error)?;
     write_csv(&a.out, &rec.data, Some("time_s")).map_err(|e| anyhow::anyhow!(e))?;
+    if let Some(e) = failure {
+        return Err(anyhow::Error::new(e).context(format!(
+            "the simulation stopped after {} of {} samples (the last at t = {} s); the samples done are written to {}",
+            rec.data.len(),
+            spec.input.len(),
+            crate::output::num(rec.data.len().saturating_sub(1) as f64 * a.ts),
+            a.out.display()
+        )));
+    }
     let p = sc.sensor_pool;
     let pool = &sc.canal.pools[p];
     // The IDZ model of the measured pool at its steady flow, for comparison.
@@ -454,8 +463,9 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
         .map_err(canal_error)?;
     let grid =
         canalid_canal::solver::Grid::checked(&sc.canal, sc.options.dx_m).map_err(canal_error)?;
-    let last = grid.pool_last[p];
-    let model = idz::idz(&pool.reach, state.flow_m3s[last], state.depth_m[last]).ok();
+    // The pool's own flow: what enters it, before the offtakes along it and at its end.
+    let (first, last) = (grid.pool_first[p], grid.pool_last[p]);
+    let model = idz::idz(&pool.reach, state.flow_m3s[first], state.depth_m[last]).ok();
     let summary = SimulateSummary {
         scenario: &sc.canal.name,
         description: &sc.description,
@@ -505,6 +515,9 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
                 m.p21,
                 m.p22
             );
+            for w in &m.warnings {
+                say!("  warning: IDZ of pool `{}`: {w}", pool.name);
+            }
         }
     }
     if let Some(j) = &a.json {
