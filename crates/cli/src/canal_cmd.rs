@@ -24,6 +24,9 @@ pub enum CanalCommand {
     Steady(SteadyArgs),
     /// Run an experiment on a virtual canal and write the CSV that `canalid identify` reads.
     Simulate(Box<SimulateArgs>),
+    /// Closed loop: a digital PI on every pool (distant downstream control), an offtake test
+    /// (the ASCE canals' or a TOML file) and its indicators MAE, IAE, StE, IAW, IAQ.
+    Control(Box<crate::canal_control_cmd::ControlArgs>),
 }
 
 /// Pool geometry and operating point.
@@ -218,6 +221,7 @@ pub fn run(a: CanalArgs) -> Result<()> {
         CanalCommand::Idz(a) => run_idz(a),
         CanalCommand::Steady(a) => run_steady(a),
         CanalCommand::Simulate(a) => run_simulate(*a),
+        CanalCommand::Control(a) => crate::canal_control_cmd::run(*a),
     }
 }
 

@@ -10,6 +10,7 @@ macro_rules! say {
 }
 
 mod canal_cmd;
+mod canal_control_cmd;
 mod convert_cmd;
 mod demo;
 mod design_cmd;

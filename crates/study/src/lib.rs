@@ -95,6 +95,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod canal_loop;
 pub mod error;
 pub mod figures;
 pub mod html;
