@@ -1399,3 +1399,90 @@ pub fn tune_identified(
     progress(1.0);
     Ok((controllers, models))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The indicators of a 4-sample record written out by hand (Dt = 3600 s, T = 4 h, target
+    /// depth 2 m): errors 0, +0.02, -0.04, +0.01 m; gate flows 1, 2, 1.5, 1.5 m3/s; offtake
+    /// 0.5 against a demand of 0.5, 0.5, 0.6, 0.6 m3/s.
+    #[test]
+    fn indicators_by_hand() {
+        let rec = RunRecord {
+            time_s: vec![0.0, 3600.0, 7200.0, 10800.0],
+            head_flow_m3s: vec![1.0; 4],
+            level_m: vec![vec![10.0, 10.02, 9.96, 10.01]],
+            target_m: vec![vec![10.0; 4]],
+            gate_opening_m: vec![vec![0.5; 4]],
+            gate_flow_m3s: vec![vec![1.0, 2.0, 1.5, 1.5]],
+            offtake_m3s: vec![vec![0.5; 4]],
+            demand_m3s: vec![vec![0.5, 0.5, 0.6, 0.6]],
+        };
+        let i = indicators(&rec, &[2.0]);
+        let p = i.pools[0];
+        // MAE = 0.04 / 2 = 2 %.
+        assert!((p.mae_percent - 2.0).abs() < 1e-9);
+        // IAE = (3600 / 14400) (0 + 1 + 2 + 0.5) % = 0.875 %.
+        assert!((p.iae_percent - 0.875).abs() < 1e-9);
+        // StE over the last 2 h (samples at 7200 and 10800 s): (2 + 0.5)/2 = 1.25 %.
+        assert!((p.ste_percent - 1.25).abs() < 1e-9);
+        // IAW = |1| + |0.5| + 0 - |0.5| = 1 m3/s.
+        assert!((p.iaw - 1.0).abs() < 1e-12);
+        // IAQ = (3600 / 14400) (0 + 0 + 0.1 + 0.1) = 0.05 m3/s.
+        assert!((p.iaq - 0.05).abs() < 1e-12);
+        assert_eq!(i.max.mae_percent, p.mae_percent);
+        assert_eq!(i.mean.iaw, p.iaw);
+    }
+
+    #[test]
+    fn the_builtin_schedule_is_canalids_and_complete() {
+        let d = [1.7, 1.8, 2.7, 0.3, 0.2, 0.8, 1.2, 2.3];
+        let t = builtin_test("unscheduled", &d).unwrap();
+        assert_eq!(t.schedule.len(), 8);
+        assert!(t.description.contains("canalid's schedule"));
+        assert_eq!(t.schedule[0].flow_m3s, 1.25 * 1.7);
+        assert!(t.schedule[..4]
+            .iter()
+            .all(|c| c.scheduled && c.time_s == 7200.0));
+        assert!(t.schedule[4..]
+            .iter()
+            .all(|c| !c.scheduled && c.time_s == 43200.0));
+        let s = builtin_test("scheduled", &d).unwrap();
+        assert!(s.schedule.iter().all(|c| c.scheduled));
+        assert!(builtin_test("2-2", &d).is_none());
+    }
+
+    /// The sampled IDZ plant is the ZOH of `1/(A s) + p21`: its unit-step response after the
+    /// delay is `p21 + k Ts / A` at sample `nk + k` (integrator ramp plus the direct term).
+    #[test]
+    fn idz_plant_step_by_hand() {
+        let reach = canalid_canal::Reach::new(
+            7000.0,
+            canalid_canal::Section::trapezoid(7.0, 1.5).unwrap(),
+            1e-4,
+            0.02,
+        )
+        .unwrap();
+        let m = canalid_canal::idz::idz(&reach, 2.7, 2.1).unwrap();
+        let g = idz_plant(&m, 60.0).unwrap();
+        assert_eq!(g.nk, (m.delay_s / 60.0).round() as usize);
+        // y_k = y_k-1 + b0 u_k-nk + b1 u_k-nk-1 with u = 1.
+        let mut y = 0.0;
+        for k in 0..(g.nk + 5) {
+            let mut v = y;
+            if k >= g.nk {
+                v += g.b[0];
+            }
+            if k > g.nk {
+                v += g.b[1];
+            }
+            y = v;
+            if k >= g.nk {
+                let j = (k - g.nk) as f64;
+                let want = m.p21 + j * 60.0 / m.area_m2;
+                assert!((y - want).abs() < 1e-12 * want.abs().max(1.0), "{k}");
+            }
+        }
+    }
+}
