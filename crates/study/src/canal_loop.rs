@@ -954,7 +954,9 @@ pub fn run_closed_loop(
             }
             controls.structures[p] = w;
             let applied = gate_flow(&sim, p, w);
-            cmd_change[p] = applied - q_applied[p];
+            // The feedforward is routed to every pool upstream already: the decoupler passes
+            // on the rest of the change.
+            cmd_change[p] = applied - q_applied[p] - ff_now[p];
             q_applied[p] = applied;
         }
         // Record the sample at t with the openings held over [t, t + Ts).

@@ -92,6 +92,7 @@ pub fn render(r: &StudyReport) -> String {
         uncertainty_section(r),
         model_set_section(r),
         controller_section(r),
+        crate::closed_loop_step::section(&r.closed_loop, r),
         commands_section(r),
     ];
     render_html(&Document {

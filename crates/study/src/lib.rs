@@ -96,6 +96,7 @@
 #![deny(missing_docs)]
 
 pub mod canal_loop;
+pub mod closed_loop_step;
 pub mod error;
 pub mod figures;
 pub mod html;

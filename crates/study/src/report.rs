@@ -78,6 +78,8 @@ pub struct StudyReport {
     pub model_set: Outcome<ModelSetResult>,
     /// The controller (`skipped` without `[controller]`).
     pub controller: Outcome<ControllerResult>,
+    /// The closed-loop step on a virtual canal (`[closed_loop]`).
+    pub closed_loop: Outcome<crate::closed_loop_step::ClosedLoopResult>,
     /// The steps that failed, in words.
     pub failures: Vec<String>,
     /// What to know before trusting a number (non-converged estimates, failed residual

@@ -284,6 +284,7 @@ fn execute(
             )
         }
     };
+    let closed_loop = virtual_canal_step(study, &mut acc, observer);
     let commands = commands(study, loaded, &experiments, &model_set, &controller, out);
     Ok(StudyReport {
         schema_version: SCHEMA_VERSION,
@@ -300,6 +301,7 @@ fn execute(
         experiments,
         model_set,
         controller,
+        closed_loop,
         failures: acc.failures,
         warnings: acc.warnings,
         files: acc.files,
@@ -1174,5 +1176,38 @@ mod tests {
         // A multi-byte name is cut on characters, not bytes.
         let c = slug(&"é".repeat(100), &mut taken);
         assert_eq!(c.chars().count(), 64);
+    }
+}
+
+/// The `[closed_loop]` step ([`crate::closed_loop_step`]); its figure is kept as
+/// `figures/closed-loop.svg`.
+fn virtual_canal_step(
+    study: &Study,
+    acc: &mut Acc,
+    observer: &mut impl Observe,
+) -> Outcome<crate::closed_loop_step::ClosedLoopResult> {
+    let Some(spec) = &study.closed_loop else {
+        return Outcome::Skipped {
+            reason: "no [closed_loop] in the study".into(),
+        };
+    };
+    observer.event(&Event::Step {
+        name: format!(
+            "closed loop: test `{}` on the virtual canal `{}` ({} tuning)",
+            spec.test, spec.scenario, spec.tune
+        ),
+    });
+    match crate::closed_loop_step::run(spec) {
+        Ok((mut r, fig)) => {
+            match acc.figure("figures/closed-loop.svg".into(), &fig) {
+                Ok(path) => r.figure = Some(path),
+                Err(w) => acc.warnings.push(format!("closed loop: no figure ({w})")),
+            }
+            Outcome::Ok(r)
+        }
+        Err(reason) => {
+            acc.failures.push(format!("closed loop: {reason}"));
+            Outcome::Failed { reason }
+        }
     }
 }

@@ -282,6 +282,24 @@ pub struct Study {
     pub uncertainty: UncertaintySpec,
     /// The controller, if asked for.
     pub controller: Option<ControllerSpec>,
+    /// The closed-loop step on a virtual canal, if asked for (`[closed_loop]`).
+    pub closed_loop: Option<ClosedLoopSpec>,
+}
+
+/// `[closed_loop]`: run a test on a virtual (Saint-Venant) canal with the controllers canalid
+/// recommends for it ([`crate::closed_loop_step`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ClosedLoopSpec {
+    /// Built-in scenario (`asce1`, `asce2`).
+    pub scenario: String,
+    /// Built-in test (`scheduled`, `unscheduled`).
+    pub test: String,
+    /// How the controllers are tuned: `identified` (default) or `idz`.
+    pub tune: String,
+    /// Controller sample time, seconds (default 60).
+    pub ts_s: f64,
+    /// Line of the table, for messages.
+    pub line: usize,
 }
 
 impl Study {
@@ -654,6 +672,7 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
         "identify",
         "uncertainty",
         "controller",
+        "closed_loop",
     ])?;
     let name = top.required_string("name", "\"Bocal pool\"")?;
     let description = top.string("description")?;
@@ -738,8 +757,13 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
         Some(t) => Some(controller(t)?),
         None => None,
     };
+    let closed_loop = match top.subtable("closed_loop")? {
+        Some(t) => Some(closed_loop(&src, t)?),
+        None => None,
+    };
     top.finish()?;
     Ok(Study {
+        closed_loop,
         file: file.to_path_buf(),
         name,
         description,
@@ -1008,6 +1032,42 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
         detrend,
         rank_by,
         max_iterations,
+    })
+}
+
+fn closed_loop(src: &Source<'_>, mut t: Table<'_, '_>) -> Result<ClosedLoopSpec> {
+    t.only(&["scenario", "test", "tune", "ts_s"])?;
+    let line = src.line(t.span.clone());
+    let scenario = t.required_string("scenario", "\"asce2\"")?;
+    if !matches!(scenario.as_str(), "asce1" | "asce2") {
+        return Err(t.bad_at(
+            "scenario",
+            format!("`{scenario}`: the closed-loop step runs the ASCE test canals, \"asce1\" or \"asce2\""),
+        ));
+    }
+    let test = t.required_string("test", "\"unscheduled\"")?;
+    if !crate::canal_loop::BUILTIN_TESTS.contains(&test.as_str()) {
+        return Err(t.bad_at(
+            "test",
+            format!("`{test}`: give \"scheduled\" or \"unscheduled\""),
+        ));
+    }
+    let tune = t.string("tune")?.unwrap_or_else(|| "identified".into());
+    if !matches!(tune.as_str(), "identified" | "idz") {
+        return Err(t.bad_at("tune", format!("`{tune}`: give \"identified\" or \"idz\"")));
+    }
+    let ts_s = t
+        .number("ts_s", |x| {
+            (!(x > 0.0 && x <= 3600.0)).then_some("a sample time from 0 to 3600 s")
+        })?
+        .unwrap_or(60.0);
+    t.finish()?;
+    Ok(ClosedLoopSpec {
+        scenario,
+        test,
+        tune,
+        ts_s,
+        line,
     })
 }
 
