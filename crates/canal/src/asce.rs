@@ -1,6 +1,5 @@
 //! The ASCE test canals (Clemmens, Kacerek, Grawitz and Schuurmans 1998, "Test cases for
-//! canal control algorithms", *J. Irrig. Drain. Eng.* 124(1):23-30), as copied in
-//! `../shared/reference/canal-hydraulics.md` sec. 7.
+//! canal control algorithms", *J. Irrig. Drain. Eng.* 124(1):23-30).
 //!
 //! - Canal 1, the WM lateral (Maricopa-Stanfield, Arizona): steep, `S_b = 0.002`,
 //!   `m = 1.5`, `n = 0.014`. Lengths, widths, depths and gates from Clemmens et al. (2015),

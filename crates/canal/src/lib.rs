@@ -24,7 +24,8 @@
 //!   a wave runs at `c + v`, 5-6.5 m/s in a canal 3.1-3.7 m deep and 15-30 m wide at
 //!   12-30 m3/s: at least 1219 s over 8 km (rectangular 15 m, 3.7 m, 30 m3/s, the fastest
 //!   corner of the paper's ranges). No geometry within those ranges gets closer. Nor can
-//!   the ID reading (delay of the uniform part only, reference sec. 5.1) rescue it: a
+//!   the ID reading (delay of the uniform part only, Schuurmans et al. 1999 and
+//!   Litrico and Fromion 2004, sec. 3) rescue it: a
 //!   uniform part of 2 km needs the depth to rise 0.6 m over the 6 km of backwater, which
 //!   with a normal depth of 3.1 m at 20 m3/s needs a bed slope ~1.5e-4 and Manning
 //!   n ~ 0.065 (a weed-choked channel). The calibrated pool is

@@ -1,7 +1,7 @@
 //! The Saint-Venant solver: the Preissmann four-point implicit scheme with Newton iterations
 //! and a banded solve, and the steady state it starts from.
 //!
-//! **Equations** (reference sec. 1, conservative form, `z = z_bed + h`):
+//! **Equations** (Cunge, Holly and Verwey 1980, ch. 2; conservative form, `z = z_bed + h`):
 //!
 //! ```text
 //! dA/dt + dQ/dx = q_l
@@ -11,7 +11,7 @@
 //! `q_l <= 0` is the withdrawal of the offtakes of a cell spread over it; the water leaves
 //! with the velocity of the main flow, hence the `q_l V` momentum term.
 //!
-//! **Scheme** (Cunge, Holly and Verwey 1980; reference sec. 3). On the cell
+//! **Scheme** (Cunge, Holly and Verwey 1980, *Practical Aspects of Computational River Hydraulics*, Pitman). On the cell
 //! `[x_j, x_j+1] x [t^n, t^n+1]` with space weight `psi = 1/2` and time weight `theta`:
 //!
 //! ```text
@@ -22,8 +22,8 @@
 //!
 //! with `A~ dz/dx` and `A~ S_f~` formed from the weighted values. Each cell gives two
 //! equations in `(Q_j, h_j, Q_j+1, h_j+1)`; a structure between two pools gives
-//! `Q_last = Q_first` and `Q_first = f(z_last, z_first, W)` (reference sec. 3, "gate as an
-//! internal boundary"), evaluated at the new time. With the unknowns ordered
+//! `Q_last = Q_first` and `Q_first = f(z_last, z_first, W)` (a gate as an internal boundary,
+//! Cunge, Holly and Verwey 1980), evaluated at the new time. With the unknowns ordered
 //! `[Q_0, h_0, Q_1, h_1, ...]` and the upstream condition first, the Jacobian is banded
 //! with two sub- and two super-diagonals, solved by [`crate::band`]. Newton's method
 //! iterates on the full nonlinear equations (analytic Jacobian for the cells, central

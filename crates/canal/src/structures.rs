@@ -425,7 +425,7 @@ mod tests {
     }
 
     /// Continuity across a switch: values on both sides of `x0` with a relative step of 1e-9
-    /// (reference sec. 4.5). The gate laws have square-root branches (`sqrt(h1 - W)` at the
+    /// (the continuity and finite-difference checks of the tests). The gate laws have square-root branches (`sqrt(h1 - W)` at the
     /// lip, `sqrt(1 - h2/h1)` in k_F), so the change over a step `d` is `O(sqrt d)` ~ 3e-5,
     /// not `O(d)`: 1e-4 relative separates that from a real jump (a mismatched coefficient
     /// gives percents).
@@ -446,7 +446,7 @@ mod tests {
         let want = 0.61 * 7.0 * 0.5 * (2.0 * G * (2.0 - 0.611 * 0.5)).sqrt();
         assert!((q - want).abs() < 1e-12);
         assert_eq!(r, Regime::GateFree);
-        // Submerged: Q = Cd L W sqrt(2 g (h1 - h2)) (reference sec. 4.3).
+        // Submerged: Q = Cd L W sqrt(2 g (h1 - h2)) (the submerged-orifice law used for the check gates of the ASCE test canals, Clemmens et al. 1998).
         let (q, r) = g.flow(2.0, 1.5, 0.5);
         assert!((q - 0.61 * 7.0 * 0.5 * (2.0 * G * 0.5).sqrt()).abs() < 1e-12);
         assert_eq!(r, Regime::GateSubmerged);

@@ -300,7 +300,8 @@ fn run_step_disturbance(a: &StepArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -
                 },
             ],
             vlines: vec![(rec, "recovered".into())],
-        };
+        }
+        .with_auto_time_axis();
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());
     }
@@ -844,7 +845,8 @@ pub fn run_step(a: StepArgs) -> Result<()> {
             }))
             .collect(),
             vlines: vec![(ts, "settling".into())],
-        };
+        }
+        .with_auto_time_axis();
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());
     }
@@ -926,7 +928,8 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
                 },
             ],
             vlines: vec![(ts, "settling".into())],
-        };
+        }
+        .with_auto_time_axis();
         line_plot(p, &plot).with_context(|| format!("cannot draw {}", p.display()))?;
         eprintln!("wrote {}", p.display());
     }

@@ -1226,7 +1226,7 @@ mod tests {
 }
 
 /// The `[closed_loop]` step ([`crate::closed_loop_step`]); its figure is kept as
-/// `figures/closed-loop.svg`.
+/// `figures/canal-closed-loop.svg`.
 fn virtual_canal_step(
     study: &Study,
     acc: &mut Acc,
@@ -1245,7 +1245,7 @@ fn virtual_canal_step(
     });
     match crate::closed_loop_step::run(spec) {
         Ok((mut r, fig)) => {
-            match acc.figure("figures/closed-loop.svg".into(), &fig) {
+            match acc.figure("figures/canal-closed-loop.svg".into(), &fig) {
                 Ok(path) => r.figure = Some(path),
                 Err(w) => acc.warnings.push(format!("closed loop: no figure ({w})")),
             }
