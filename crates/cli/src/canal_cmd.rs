@@ -229,6 +229,10 @@ fn run_idz(a: IdzArgs) -> Result<()> {
     check_json(&a.json)?;
     let r = reach(&a.geometry)?;
     let m = idz::idz(&r, a.geometry.flow, a.geometry.downstream_depth).map_err(geometry_error)?;
+    // Outside the approximation's validated domain: said on stderr whatever the output.
+    for w in &m.warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json.as_deref() != Some("-") {
         say!(
             "IDZ (Litrico and Fromion 2004), branch {:?}: delay {:.1} s, A_d {:.1} m2, p21 {:.4e} s/m2, p22 {:.4e} s/m2",

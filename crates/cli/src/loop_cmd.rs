@@ -16,7 +16,7 @@ use canalid_design::metrics::StepMetrics;
 use canalid_design::stability::{closed_loop_rhp_poles, rhp_zeros};
 use canalid_design::DesignError;
 use canalid_lti::continuous::{log_grid, Tf};
-use canalid_report::{line_plot_equal_axes, stacked_line_plots, LinePlot, Series};
+use canalid_report::{stacked_line_plots, LinePlot, Series};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -37,10 +37,6 @@ fractional G11):\n  canalid loop --plant '2.056/(1+4.0*s^0.91)*exp(-1.05*s)' --c
 
 /// Most frequencies `canalid loop` accepts.
 const MAX_POINTS: usize = 100_000;
-
-/// The Nyquist figure shows `|L| <= NYQUIST_RADIUS` (at least), so that `-1` stays readable
-/// when an integrator sends `L` to infinity at low frequency.
-const NYQUIST_RADIUS: f64 = 3.0;
 
 /// Arguments of `canalid loop`.
 #[derive(clap::Args, Debug)]
@@ -344,10 +340,6 @@ fn print_summary(
     }
 }
 
-fn log10s(w: &[f64]) -> Vec<f64> {
-    w.iter().map(|x| x.log10()).collect()
-}
-
 fn series(label: &str, x: &[f64], y: &[f64]) -> Series {
     Series {
         label: label.into(),
@@ -356,118 +348,21 @@ fn series(label: &str, x: &[f64], y: &[f64]) -> Series {
     }
 }
 
-/// Markers closer than 4 % of the axis span share one label (the first's), so that the
-/// labels do not print over each other.
-pub(crate) fn merge_close_labels(mut v: Vec<(f64, String)>, span: f64) -> Vec<(f64, String)> {
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut last: Option<usize> = None;
-    for k in 0..v.len() {
-        if v[k].1.is_empty() {
-            continue;
-        }
-        match last {
-            Some(j) if v[k].0 - v[j].0 < 0.04 * span => {
-                let name = std::mem::take(&mut v[k].1);
-                v[j].1 = format!("{}, {name}", v[j].1);
-            }
-            _ => last = Some(k),
-        }
-    }
-    v
-}
-
 fn bode_figure(
     path: &Path,
     controller: &str,
     f: &canalid_design::frequency::LoopFrequency,
     mg: Option<&Margins>,
 ) -> Result<()> {
-    let lw = log10s(&f.w);
-    let mut vlines = Vec::new();
-    if let Some(m) = mg {
-        for (k, c) in m.gain_crossovers.iter().enumerate() {
-            let label = if k == 0 { "w_gc" } else { "" };
-            vlines.push((c.0.log10(), label.to_string()));
-        }
-        if let Some(w) = m.w_pc.filter(|w| *w > 0.0) {
-            vlines.push((w.log10(), "w_pc".into()));
-        }
-    }
-    if let Some(b) = f.bandwidth_rad_s {
-        vlines.push((b.log10(), "w_b".into()));
-    }
-    let vlines = merge_close_labels(vlines, lw[lw.len() - 1] - lw[0]);
-    let x_label = "log10 of the angular frequency (rad/s)".to_string();
-    let mag = LinePlot {
-        title: format!("(a) |L|, |S|, |T| (dB), C = {controller}"),
-        x_label: x_label.clone(),
-        y_label: "Magnitude (dB)".into(),
-        series: vec![
-            series("|L|", &lw, &f.open_loop.magnitude_db),
-            series("|S|", &lw, &f.sensitivity.magnitude_db),
-            series("|T|", &lw, &f.complementary_sensitivity.magnitude_db),
-        ],
-        vlines: vlines.clone(),
-    };
-    let phase = LinePlot {
-        title: "(b) phase of L (delay included)".into(),
-        x_label,
-        y_label: "Phase (degrees)".into(),
-        series: vec![
-            series("arg L", &lw, &f.open_loop.phase_deg),
-            series("-180°", &[lw[0], lw[lw.len() - 1]], &[-180.0, -180.0]),
-        ],
-        vlines,
-    };
-    stacked_line_plots(path, &[mag, phase])
-        .with_context(|| format!("cannot draw {}", path.display()))?;
+    let fig = canalid_study::figures::loop_bode_figure(controller, f, mg);
+    canalid_report::save(path, &fig).with_context(|| format!("cannot draw {}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())
 }
 
 fn nyquist_figure(path: &Path, controller: &str, ol: &OpenLoop, ms: Option<f64>) -> Result<()> {
-    let radius = ms
-        .map(|m| NYQUIST_RADIUS.max(1.0 + 1.5 / m))
-        .unwrap_or(NYQUIST_RADIUS);
-    let clip = |k: usize, mirror: bool| {
-        let (x, y) = (ol.re[k], if mirror { -ol.im[k] } else { ol.im[k] });
-        if x.hypot(y) <= radius {
-            (x, y)
-        } else {
-            (f64::NAN, f64::NAN)
-        }
-    };
-    let n = ol.re.len();
-    let (px, py): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, false)).unzip();
-    let (mx, my): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, true)).unzip();
-    let d = 0.06 * radius;
-    let mut s = vec![
-        series("L(jw), w > 0", &px, &py),
-        series("mirror, w < 0", &mx, &my),
-        series(
-            "-1",
-            &[-1.0 - d, -1.0 + d, f64::NAN, -1.0, -1.0],
-            &[0.0, 0.0, f64::NAN, -d, d],
-        ),
-    ];
-    if let Some(ms) = ms {
-        let r = 1.0 / ms;
-        let (cx, cy): (Vec<f64>, Vec<f64>) = (0..=200)
-            .map(|k| {
-                let t = 2.0 * std::f64::consts::PI * k as f64 / 200.0;
-                (-1.0 + r * t.cos(), r * t.sin())
-            })
-            .unzip();
-        s.push(series(&format!("|1 + L| = 1/Ms = {r:.3}"), &cx, &cy));
-    }
-    let plot = LinePlot {
-        title: format!("Nyquist diagram of L, C = {controller} (|L| <= {radius:.2} shown)"),
-        x_label: "Re L(jw)".into(),
-        y_label: "Im L(jw)".into(),
-        series: s,
-        vlines: vec![],
-    };
-    line_plot_equal_axes(path, &plot).with_context(|| format!("cannot draw {}", path.display()))?;
+    let fig = canalid_study::figures::nyquist_figure(controller, ol, ms);
+    canalid_report::save(path, &fig).with_context(|| format!("cannot draw {}", path.display()))?;
     eprintln!("wrote {}", path.display());
     Ok(())
 }

@@ -591,7 +591,7 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
             .iter()
             .filter_map(|(t, _, _, b)| b.map(|b| (b.log10(), format!("w_b {t}"))))
             .collect();
-        let vlines = crate::loop_cmd::merge_close_labels(vlines, lw[lw.len() - 1] - lw[0]);
+        let vlines = canalid_study::figures::merge_close_labels(vlines, lw[lw.len() - 1] - lw[0]);
         let x_label = "log10 of the angular frequency (rad/s)".to_string();
         let mag_panel = LinePlot {
             title: format!(

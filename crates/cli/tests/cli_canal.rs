@@ -296,3 +296,22 @@ fn simulate_bad_input_names_the_flag_key_or_file() {
         &["head gate", "gate height of 0.2 m", "height_m"],
     );
 }
+
+#[test]
+fn idz_outside_its_domain_warns_on_stderr_even_with_json_on_stdout() {
+    // Corning pool 1 drawn down to 1.5 m at 11 m3/s (normal depth 1.86 m): an M2 profile,
+    // outside the backwater (M1) profiles the IDZ approximation is derived for.
+    let mut args = CORNING.to_vec();
+    args[11] = "1.5";
+    let (out, err) = expect_success(
+        canal("idz")
+            .args(&args)
+            .args(["--flow", "11", "--json", "-"]),
+    );
+    assert!(err.contains("warning: drawdown profile"), "{err}");
+    let v = json(&out);
+    assert!(v["warnings"][0].as_str().unwrap().contains("drawdown"));
+    // Inside the domain (2.1 m, backwater): no warning.
+    let (_, err) = expect_success(canal("idz").args(CORNING).args(["--flow", "11"]));
+    assert!(!err.contains("warning"), "{err}");
+}

@@ -1,8 +1,11 @@
-//! The figures of an identification, as [`Figure`] data: the measured output against the
-//! simulated outputs of the chosen models on the validation data (as MATLAB's `compare`;
-//! Figs. 4-6 of paper 000 in one) and the residual tests of the chosen model.
+//! The figures of a study, as [`Figure`] data (the caller draws them): the measured output
+//! against the simulated outputs of the chosen models on the validation data (as MATLAB's
+//! `compare`; Figs. 4-6 of paper 000 in one), the residual tests of the chosen model, the raw
+//! data, the Bode bands, the overlaid steps, and a loop's Bode and Nyquist diagrams.
 
 use canalid_data::Prepared;
+use canalid_design::frequency::{LoopFrequency, OpenLoop};
+use canalid_design::margins::Margins;
 use canalid_ident::identify::scored_simulation;
 use canalid_ident::model::MAX_STEP_SAMPLES;
 use canalid_ident::uncertainty::UncertaintyReport;
@@ -213,6 +216,137 @@ pub fn label_compare(figure: &mut Figure, output: &str) {
     if let Figure::Compare(c) = figure {
         c.y_label = output.to_string();
     }
+}
+
+/// Markers closer than 4 % of the axis span share one label (the first's), so that the
+/// labels do not print over each other.
+pub fn merge_close_labels(mut v: Vec<(f64, String)>, span: f64) -> Vec<(f64, String)> {
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut last: Option<usize> = None;
+    for k in 0..v.len() {
+        if v[k].1.is_empty() {
+            continue;
+        }
+        match last {
+            Some(j) if v[k].0 - v[j].0 < 0.04 * span => {
+                let name = std::mem::take(&mut v[k].1);
+                v[j].1 = format!("{}, {name}", v[j].1);
+            }
+            _ => last = Some(k),
+        }
+    }
+    v
+}
+
+fn series(label: &str, x: &[f64], y: &[f64]) -> Series {
+    Series {
+        label: label.into(),
+        x: x.to_vec(),
+        y: y.to_vec(),
+    }
+}
+
+/// The loop's Bode diagram (`canalid loop --bode`): `|L|`, `|S|`, `|T|` in dB over the log10
+/// of the frequency with the crossovers and the bandwidth marked, and the phase of `L`
+/// (delay included) against -180°.
+pub fn loop_bode_figure(controller: &str, f: &LoopFrequency, mg: Option<&Margins>) -> Figure {
+    let lw: Vec<f64> = f.w.iter().map(|x| x.log10()).collect();
+    let mut vlines = Vec::new();
+    if let Some(m) = mg {
+        for (k, c) in m.gain_crossovers.iter().enumerate() {
+            let label = if k == 0 { "w_gc" } else { "" };
+            vlines.push((c.0.log10(), label.to_string()));
+        }
+        if let Some(w) = m.w_pc.filter(|w| *w > 0.0) {
+            vlines.push((w.log10(), "w_pc".into()));
+        }
+    }
+    if let Some(b) = f.bandwidth_rad_s {
+        vlines.push((b.log10(), "w_b".into()));
+    }
+    let span = match (lw.first(), lw.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 1.0,
+    };
+    let vlines = merge_close_labels(vlines, span);
+    let ends = [
+        lw.first().copied().unwrap_or(0.0),
+        lw.last().copied().unwrap_or(0.0),
+    ];
+    let x_label = "log10 of the angular frequency (rad/s)".to_string();
+    let mag = LinePlot {
+        title: format!("(a) |L|, |S|, |T| (dB), C = {controller}"),
+        x_label: x_label.clone(),
+        y_label: "Magnitude (dB)".into(),
+        series: vec![
+            series("|L|", &lw, &f.open_loop.magnitude_db),
+            series("|S|", &lw, &f.sensitivity.magnitude_db),
+            series("|T|", &lw, &f.complementary_sensitivity.magnitude_db),
+        ],
+        vlines: vlines.clone(),
+    };
+    let phase = LinePlot {
+        title: "(b) phase of L (delay included)".into(),
+        x_label,
+        y_label: "Phase (degrees)".into(),
+        series: vec![
+            series("arg L", &lw, &f.open_loop.phase_deg),
+            series("-180°", &ends, &[-180.0, -180.0]),
+        ],
+        vlines,
+    };
+    Figure::Stacked(vec![mag, phase])
+}
+
+/// The Nyquist figure shows `|L| <= NYQUIST_RADIUS` (at least), so that `-1` stays readable
+/// when an integrator sends `L` to infinity at low frequency.
+pub const NYQUIST_RADIUS: f64 = 3.0;
+
+/// The loop's Nyquist diagram (`canalid loop --nyquist`): `L(jw)` for `w > 0` and its mirror,
+/// clipped to a disc of radius `max(NYQUIST_RADIUS, 1 + 1.5/Ms)` about the origin, the point
+/// `-1` and, with `ms`, the circle `|1 + L| = 1/Ms` that the curve touches.
+pub fn nyquist_figure(controller: &str, ol: &OpenLoop, ms: Option<f64>) -> Figure {
+    let radius = ms
+        .map(|m| NYQUIST_RADIUS.max(1.0 + 1.5 / m))
+        .unwrap_or(NYQUIST_RADIUS);
+    let clip = |k: usize, mirror: bool| {
+        let (x, y) = (ol.re[k], if mirror { -ol.im[k] } else { ol.im[k] });
+        if x.hypot(y) <= radius {
+            (x, y)
+        } else {
+            (f64::NAN, f64::NAN)
+        }
+    };
+    let n = ol.re.len().min(ol.im.len());
+    let (px, py): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, false)).unzip();
+    let (mx, my): (Vec<f64>, Vec<f64>) = (0..n).map(|k| clip(k, true)).unzip();
+    let d = 0.06 * radius;
+    let mut s = vec![
+        series("L(jw), w > 0", &px, &py),
+        series("mirror, w < 0", &mx, &my),
+        series(
+            "-1",
+            &[-1.0 - d, -1.0 + d, f64::NAN, -1.0, -1.0],
+            &[0.0, 0.0, f64::NAN, -d, d],
+        ),
+    ];
+    if let Some(ms) = ms {
+        let r = 1.0 / ms;
+        let (cx, cy): (Vec<f64>, Vec<f64>) = (0..=200)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * k as f64 / 200.0;
+                (-1.0 + r * t.cos(), r * t.sin())
+            })
+            .unzip();
+        s.push(series(&format!("|1 + L| = 1/Ms = {r:.3}"), &cx, &cy));
+    }
+    Figure::EqualAxes(LinePlot {
+        title: format!("Nyquist diagram of L, C = {controller} (|L| <= {radius:.2} shown)"),
+        x_label: "Re L(jw)".into(),
+        y_label: "Im L(jw)".into(),
+        series: s,
+        vlines: vec![],
+    })
 }
 
 #[cfg(test)]
