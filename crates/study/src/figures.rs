@@ -349,6 +349,67 @@ pub fn nyquist_figure(controller: &str, ol: &OpenLoop, ms: Option<f64>) -> Figur
     })
 }
 
+/// Points of the frequency grid of a study's loop figures (as `canalid loop`'s default).
+const LOOP_POINTS: usize = 2000;
+
+/// The figures of a controller `c` on the plants `plants` (name, continuous model; the first
+/// is the nominal one): the control signal `u(t)` after a unit reference step on every plant
+/// (unstable loops left out and counted in the title), and the Bode and Nyquist diagrams of
+/// the loop on the nominal plant over its default range
+/// ([`canalid_design::frequency::default_range`]).
+///
+/// Errors: the reason, in words, when the nominal loop has no margins or frequency response
+/// (an unstable nominal loop gets the Nyquist figure alone).
+pub fn controller_figures(
+    cname: &str,
+    c: &canalid_lti::continuous::Tf,
+    plants: &[(String, canalid_lti::continuous::Tf)],
+    t_end_s: f64,
+) -> Result<(Figure, Option<Figure>, Figure), String> {
+    use canalid_design::closed_loop::closed_loop_step;
+    use canalid_design::frequency::{default_range, loop_frequency, open_loop_response};
+    let (_, g0) = plants.first().ok_or("no plant")?;
+    let mut series_u = Vec::new();
+    let mut unstable = 0;
+    for (name, g) in plants {
+        match closed_loop_step(g, c, t_end_s, t_end_s / 1000.0) {
+            Ok(r) => series_u.push(Series {
+                label: name.clone(),
+                x: r.t,
+                y: r.u,
+            }),
+            Err(_) => unstable += 1,
+        }
+    }
+    let control = Figure::Line(
+        LinePlot {
+            title: format!(
+                "control signal u(t) of the {cname} after a unit reference step{}",
+                if unstable > 0 {
+                    format!(" ({unstable} unstable loop(s) not drawn)")
+                } else {
+                    String::new()
+                }
+            ),
+            y_label: "u (input units per unit of output)".into(),
+            series: series_u,
+            ..Default::default()
+        }
+        .with_auto_time_axis(),
+    );
+    let l = c.mul(g0);
+    let expr = c.to_expression();
+    let (lo, hi) = default_range(&l).map_err(|e| e.to_string())?;
+    let w = canalid_lti::continuous::log_grid(lo, hi, LOOP_POINTS).map_err(|e| e.to_string())?;
+    let mg = canalid_design::margins::margins(&l).ok();
+    let ol = open_loop_response(&l, &w).map_err(|e| e.to_string())?;
+    let nyquist = nyquist_figure(&expr, &ol, mg.as_ref().map(|m| m.ms));
+    let bode = loop_frequency(g0, c, &w)
+        .ok()
+        .map(|f| loop_bode_figure(&expr, &f, mg.as_ref()));
+    Ok((control, bode, nyquist))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
