@@ -1206,25 +1206,6 @@ fn commands(
     v
 }
 
-#[cfg(test)]
-mod tests {
-    use super::slug;
-
-    #[test]
-    fn slugs_are_file_names_of_bounded_length_and_unique() {
-        let mut taken = Vec::new();
-        let long = "x".repeat(300);
-        let a = slug(&long, &mut taken);
-        let b = slug(&long, &mut taken);
-        assert_eq!(a.len(), 64);
-        assert_eq!(b, format!("{a}-2"));
-        assert_eq!(slug("Q = 3.5 m3/s", &mut taken), "Q---3-5-m3-s");
-        // A multi-byte name is cut on characters, not bytes.
-        let c = slug(&"é".repeat(100), &mut taken);
-        assert_eq!(c.chars().count(), 64);
-    }
-}
-
 /// The `[closed_loop]` step ([`crate::closed_loop_step`]); its figure is kept as
 /// `figures/closed-loop.svg`.
 fn virtual_canal_step(
@@ -1255,5 +1236,24 @@ fn virtual_canal_step(
             acc.failures.push(format!("closed loop: {reason}"));
             Outcome::Failed { reason }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slug;
+
+    #[test]
+    fn slugs_are_file_names_of_bounded_length_and_unique() {
+        let mut taken = Vec::new();
+        let long = "x".repeat(300);
+        let a = slug(&long, &mut taken);
+        let b = slug(&long, &mut taken);
+        assert_eq!(a.len(), 64);
+        assert_eq!(b, format!("{a}-2"));
+        assert_eq!(slug("Q = 3.5 m3/s", &mut taken), "Q---3-5-m3-s");
+        // A multi-byte name is cut on characters, not bytes.
+        let c = slug(&"é".repeat(100), &mut taken);
+        assert_eq!(c.chars().count(), 64);
     }
 }
