@@ -33,8 +33,9 @@ pub struct IdentifyArgs {
     /// Input channel (e.g. the gate opening).
     #[arg(long, value_name = "COL")]
     pub input: String,
-    /// Output channel (e.g. the downstream water level).
-    #[arg(long, value_name = "COL")]
+    /// Output channel (e.g. the downstream water level); several, comma-separated, with
+    /// --structure ss.
+    #[arg(long, value_name = "COL[,COL..]")]
     pub output: String,
     /// Time column, in seconds or ISO 8601.
     #[arg(
@@ -52,7 +53,8 @@ pub struct IdentifyArgs {
     /// Sample time in seconds, when the file has no time column.
     #[arg(long, allow_hyphen_values = true, value_name = "SECONDS")]
     pub ts: Option<f64>,
-    /// Model structure: arx, oe, armax or bj (a comma-separated list with --search).
+    /// Model structure: arx, oe, armax or bj (a comma-separated list with --search), or ss
+    /// (a state-space model by N4SID, several inputs and outputs, order --nx).
     #[arg(long, value_name = "LIST")]
     pub structure: String,
     /// Order of A.
@@ -156,6 +158,24 @@ pub struct IdentifyArgs {
     /// its standard deviation (<name>_std).
     #[arg(long, value_name = "FILE.csv", requires = "recursive")]
     pub out: Option<PathBuf>,
+    /// State order of --structure ss: N, or LO..HI to choose it (the smallest order within
+    /// 0.5 points of the best validation FIT; the largest singular-value gap without a
+    /// validation part).
+    #[arg(long, value_name = "N|LO..HI")]
+    pub nx: Option<String>,
+    /// Block rows i of the Hankel matrices of --structure ss (default max(10, 2 x the
+    /// highest order)).
+    #[arg(long, value_name = "I")]
+    pub block_rows: Option<usize>,
+    /// The loop's reference (set point) column, for data recorded under control: the
+    /// two-stage method (Van den Hof & Schrama 1993) projects the input on it (a causal FIR
+    /// of --reference-taps coefficients) and identifies from the projected input, which the
+    /// noise did not shape through the controller.
+    #[arg(long, value_name = "COL")]
+    pub reference: Option<String>,
+    /// FIR length of the --reference projection, samples (cover the closed loop's settling).
+    #[arg(long, value_name = "L", default_value_t = 50, requires = "reference")]
+    pub reference_taps: usize,
 }
 
 pub(crate) fn parse_range(
@@ -220,7 +240,12 @@ pub(crate) fn ident_error(e: IdentError, a: &IdentifyArgs) -> anyhow::Error {
         IdentError::InvalidOrders { .. }
         | IdentError::LengthMismatch { .. }
         | IdentError::NonFiniteData { .. }
-        | IdentError::RankDeficient { .. } => bad_input(format!("{}: {e}", data.display())),
+        | IdentError::RankDeficient { .. }
+        | IdentError::NoExcitation { .. }
+        | IdentError::DegenerateHankel { .. } => bad_input(format!("{}: {e}", data.display())),
+        IdentError::OrderNotSupported { .. } => {
+            bad_input(format!("{}: {e} (--nx, --block-rows)", data.display()))
+        }
         IdentError::ValidationTooShort { .. } => bad_input(format!(
             "--split: {}: {e}. Give a smaller --split, validate on another record with \
              --validation-data FILE, or estimate on the whole record with --split all",
@@ -296,13 +321,18 @@ pub(crate) fn csv_options(a: &IdentifyArgs) -> Result<CsvOptions> {
         a.input
             .split(',')
             .map(|s| s.trim().to_string())
-            .chain([a.output.clone()]),
+            .chain(a.output.split(',').map(|s| s.trim().to_string()))
+            .chain(a.reference.clone()),
     )
     .with_resample(a.resample);
-    if a.input.split(',').any(|i| i.trim() == a.output) {
+    if let Some(o) = a
+        .output
+        .split(',')
+        .map(str::trim)
+        .find(|o| a.input.split(',').any(|i| i.trim() == *o))
+    {
         return Err(bad_input(format!(
-            "--input and --output are both `{}`: a model needs two different channels",
-            a.output
+            "--input and --output are both `{o}`: a model needs two different channels"
         )));
     }
     Ok(opts)
@@ -496,6 +526,49 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
 }
 
 pub fn run(a: IdentifyArgs) -> Result<()> {
+    if a.structure.trim().eq_ignore_ascii_case("ss") {
+        return crate::ss_cmd::run(&a);
+    }
+    for (flag, given) in [
+        ("--nx", a.nx.is_some()),
+        ("--block-rows", a.block_rows.is_some()),
+    ] {
+        if given {
+            return Err(bad_input(format!(
+                "{flag} is the state order of --structure ss; polynomial models take --na, --nb, ..."
+            )));
+        }
+    }
+    if a.output.contains(',') {
+        return Err(bad_input(format!(
+            "--output {}: several outputs need --structure ss (a state-space model); \
+             polynomial models have one output",
+            a.output
+        )));
+    }
+    if let Some(r) = &a.reference {
+        for (flag, given) in [
+            ("several inputs (--input a,b)", a.input.contains(',')),
+            ("--recursive", a.recursive.is_some()),
+            ("--validation-data", a.validation_data.is_some()),
+        ] {
+            if given {
+                return Err(bad_input(format!(
+                    "--reference {r} is not available with {flag} yet; identify without one of them"
+                )));
+            }
+        }
+        if r == &a.input || r == &a.output {
+            return Err(bad_input(format!(
+                "--reference {r}: the reference must be a column other than the input and the output"
+            )));
+        }
+        if a.reference_taps == 0 {
+            return Err(bad_input(
+                "--reference-taps: the FIR needs at least 1 coefficient",
+            ));
+        }
+    }
     if a.recursive.is_some() {
         return crate::recursive_cmd::run(&a);
     }
@@ -519,7 +592,10 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     }
     let opts = options(&a);
-    let (p, read_warnings) = read_and_prepare(&a)?;
+    let (mut p, mut read_warnings) = read_and_prepare(&a)?;
+    if let Some(rcol) = &a.reference {
+        read_warnings.push(two_stage(&a, rcol, &mut p)?);
+    }
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -562,6 +638,36 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Stage 1 of the two-stage method: replaces the input of `p` by its projection on the
+/// reference column `rcol` and returns the warning that says so.
+fn two_stage(a: &IdentifyArgs, rcol: &str, p: &mut Prepared) -> Result<String> {
+    let ds = read_csv(&a.data, &csv_options(a)?)
+        .map_err(|e| crate::output::csv_error(e, a.offers_resample))?;
+    let mut po = prepare_options(a)?;
+    po.input = rcol.to_string();
+    po.u0 = None;
+    let pr = prepare(&ds, &po).map_err(|e| {
+        bad_input(format!(
+            "--reference {rcol}: {e} (file {})",
+            a.data.display()
+        ))
+    })?;
+    let (ur, fit) = canalid_ident::feedback::project_on_reference(
+        &p.u,
+        &pr.u,
+        p.n_estimation,
+        a.reference_taps,
+    )
+    .map_err(|e| bad_input(format!("--reference {rcol}: {e}")))?;
+    p.u = ur;
+    Ok(format!(
+        "two-stage method (Van den Hof & Schrama 1993): the model is estimated from the input \
+         projected on the reference `{rcol}` (causal FIR of {} taps fitted on the estimation \
+         part, FIT {fit:.1} % of the input); FIT and residual tests are on the projected input",
+        a.reference_taps
+    ))
 }
 
 /// Adds the continuous reading; a model without a continuous equivalent keeps a warning that

@@ -25,6 +25,7 @@ mod recursive_cmd;
 mod robust_cmd;
 mod run_cmd;
 mod shell_cmd;
+mod ss_cmd;
 mod steptest_cmd;
 mod tito_cmd;
 mod tito_fit_cmd;

@@ -15,7 +15,12 @@ use std::path::Path;
 
 /// Per-input ranges of `--flag`: `2`, `2,3` or (with --search) `1..3,2`; one entry applies
 /// to every input.
-fn per_input(flag: &str, text: &str, m: usize, search: bool) -> Result<Vec<RangeInclusive<usize>>> {
+pub(crate) fn per_input(
+    flag: &str,
+    text: &str,
+    m: usize,
+    search: bool,
+) -> Result<Vec<RangeInclusive<usize>>> {
     let parts: Vec<&str> = text.split(',').collect();
     let ranges: Vec<RangeInclusive<usize>> = parts
         .iter()

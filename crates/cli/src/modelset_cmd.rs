@@ -149,6 +149,10 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             forgetting: None,
             random_walk: None,
             out: None,
+            nx: None,
+            block_rows: None,
+            reference: None,
+            reference_taps: 50,
         };
         let m = compute_best(&args)?;
         if m.continuous.is_none() {

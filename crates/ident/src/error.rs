@@ -155,4 +155,48 @@ pub enum IdentError {
         /// The first failure met.
         reason: String,
     },
+    /// An input that does not vary on the estimation part.
+    #[error(
+        "input {input} is constant on the estimation part and excites nothing; give an input \
+         that moves during the experiment, or leave it out"
+    )]
+    NoExcitation {
+        /// One-based input number.
+        input: usize,
+    },
+    /// The block Hankel matrix of the inputs is rank deficient: the inputs do not excite
+    /// enough directions for the subspace step.
+    #[error(
+        "the inputs' block Hankel matrix ({block_rows} block rows) has rank {rank} but needs \
+         {needed}: the inputs are not persistently exciting of that order (constant, too \
+         slow, or copies of each other); use a richer input or fewer block rows"
+    )]
+    DegenerateHankel {
+        /// Numerical rank found.
+        rank: usize,
+        /// Rank needed.
+        needed: usize,
+        /// Block rows used.
+        block_rows: usize,
+    },
+    /// A state order the data do not carry.
+    #[error(
+        "a state order of {order} is not supported by the data: with {block_rows} block rows \
+         the projection carries at most {max_order} state directions; choose an order from 1 \
+         to {max_order}, or a longer or richer record"
+    )]
+    OrderNotSupported {
+        /// Order asked.
+        order: usize,
+        /// Highest order the data carry.
+        max_order: usize,
+        /// Block rows used.
+        block_rows: usize,
+    },
+    /// The reference of a two-stage estimate does not vary.
+    #[error(
+        "the reference is constant on the estimation part: it cannot explain the input; the \
+         two-stage method needs a reference that moves during the experiment"
+    )]
+    ConstantReference,
 }

@@ -203,6 +203,11 @@ pub struct ModelReport {
     /// [`crate::continuous::ContinuousReport`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous: Option<crate::continuous::ContinuousReport>,
+    /// The feedback test on the estimation part ([`crate::feedback`]): whether past
+    /// residuals predict the input (data recorded under control); `null` when the part is
+    /// too short to test.
+    #[serde(default)]
+    pub feedback: Option<crate::feedback::FeedbackTest>,
 }
 
 impl ModelReport {
@@ -404,6 +409,20 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         .map(|i| (0..d).map(|j| est.covariance[(i, j)]).collect())
         .collect();
     let mut warnings = Vec::new();
+    let feedback = {
+        let eps = m.residuals(&rec.y[..ne], &rec.u[..ne]);
+        let s0 = skip(ne);
+        crate::feedback::feedback_test(
+            &rec.u[s0..ne],
+            &eps[s0..],
+            crate::feedback::FEEDBACK_LAGS,
+            crate::feedback::FEEDBACK_CONFIDENCE,
+        )
+        .ok()
+    };
+    if let Some(w) = feedback.as_ref().and_then(|f| f.warning()) {
+        warnings.push(w);
+    }
     let conv = &est.convergence;
     if !conv.stop_reason.converged() {
         warnings.push(format!(
@@ -499,5 +518,6 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         effective_nk,
         warnings,
         continuous: None,
+        feedback,
     }
 }

@@ -63,6 +63,7 @@
 //! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition}` |
 //! | `n_estimation`, `n_validation` | sizes of the two parts |
 //! | `warnings` | list of strings (the CLI puts its `--resample` warnings first) |
+//! | `feedback` | the feedback test of [`feedback`](mod@feedback) on the estimation part: `{statistic, lags, confidence, threshold, p_value, ar_order, n, max_abs_correlation, max_lag, feedback_detected}`, or `null`; a detection adds a warning |
 //!
 //! A search ([`SearchReport`]) prints `{schema_version, ranked_by, allow_unstable,
 //! candidates, best_rank, warnings, best}`, where `candidates` is the ranked table (`rank,
@@ -88,6 +89,7 @@
 pub mod continuous;
 pub mod error;
 pub mod estimate;
+pub mod feedback;
 pub mod fit;
 pub mod grid;
 pub mod identify;
@@ -100,6 +102,7 @@ pub mod modelset;
 pub mod recursive;
 pub mod search;
 pub mod steptest;
+pub mod subspace;
 pub mod synthetic;
 pub mod uncertainty;
 pub mod validate;

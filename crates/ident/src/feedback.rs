@@ -1,0 +1,253 @@
+//! Data taken under control: a test for feedback, and the two-stage method.
+//!
+//! **Feedback test** (a Granger-type test of whether past residuals predict the input;
+//! Granger 1969, Ljung 1999 sec. 13.4 and 16.6), in the univariate-residual form of Haugh
+//! (1976, *J. Am. Stat. Assoc.* 71:378, eq. 2.5). Under open loop the input is independent
+//! of the noise, so the input at `t` is independent of the residuals `eps(t - k)`, `k >= 1`,
+//! of a model that explains the input's effect; under feedback `u(t)` reacts to past
+//! outputs and so to past noise, and the correlation appears at positive lags. The test:
+//!
+//! 1. whiten the input and the residuals, each by its own least-squares AR model of order
+//!    `p = min(20, N/10)`: `w(t) = u(t) + a_1 u(t-1) + .. + a_p u(t-p)`, `v(t)` likewise;
+//! 2. `rho(k) = sum_t w(t) v(t-k) / sqrt(sum w^2 sum v^2)`, `k = 1..M`;
+//! 3. `S = N_w sum_{k=1}^M rho(k)^2`, which is asymptotically chi-square with `M` degrees of
+//!    freedom when the two series are independent (Haugh 1976, Theorem 1: the sample
+//!    cross-correlations of two independent white series are independent with variance
+//!    `1/N`). Whitening both matters: one coloured series left (the residuals of OE carry
+//!    the noise colour; a PRBS with long holds is not an AR process) inflates the variance
+//!    of `rho` by Bartlett's factor `sum_j rho_w(j) rho_v(j)`;
+//! 4. feedback is flagged when `S` exceeds the chi-square quantile at the confidence level
+//!    (99 % by default: about one false alarm in 100 open-loop records).
+//!
+//! Under feedback the direct prediction-error method with a correct noise model (ARMAX,
+//! BJ) stays consistent; OE and instrumental variables with inputs as instruments do not
+//! (Ljung 1999 sec. 13.4, Forssell & Ljung 1999, Automatica 35:1215).
+//!
+//! **Two-stage method** (Van den Hof & Schrama 1993, Automatica 29:1523): when the
+//! reference `r` of the loop is recorded, it is independent of the noise. Stage 1 projects
+//! the input on the reference, `u_r(t) = sum_{k=0}^{L} s_k r(t-k)` (a causal FIR estimate of
+//! the sensitivity `S_ur`, least squares); stage 2 identifies the plant from `u_r` to `y`,
+//! where `u - u_r` (the part of the input the noise caused) has been removed, so that OE
+//! and the other structures are consistent again.
+
+use crate::error::IdentError;
+use crate::lsq::QrLsq;
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+/// Confidence level of the feedback test.
+pub const FEEDBACK_CONFIDENCE: f64 = 0.99;
+
+/// Lags tested.
+pub const FEEDBACK_LAGS: usize = 25;
+
+/// The outcome of the feedback test.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FeedbackTest {
+    /// `S = N_w sum rho(k)^2` over lags `1..=lags`.
+    pub statistic: f64,
+    /// Lags `M` (degrees of freedom).
+    pub lags: usize,
+    /// Confidence level.
+    pub confidence: f64,
+    /// The chi-square quantile `S` is compared with.
+    pub threshold: f64,
+    /// `P(chi2_M > S)`.
+    pub p_value: f64,
+    /// Order of the AR models that whitened the input and the residuals.
+    pub ar_order: usize,
+    /// Samples of the whitened input.
+    pub n: usize,
+    /// The largest `|rho(k)|` and its lag.
+    pub max_abs_correlation: f64,
+    /// Lag of the largest `|rho(k)|`, samples.
+    pub max_lag: usize,
+    /// `S > threshold`.
+    pub feedback_detected: bool,
+}
+
+impl FeedbackTest {
+    /// The warning a report carries when feedback is detected.
+    pub fn warning(&self) -> Option<String> {
+        self.feedback_detected.then(|| {
+            format!(
+                "feedback in the data: the input is correlated with past residuals (chi-square \
+                 S = {:.1} over lags 1..{} > {:.1}, the {} % quantile; p = {:.1e}; largest \
+                 |rho| = {:.3} at lag {}). The data look recorded under control: OE and IV \
+                 estimates may be biased, ARMAX and BJ (direct prediction error with a noise \
+                 model) stay consistent; with the loop's reference recorded, the two-stage \
+                 method removes the bias",
+                self.statistic,
+                self.lags,
+                self.threshold,
+                100.0 * self.confidence,
+                self.p_value,
+                self.max_abs_correlation,
+                self.max_lag
+            )
+        })
+    }
+}
+
+/// Innovations of `x` by a least-squares AR model of order `p`: `w(t)`, `t = p..N`.
+fn whiten(x: &[f64], p: usize) -> Option<Vec<f64>> {
+    if p == 0 {
+        return Some(x.to_vec());
+    }
+    let mut lsq = QrLsq::new(p);
+    let mut phi = vec![0.0; p];
+    for t in p..x.len() {
+        for k in 0..p {
+            phi[k] = x[t - 1 - k];
+        }
+        lsq.push(&phi, x[t]);
+    }
+    let sol = lsq.solve().ok()?;
+    Some(
+        (p..x.len())
+            .map(|t| x[t] - (0..p).map(|k| sol.theta[k] * x[t - 1 - k]).sum::<f64>())
+            .collect(),
+    )
+}
+
+/// Tests whether the residuals `eps` of a model predict the input `u` (see the module docs).
+///
+/// Errors: [`IdentError::LengthMismatch`] for signals of different lengths,
+/// [`IdentError::InvalidConfidence`] for a level outside (0, 1),
+/// [`IdentError::TooFewSamples`] when fewer than `4 (p + lags)` samples remain.
+pub fn feedback_test(
+    u: &[f64],
+    eps: &[f64],
+    lags: usize,
+    confidence: f64,
+) -> Result<FeedbackTest, IdentError> {
+    if u.len() != eps.len() {
+        return Err(IdentError::LengthMismatch {
+            input: u.len(),
+            output: eps.len(),
+        });
+    }
+    if !(confidence > 0.0 && confidence < 1.0) {
+        return Err(IdentError::InvalidConfidence { value: confidence });
+    }
+    let n = u.len();
+    let p = 20.min(n / 10);
+    let lags = lags.max(1);
+    if n < 4 * (p + lags) || lags == 0 {
+        return Err(IdentError::TooFewSamples {
+            structure: "feedback test".into(),
+            orders: format!("{lags} lags"),
+            parameters: p + lags,
+            needed: 4 * (p + lags),
+            available: n,
+        });
+    }
+    let w = whiten(u, p).ok_or_else(|| IdentError::RankDeficient {
+        structure: "feedback test".into(),
+        orders: format!("AR({p}) of the input"),
+        condition: f64::INFINITY,
+    })?;
+    let v = whiten(eps, p).ok_or_else(|| IdentError::RankDeficient {
+        structure: "feedback test".into(),
+        orders: format!("AR({p}) of the residuals"),
+        condition: f64::INFINITY,
+    })?;
+    // w[s] and v[s] are the innovations at t = s + p.
+    let e = &v[..];
+    let nw = w.len();
+    let sw: f64 = w.iter().map(|v| v * v).sum();
+    let se: f64 = e.iter().map(|v| v * v).sum();
+    let den = (sw * se).sqrt();
+    let mut stat = 0.0;
+    let (mut max_abs, mut max_lag) = (0.0f64, 1);
+    for k in 1..=lags {
+        let r = if den > 0.0 {
+            (k..nw).map(|s| w[s] * e[s - k]).sum::<f64>() / den
+        } else {
+            0.0
+        };
+        stat += r * r;
+        if r.abs() > max_abs {
+            max_abs = r.abs();
+            max_lag = k;
+        }
+    }
+    stat *= nw as f64;
+    let chi = ChiSquared::new(lags as f64).expect("lags >= 1");
+    let threshold = chi.inverse_cdf(confidence);
+    Ok(FeedbackTest {
+        statistic: stat,
+        lags,
+        confidence,
+        threshold,
+        p_value: 1.0 - chi.cdf(stat),
+        ar_order: p,
+        n: nw,
+        max_abs_correlation: max_abs,
+        max_lag,
+        feedback_detected: stat > threshold,
+    })
+}
+
+/// Stage 1 of the two-stage method: the input projected on the reference by a causal FIR
+/// of `taps` coefficients (lags 0..taps-1), fitted on samples `[0, n_fit)` by least
+/// squares and applied to the whole record; with the FIT % of the projection on `[0, n_fit)`.
+///
+/// Errors: [`IdentError::LengthMismatch`], [`IdentError::ConstantReference`] for a constant
+/// reference, [`IdentError::TooFewSamples`] when `n_fit < 4 taps`,
+/// [`IdentError::RankDeficient`] when the reference does not excite `taps` lags.
+pub fn project_on_reference(
+    u: &[f64],
+    r: &[f64],
+    n_fit: usize,
+    taps: usize,
+) -> Result<(Vec<f64>, f64), IdentError> {
+    if u.len() != r.len() {
+        return Err(IdentError::LengthMismatch {
+            input: u.len(),
+            output: r.len(),
+        });
+    }
+    let n_fit = n_fit.min(u.len());
+    let taps = taps.max(1);
+    if n_fit < 4 * taps {
+        return Err(IdentError::TooFewSamples {
+            structure: "two-stage projection".into(),
+            orders: format!("FIR of {taps} taps"),
+            parameters: taps,
+            needed: 4 * taps,
+            available: n_fit,
+        });
+    }
+    let r0 = r[..n_fit].iter().sum::<f64>() / n_fit as f64;
+    if r[..n_fit]
+        .iter()
+        .all(|v| (v - r0).abs() <= 1e-12 * r0.abs().max(1e-300))
+    {
+        return Err(IdentError::ConstantReference);
+    }
+    let mut lsq = QrLsq::new(taps);
+    let mut phi = vec![0.0; taps];
+    let reg = |t: usize, phi: &mut [f64]| {
+        for k in 0..taps {
+            phi[k] = if t >= k { r[t - k] } else { 0.0 };
+        }
+    };
+    for t in 0..n_fit {
+        reg(t, &mut phi);
+        lsq.push(&phi, u[t]);
+    }
+    let sol = lsq.solve().map_err(|cond| IdentError::RankDeficient {
+        structure: "two-stage projection".into(),
+        orders: format!("FIR of {taps} taps"),
+        condition: cond,
+    })?;
+    let ur: Vec<f64> = (0..u.len())
+        .map(|t| {
+            reg(t, &mut phi);
+            phi.iter().zip(&sol.theta).map(|(a, b)| a * b).sum()
+        })
+        .collect();
+    let fit = crate::validate::fit_percent(&u[..n_fit], &ur[..n_fit]);
+    Ok((ur, fit))
+}

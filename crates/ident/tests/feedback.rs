@@ -1,0 +1,172 @@
+//! Data taken under control: a PI closes the loop on a known ARMAX plant with coloured
+//! noise. The feedback test fires, OE is biased, ARMAX (direct PEM) and the two-stage method
+//! are not; on open-loop data the test keeps its level.
+
+use canalid_data::rng::Rng;
+use canalid_ident::feedback::{feedback_test, project_on_reference};
+use canalid_ident::{identify, IdentifyOptions, ModelReport, Orders, Record, Structure};
+
+/// Plant: A = 1 - 1.5 q^-1 + 0.7 q^-2, B = 0.5 + 0.3 q^-1 (nk = 1), C = 1 - 0.5 q^-1 + 0.2 q^-2.
+const A: [f64; 3] = [1.0, -1.5, 0.7];
+const B: [f64; 2] = [0.5, 0.3];
+const C: [f64; 3] = [1.0, -0.5, 0.2];
+
+/// A random binary signal of +-1 held 5 to 24 samples.
+fn rbs(n: usize, seed: u64) -> Vec<f64> {
+    let mut r = Rng::new(seed);
+    let mut v = Vec::with_capacity(n);
+    let mut level = 1.0;
+    while v.len() < n {
+        for _ in 0..5 + r.below(20) {
+            v.push(level);
+        }
+        level = -level;
+    }
+    v.truncate(n);
+    v
+}
+
+/// One record: `(y, u, r)`. With `closed`, the velocity-form PI
+/// `u(t) = u(t-1) + kp (er(t) - er(t-1)) + ki er(t)`, `er = r - y`, drives the plant;
+/// otherwise `u = r` (open loop).
+fn record(n: usize, sigma: f64, seed: u64, closed: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (kp, ki) = (0.15, 0.08);
+    let r = rbs(n, 2 * seed + 1);
+    let mut g = Rng::new(2 * seed + 2);
+    let e: Vec<f64> = (0..n).map(|_| sigma * g.normal()).collect();
+    let (mut y, mut u) = (vec![0.0; n], vec![0.0; n]);
+    let at = |v: &[f64], t: usize, k: usize| if t >= k { v[t - k] } else { 0.0 };
+    let mut er_prev = 0.0;
+    for t in 0..n {
+        y[t] = -A[1] * at(&y, t, 1) - A[2] * at(&y, t, 2)
+            + B[0] * at(&u, t, 1)
+            + B[1] * at(&u, t, 2)
+            + e[t]
+            + C[1] * at(&e, t, 1)
+            + C[2] * at(&e, t, 2);
+        u[t] = if closed {
+            let er = r[t] - y[t];
+            let v = at(&u, t, 1) + kp * (er - er_prev) + ki * er;
+            er_prev = er;
+            v
+        } else {
+            r[t]
+        };
+    }
+    (y, u, r)
+}
+
+fn fit(y: &[f64], u: &[f64], s: Structure, o: Orders) -> ModelReport {
+    let rec = Record {
+        y,
+        u,
+        n_estimation: 1500,
+        sample_time_s: 60.0,
+    };
+    identify(&rec, s, o, &IdentifyOptions::default()).unwrap()
+}
+
+const ARMAX: Orders = Orders {
+    na: 2,
+    nb: 2,
+    nc: 2,
+    nd: 0,
+    nf: 0,
+    nk: 1,
+};
+const OE: Orders = Orders {
+    na: 0,
+    nb: 2,
+    nc: 0,
+    nd: 0,
+    nf: 2,
+    nk: 1,
+};
+
+/// Largest |estimate - truth| / sd over the parameters, and the values.
+fn worst_z(r: &ModelReport, truth: &[f64]) -> f64 {
+    r.parameters
+        .iter()
+        .zip(truth)
+        .map(|(p, t)| (p.value - t).abs() / p.std)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn closed_loop_feedback_is_flagged_oe_biased_armax_and_two_stage_not() {
+    let (y, u, r) = record(2000, 0.3, 5, true);
+    assert!(y.iter().all(|v| v.abs() < 1e3), "the loop is stable");
+    let armax = fit(&y, &u, Structure::Armax, ARMAX);
+    let oe = fit(&y, &u, Structure::Oe, OE);
+    for m in [&armax, &oe] {
+        let f = m.feedback.as_ref().unwrap();
+        assert!(f.feedback_detected, "{f:?}");
+        assert!(m
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("feedback in the data")));
+    }
+    // ARMAX: a1 a2 b1 b2 c1 c2.
+    let z_armax = worst_z(&armax, &[A[1], A[2], B[0], B[1], C[1], C[2]]);
+    // OE: b1 b2 f1 f2 (F = A for this plant's deterministic part).
+    let z_oe = worst_z(&oe, &[B[0], B[1], A[1], A[2]]);
+    // Two-stage: u projected on r by a 60-tap FIR (the PI loop's sensitivity has settled
+    // after 60 samples: its slowest closed-loop pole is about 0.9), then OE from the projection.
+    let (ur, fit_ur) = project_on_reference(&u, &r, 1500, 60).unwrap();
+    let two = fit(&y, &ur, Structure::Oe, OE);
+    let z_two = worst_z(&two, &[B[0], B[1], A[1], A[2]]);
+    eprintln!(
+        "worst |z|: armax {z_armax:.2}, oe {z_oe:.2}, two-stage {z_two:.2} (projection FIT {fit_ur:.1} %)\n\
+         oe {:?}\ntwo-stage {:?}",
+        oe.parameters, two.parameters
+    );
+    // 3 sd: the acceptance bound of issue 15 for a consistent estimator (each of 6
+    // parameters inside with probability 0.997).
+    assert!(z_armax < 3.0, "ARMAX worst z {z_armax}");
+    assert!(z_two < 3.0, "two-stage worst z {z_two}");
+    // OE under feedback with this noise level is biased by many of its sd.
+    assert!(z_oe > 5.0, "OE worst z {z_oe}: expected a bias");
+}
+
+#[test]
+fn open_loop_data_keep_the_level_of_the_test() {
+    // 40 records at 99 %: 0.4 false alarms expected; 4 or more has probability 8e-4.
+    let mut alarms = 0;
+    for seed in 100..140 {
+        let (y, u, _) = record(1500, 0.3, seed, false);
+        let m = fit(&y, &u, Structure::Oe, OE);
+        if m.feedback.as_ref().unwrap().feedback_detected {
+            alarms += 1;
+        }
+    }
+    eprintln!("{alarms} false alarms in 40 open-loop records");
+    assert!(alarms <= 3, "{alarms} false alarms in 40 open-loop records");
+}
+
+#[test]
+fn statistic_is_chi_square_under_independence() {
+    // Independent white input and AR(1) residuals: the mean of S over records is M (a
+    // chi-square's mean); its sd over 200 records is sqrt(2 M / 200) = 0.5 for M = 25, so
+    // within 2 of 25 is 4 sd.
+    let mut total = 0.0;
+    let runs = 200;
+    for seed in 0..runs {
+        let mut g = Rng::new(1000 + seed);
+        let u: Vec<f64> = (0..800).map(|_| g.normal()).collect();
+        let mut eps = vec![0.0; 800];
+        for t in 1..800 {
+            eps[t] = 0.8 * eps[t - 1] + g.normal();
+        }
+        total += feedback_test(&u, &eps, 25, 0.99).unwrap().statistic;
+    }
+    let mean = total / runs as f64;
+    assert!((mean - 25.0).abs() < 2.0, "mean S {mean}");
+    // And the statistic sees a residual that leads the input by 3 samples.
+    let mut g = Rng::new(7);
+    let eps: Vec<f64> = (0..800).map(|_| g.normal()).collect();
+    let u: Vec<f64> = (0..800)
+        .map(|t| if t >= 3 { 0.3 * eps[t - 3] } else { 0.0 } + g.normal())
+        .collect();
+    let f = feedback_test(&u, &eps, 25, 0.99).unwrap();
+    assert!(f.feedback_detected && f.max_lag == 3, "{f:?}");
+}

@@ -1,0 +1,272 @@
+//! N4SID against a known 4th-order two-input two-output system: two coupled, lightly damped
+//! second-order modes (two pools' long-wave resonances seen at two level gauges).
+//! Compared state-basis free, by Markov parameters and frequency responses.
+
+use canalid_data::rng::Rng;
+use canalid_ident::error::IdentError;
+use canalid_ident::subspace::{identify_ss, SsModel, SsRecord, SubspaceOptions};
+use nalgebra::{DMatrix, DVector};
+
+/// Two modes: poles 0.95 e^(+-0.15 j) and 0.85 e^(+-0.6 j), coupled through B and C so
+/// that every input reaches every output through both modes.
+fn truth(nk: Vec<usize>, d: bool) -> SsModel {
+    let rot = |r: f64, th: f64| [r * th.cos(), -r * th.sin(), r * th.sin(), r * th.cos()];
+    let (m1, m2) = (rot(0.95, 0.15), rot(0.85, 0.6));
+    let mut a = DMatrix::zeros(4, 4);
+    a[(0, 0)] = m1[0];
+    a[(0, 1)] = m1[1];
+    a[(1, 0)] = m1[2];
+    a[(1, 1)] = m1[3];
+    a[(2, 2)] = m2[0];
+    a[(2, 3)] = m2[1];
+    a[(3, 2)] = m2[2];
+    a[(3, 3)] = m2[3];
+    let b = DMatrix::from_row_slice(4, 2, &[0.10, 0.05, 0.02, -0.04, 0.30, 0.20, -0.10, 0.25]);
+    let c = DMatrix::from_row_slice(2, 4, &[1.0, 0.3, 0.5, -0.2, 0.4, -0.6, 1.0, 0.3]);
+    let k = DMatrix::from_row_slice(4, 2, &[0.3, 0.1, 0.0, 0.2, 0.1, 0.4, -0.1, 0.0]);
+    // A direct term only for the inputs with nk = 0 (the convention of the model).
+    let dm = DMatrix::from_fn(2, 2, |o, i| {
+        let v = [[0.2, 0.1], [-0.1, 0.3]][o][i];
+        if d && nk[i] == 0 {
+            v
+        } else {
+            0.0
+        }
+    });
+    SsModel {
+        a,
+        b,
+        c,
+        d: dm,
+        k,
+        x0: DVector::zeros(4),
+        nk,
+        sample_time_s: 60.0,
+    }
+}
+
+/// Independent +-1 inputs switching at random (white binary): excites the whole band.
+fn inputs(n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut r = Rng::new(seed);
+    (0..2)
+        .map(|_| {
+            (0..n)
+                .map(|_| if r.uniform() < 0.5 { -1.0 } else { 1.0 })
+                .collect()
+        })
+        .collect()
+}
+
+/// Output of the innovation model with innovations of sd `sigma`.
+fn outputs(m: &SsModel, u: &[Vec<f64>], sigma: f64, seed: u64) -> Vec<Vec<f64>> {
+    let mut r = Rng::new(seed);
+    let n = u[0].len();
+    let e: Vec<Vec<f64>> = (0..2)
+        .map(|_| (0..n).map(|_| sigma * r.normal()).collect())
+        .collect();
+    // Simulate x+ = A x + B ud + K e, y = C x + D ud + e by hand (independent of SsModel's
+    // own simulation).
+    let mut x = DVector::<f64>::zeros(4);
+    let mut y = vec![vec![0.0; n]; 2];
+    for t in 0..n {
+        let ud = DVector::from_fn(2, |i, _| {
+            let s = m.nk[i].saturating_sub(1);
+            if t >= s {
+                u[i][t - s]
+            } else {
+                0.0
+            }
+        });
+        let ev = DVector::from_fn(2, |o, _| e[o][t]);
+        let yt = &m.c * &x + &m.d * &ud + &ev;
+        y[0][t] = yt[0];
+        y[1][t] = yt[1];
+        x = &m.a * &x + &m.b * &ud + &m.k * &ev;
+    }
+    y
+}
+
+fn sd(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+fn names(p: &str) -> Vec<String> {
+    vec![format!("{p}1"), format!("{p}2")]
+}
+
+#[test]
+fn noise_free_recovers_the_markov_parameters() {
+    for (nk, d) in [(vec![1, 1], false), (vec![1, 4], false), (vec![0, 2], true)] {
+        let t = truth(nk.clone(), d);
+        let u = inputs(1500, 7);
+        let y = outputs(&t, &u, 0.0, 1);
+        let rec = SsRecord {
+            y: &y,
+            u: &u,
+            n_estimation: 1000,
+            sample_time_s: 60.0,
+        };
+        let opts = SubspaceOptions {
+            nx: 4..=4,
+            nk: nk.clone(),
+            block_rows: None,
+        };
+        let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+        let m = r.model();
+        let scale = (0..40).map(|k| t.markov(k).amax()).fold(0.0, f64::max);
+        for k in 0..40 {
+            // Noise-free data: the only error is round-off through an SVD, a pseudo-inverse
+            // and a least-squares solve of well-scaled matrices (about 1e-12 relative);
+            // 1e-8 leaves margin for the conditioning of the shift-invariance step.
+            let err = (m.markov(k) - t.markov(k)).amax() / scale;
+            assert!(err < 1e-8, "nk {nk:?}: Markov parameter {k}: error {err:e}");
+        }
+        for w in [1e-4, 1e-3, 1e-2, 0.05] {
+            let err = (m.frequency_response(w) - t.frequency_response(w))
+                .map(|z| z.norm())
+                .max()
+                / t.frequency_response(w).map(|z| z.norm()).max();
+            assert!(err < 1e-8, "nk {nk:?}: frequency {w}: error {err:e}");
+        }
+        // The simulation reproduces the validation part exactly.
+        for f in r.fit_percent.validation.unwrap() {
+            assert!(f > 99.9999, "FIT {f}");
+        }
+    }
+}
+
+#[test]
+fn noisy_four_mode_system_frequency_response_and_order_choice() {
+    let t = truth(vec![1, 1], false);
+    let u = inputs(5000, 11);
+    // Innovations of sd 0.025 (the outputs have sd 0.47 and 0.71). The frequency-response error
+    // is variance, not bias: on five seeds its worst value over the band scales with the
+    // noise (1.4-3.8 % at sd 0.025, 2.8-7.6 % at sd 0.05).
+    let sigma = 0.025;
+    let y = outputs(&t, &u, sigma, 12);
+    eprintln!("output sd {:.3} {:.3}", sd(&y[0]), sd(&y[1]));
+    let rec = SsRecord {
+        y: &y,
+        u: &u,
+        n_estimation: 3500,
+        sample_time_s: 60.0,
+    };
+    let opts = SubspaceOptions {
+        nx: 1..=8,
+        nk: vec![1, 1],
+        block_rows: None,
+    };
+    let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+    let oc = r.order_choice.as_ref().unwrap();
+    eprintln!(
+        "order choice: {oc:?}\nsingular values {:?}",
+        r.singular_values
+    );
+    assert_eq!(oc.chosen, 4, "{oc:?}");
+    assert_eq!(r.nx, 4);
+    let m = r.model();
+    // Excited band: the white binary inputs excite every frequency up to Nyquist; from
+    // 1/100 of Nyquist (the record's resolution is 2/N of it) up to Nyquist.
+    let mut worst = 0.0f64;
+    for k in 0..50 {
+        let w = (std::f64::consts::PI / 60.0) * 10f64.powf(-2.0 + 2.0 * k as f64 / 49.0);
+        let (ge, gt) = (m.frequency_response(w), t.frequency_response(w));
+        for o in 0..2 {
+            for i in 0..2 {
+                let rel = (ge[(o, i)] - gt[(o, i)]).norm() / gt[(o, i)].norm();
+                worst = worst.max(rel);
+            }
+        }
+    }
+    eprintln!("worst relative frequency-response error {worst:.4}");
+    // The acceptance bound of issue 15 (5 %); the estimate's own spread at this SNR and
+    // length is about 1 % (sd of a frequency-response estimate ~ noise/signal / sqrt(N)).
+    assert!(worst < 0.05, "worst relative error {worst}");
+    // The innovation variance the predictor leaves is the truth's: within 15 %, the
+    // sampling spread of a variance from 3500 samples (2.4 %) plus the error of K.
+    for o in 0..2 {
+        let v = r.noise_covariance[o][o];
+        eprintln!(
+            "innovation variance {o}: {v:.4e} (truth {:.4e})",
+            sigma * sigma
+        );
+        assert!(
+            (v / (sigma * sigma) - 1.0).abs() < 0.15,
+            "output {o}: variance {v}"
+        );
+    }
+}
+
+#[test]
+fn order_choice_without_validation_uses_the_singular_value_gap() {
+    let t = truth(vec![1, 1], false);
+    let u = inputs(3000, 21);
+    let y = outputs(&t, &u, 0.02, 22);
+    let rec = SsRecord {
+        y: &y,
+        u: &u,
+        n_estimation: 3000,
+        sample_time_s: 60.0,
+    };
+    let opts = SubspaceOptions {
+        nx: 1..=8,
+        nk: vec![1, 1],
+        block_rows: None,
+    };
+    let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+    let oc = r.order_choice.unwrap();
+    assert_eq!(oc.gap_order, 4, "{oc:?}");
+    assert_eq!(oc.chosen, 4, "{oc:?}");
+    assert!(r.fit_percent.validation.is_none());
+}
+
+#[test]
+fn degenerate_data_are_errors() {
+    let t = truth(vec![1, 1], false);
+    let u = inputs(1000, 3);
+    let y = outputs(&t, &u, 0.0, 1);
+    let opts = |nx| SubspaceOptions {
+        nx,
+        nk: vec![1, 1],
+        block_rows: None,
+    };
+    let rec = SsRecord {
+        y: &y,
+        u: &u,
+        n_estimation: 800,
+        sample_time_s: 60.0,
+    };
+    // Noise-free 4th-order data carry four state directions, not six.
+    match identify_ss(&rec, &opts(6..=6), &names("u"), &names("y")) {
+        Err(IdentError::OrderNotSupported {
+            order: 6,
+            max_order: 4,
+            ..
+        }) => {}
+        other => panic!("{other:?}"),
+    }
+    // A constant input.
+    let uc = vec![u[0].clone(), vec![0.5; 1000]];
+    let rec_c = SsRecord { u: &uc, ..rec };
+    assert!(matches!(
+        identify_ss(&rec_c, &opts(4..=4), &names("u"), &names("y")),
+        Err(IdentError::NoExcitation { input: 2 })
+    ));
+    // Two copies of one input: the Hankel matrix of the inputs is rank deficient.
+    let ud = vec![u[0].clone(), u[0].clone()];
+    let rec_d = SsRecord { u: &ud, ..rec };
+    assert!(matches!(
+        identify_ss(&rec_d, &opts(4..=4), &names("u"), &names("y")),
+        Err(IdentError::DegenerateHankel { .. })
+    ));
+    // A record too short for the block rows of order 8.
+    let rec_s = SsRecord {
+        n_estimation: 60,
+        ..rec
+    };
+    assert!(matches!(
+        identify_ss(&rec_s, &opts(8..=8), &names("u"), &names("y")),
+        Err(IdentError::TooFewSamples { .. })
+    ));
+}
