@@ -24,14 +24,20 @@ use std::path::{Path, PathBuf};
 from --nf, or from --na when --nf is absent; BJ takes nd from --nd, or from --nc; so one grid \
 scans several structures, as in paper 000.\n\nExample (paper 000's search):\n  canalid identify \
 --data bocal.csv --input gate --output level --ts 60 --structure arx,oe,armax --na 1..3 --nb 1..3 \
---nc 1..2 --nk 3..12 --search --split 300 --json result.json --plot compare.svg"
+--nc 1..2 --nk 3..12 --search --split 300 --json result.json --plot compare.svg\n\nState space \
+(N4SID), two inputs and two outputs, order chosen from 2..8:\n  canalid identify --data pools.csv \
+--input gate_up,gate_mid --output level1,level2 --ts 60 --structure ss --nx 2..8 --nk 1,3\n\nData \
+recorded under control: every model reports a feedback test; with the set point recorded, the \
+two-stage method:\n  canalid identify --data loop.csv --input gate --output level --ts 60 \
+--structure oe --nb 2 --nf 2 --nk 1 --reference setpoint"
 )]
 pub struct IdentifyArgs {
     /// Experiment CSV file (a header row of channel names).
     #[arg(long, value_name = "FILE.csv")]
     pub data: PathBuf,
-    /// Input channel (e.g. the gate opening).
-    #[arg(long, value_name = "COL")]
+    /// Input channel (e.g. the gate opening); several, comma-separated, for a multi-input
+    /// polynomial model or --structure ss.
+    #[arg(long, value_name = "COL[,COL..]")]
     pub input: String,
     /// Output channel (e.g. the downstream water level); several, comma-separated, with
     /// --structure ss.
