@@ -56,6 +56,19 @@ pub enum StudyError {
         /// The data file, resolved against the study's folder.
         path: String,
     },
+    /// The two-stage projection on an experiment's `reference` failed (a constant
+    /// reference, too short a record).
+    #[error("{file} line {line}: [[experiment]] `{experiment}`, key `reference`: {source}")]
+    Reference {
+        /// The study file.
+        file: String,
+        /// Line of the key `reference`.
+        line: usize,
+        /// The experiment.
+        experiment: String,
+        /// Why.
+        source: Box<canalid_ident::IdentError>,
+    },
     /// The data file of an experiment does not fit the study (a column that is not there,
     /// a bad time stamp, a constant input, ...).
     #[error(

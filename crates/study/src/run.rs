@@ -54,6 +54,8 @@ struct Loaded {
     spec: ExperimentSpec,
     ds: Dataset,
     prepared: Prepared,
+    /// What the two-stage method did, when the experiment names a `reference`.
+    note: Option<String>,
 }
 
 /// What the steps collect besides their own results.
@@ -129,7 +131,11 @@ fn csv_options(e: &ExperimentSpec) -> CsvOptions {
         // The parser asks for one of the two.
         (None, None) => CsvOptions::default(),
     }
-    .require([e.input.clone(), e.output.clone()])
+    .require(
+        [e.input.clone(), e.output.clone()]
+            .into_iter()
+            .chain(e.reference.clone()),
+    )
     .with_resample(e.resample)
 }
 
@@ -192,14 +198,48 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             }
             _ => data_error("input", None, err),
         })?;
+        let mut prepared = prepared;
+        let mut note = None;
+        if let Some(rcol) = &e.reference {
+            // Two-stage method (Van den Hof & Schrama 1993): the input projected on the
+            // reference by a causal FIR of 50 taps fitted on the estimation part.
+            let ropts = PrepareOptions {
+                input: rcol.clone(),
+                ..opts.clone()
+            };
+            let pr = prepare(&ds, &ropts).map_err(|err| data_error("reference", None, err))?;
+            let (ur, fit) = canalid_ident::feedback::project_on_reference(
+                &prepared.u,
+                &pr.u,
+                prepared.n_estimation,
+                REFERENCE_TAPS,
+            )
+            .map_err(|err| StudyError::Reference {
+                file: file.clone(),
+                line: e.line_of("reference"),
+                experiment: e.name.clone(),
+                source: Box::new(err),
+            })?;
+            prepared.u = ur;
+            note = Some(format!(
+                "experiment `{}`: two-stage method (Van den Hof & Schrama 1993): identified \
+                 from the input projected on the reference `{rcol}` (causal FIR of \
+                 {REFERENCE_TAPS} taps, FIT {fit:.1} % of the input)",
+                e.name
+            ));
+        }
         out.push(Loaded {
             spec: e.clone(),
             ds,
             prepared,
+            note,
         });
     }
     Ok(out)
 }
+
+/// FIR length of the two-stage projection of a study's `reference`, samples.
+const REFERENCE_TAPS: usize = 50;
 
 /// A file name from an experiment name.
 /// The longest file-name part made of an experiment's name.
@@ -424,6 +464,10 @@ fn experiment(
             return Ok(r);
         }
     };
+    if let Some(n) = &l.note {
+        sr.best.warnings.push(n.clone());
+        acc.warnings.push(n.clone());
+    }
     // As `identify --search --continuous`.
     sr.best = sr.best.with_continuous_or_warning();
     if sr.best.continuous.is_none() {

@@ -14,7 +14,8 @@
 //! [[experiment]]                          # one or more
 //! name = "nominal"                        # required, unique; the first is the nominal
 //! data = "nominal.csv"                    # required, relative to the study file
-//! input = "gate_cm"                       # required: the input column
+//! input = "gate_cm"                       # required: the input column (or inputs = ["gate_cm"])
+//! # reference = "setpoint"                # optional: data under control, two-stage method
 //! output = "level"                        # required: the output column
 //! time = "time_s"                         # the time column, or `ts = 60` (seconds)
 //! operating_point = "Q = 3.5 m3/s"        # optional label
@@ -72,8 +73,15 @@ pub struct ExperimentSpec {
     pub data_text: String,
     /// The data file, resolved against the study's folder.
     pub data: PathBuf,
-    /// Input column.
+    /// Input column (the first of `inputs` when the study gives the list).
     pub input: String,
+    /// The `inputs` list as given (empty when the study gives `input`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<String>,
+    /// The loop's reference column, for data recorded under control: the input is
+    /// projected on it before the search (two-stage method, [`canalid_ident::feedback`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<String>,
     /// Output column.
     pub output: String,
     /// Time column, or...
@@ -478,6 +486,27 @@ impl<'a, 'i> Table<'a, 'i> {
         Ok(self.string(key)?.unwrap_or_default())
     }
 
+    /// A non-empty list of non-empty strings.
+    fn strings(&mut self, key: &'static str) -> Result<Option<Vec<String>>> {
+        let Some(v) = self.get(key) else {
+            return Ok(None);
+        };
+        let DeValue::Array(a) = v.get_ref() else {
+            return Err(self.wrong(key, v, "a list of column names, e.g. [\"gate_cm\"]"));
+        };
+        let mut out = Vec::new();
+        for item in a {
+            match item.get_ref() {
+                DeValue::String(s) if !s.trim().is_empty() => out.push(s.to_string()),
+                _ => return Err(self.wrong(key, v, "a list of column names, e.g. [\"gate_cm\"]")),
+            }
+        }
+        if out.is_empty() {
+            return Err(self.bad(key, v, "must name at least one column"));
+        }
+        Ok(Some(out))
+    }
+
     fn boolean(&mut self, key: &'static str) -> Result<Option<bool>> {
         match self.get(key) {
             None => Ok(None),
@@ -782,10 +811,12 @@ fn experiment(
     dir: Option<&Path>,
 ) -> Result<ExperimentSpec> {
     let line = src.line(span.clone());
-    const KEYS: [&str; 10] = [
+    const KEYS: [&str; 12] = [
         "name",
         "data",
         "input",
+        "inputs",
+        "reference",
         "output",
         "time",
         "ts",
@@ -814,8 +845,36 @@ fn experiment(
     }
     t.path = format!("[[experiment]] `{name}`");
     let data_text = t.required_string("data", "\"nominal.csv\"")?;
-    let input = t.required_string("input", "\"gate_cm\"")?;
+    let inputs = t.strings("inputs")?.unwrap_or_default();
+    let input = match (t.table.contains_key("input"), inputs.first()) {
+        (true, Some(_)) => {
+            return Err(t.bad_at(
+                "inputs",
+                "give either `input` (one column) or `inputs` (a list), not both",
+            ))
+        }
+        (false, Some(first)) => first.clone(),
+        _ => t.required_string("input", "\"gate_cm\"")?,
+    };
+    if inputs.len() > 1 {
+        return Err(t.bad_at(
+            "inputs",
+            "a study tunes its PI on one manipulated input; several inputs (measured \
+             disturbances, a second gate) are identified with `canalid identify --input a,b`, \
+             not in a study yet: give one column",
+        ));
+    }
     let output = t.required_string("output", "\"level\"")?;
+    let reference = t.string("reference")?;
+    if reference
+        .as_ref()
+        .is_some_and(|r| *r == input || *r == output)
+    {
+        return Err(t.bad_at(
+            "reference",
+            "the reference must be a column other than the input and the output",
+        ));
+    }
     if input == output {
         return Err(t.bad_at(
             "output",
@@ -865,6 +924,8 @@ fn experiment(
         data_text,
         data,
         input,
+        inputs,
+        reference,
         output,
         time,
         ts,
@@ -1275,5 +1336,33 @@ wc_step = 0.0005
         assert_eq!(s.experiments[2].ts, Some(60.0));
         assert_eq!(s.identify.rank_by, RankBy::Mdl);
         assert!(s.controller.unwrap().robust);
+    }
+
+    #[test]
+    fn inputs_and_reference_keys() {
+        let s = Study::parse(
+            &GOOD.replace("input = \"u\"", "inputs = [\"u\"]\nreference = \"r\""),
+            "s/study.toml",
+        )
+        .unwrap();
+        assert_eq!(s.experiments[0].input, "u");
+        assert_eq!(s.experiments[0].inputs, ["u"]);
+        assert_eq!(s.experiments[0].reference.as_deref(), Some("r"));
+        let e = err(&GOOD.replace("input = \"u\"", "input = \"u\"\ninputs = [\"u\"]"));
+        assert!(e.contains("`inputs = [") && e.contains("not both"), "{e}");
+        let e = err(&GOOD.replace("input = \"u\"", "inputs = [\"u\", \"q\"]"));
+        assert!(
+            e.contains("line 6") && e.contains("one manipulated input"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("input = \"u\"", "inputs = []"));
+        assert!(e.contains("at least one column"), "{e}");
+        let e = err(&GOOD.replace("input = \"u\"", "inputs = \"u\""));
+        assert!(e.contains("a list of column names"), "{e}");
+        let e = err(&GOOD.replace("input = \"u\"", "input = \"u\"\nreference = \"y\""));
+        assert!(e.contains("other than the input and the output"), "{e}");
+        // Unknown keys are still rejected by name.
+        let e = err(&GOOD.replace("input = \"u\"", "input = \"u\"\nrefrence = \"r\""));
+        assert!(e.contains("unknown key `refrence`"), "{e}");
     }
 }

@@ -272,3 +272,84 @@ split = 300
     );
     assert!(report.model_set.ok().is_some());
 }
+
+/// `time_s,r,u,y`: a velocity PI (kp 0.15, ki 0.08) closing the loop on the ARMAX plant
+/// A = 1 - 1.5 q^-1 + 0.7 q^-2, B = 0.5 + 0.3 q^-1 (nk = 1), C = 1 - 0.5 q^-1 + 0.2 q^-2.
+fn write_closed_loop(dir: &Path) {
+    use canalid_data::rng::Rng;
+    let n = 2000;
+    let mut g = Rng::new(9);
+    let mut r = Vec::with_capacity(n);
+    let mut level = 1.0;
+    while r.len() < n {
+        for _ in 0..5 + g.below(20) {
+            r.push(level);
+        }
+        level = -level;
+    }
+    r.truncate(n);
+    let e: Vec<f64> = (0..n).map(|_| 0.3 * g.normal()).collect();
+    let (mut y, mut u) = (vec![0.0; n], vec![0.0; n]);
+    let at = |v: &[f64], t: usize, k: usize| if t >= k { v[t - k] } else { 0.0 };
+    let mut er_prev = 0.0;
+    for t in 0..n {
+        y[t] = 1.5 * at(&y, t, 1) - 0.7 * at(&y, t, 2)
+            + 0.5 * at(&u, t, 1)
+            + 0.3 * at(&u, t, 2)
+            + e[t]
+            - 0.5 * at(&e, t, 1)
+            + 0.2 * at(&e, t, 2);
+        let er = r[t] - y[t];
+        u[t] = at(&u, t, 1) + 0.15 * (er - er_prev) + 0.08 * er;
+        er_prev = er;
+    }
+    let ds = Dataset::new(
+        60.0,
+        vec!["r".into(), "u".into(), "y".into()],
+        vec![r, u, y],
+    )
+    .unwrap();
+    write_csv(&dir.join("loop.csv"), &ds, Some("time_s")).unwrap();
+}
+
+#[test]
+fn an_experiment_under_control_with_its_reference_uses_the_two_stage_method() {
+    let dir = tempfile::tempdir().unwrap();
+    write_closed_loop(dir.path());
+    let text = |extra: &str| {
+        format!(
+            "name = \"loop\"\n[[experiment]]\nname = \"pi\"\ndata = \"loop.csv\"\ninputs = [\"u\"]\n\
+             output = \"y\"\ntime = \"time_s\"\n{extra}\n[identify]\nstructures = [\"oe\"]\nna = 2\n\
+             nb = 2\nnk = 1\nsplit = 1500\ndetrend = \"none\"\n"
+        )
+    };
+    let run = |s: Study| {
+        s.run(
+            &RunOptions {
+                out_dir: dir.path().join("out"),
+            },
+            &mut |_: &Event| {},
+        )
+        .unwrap()
+    };
+    let direct = run(study(dir.path(), &text("")).unwrap());
+    let m = direct.experiments[0].model.as_ref().unwrap();
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.starts_with("feedback in the data")),
+        "{:?}",
+        m.warnings
+    );
+    let two = run(study(dir.path(), &text("reference = \"r\"")).unwrap());
+    let m = two.experiments[0].model.as_ref().unwrap();
+    assert!(
+        m.warnings.iter().any(|w| w.contains("two-stage method")),
+        "{:?}",
+        m.warnings
+    );
+    // f1 (= a1 of the plant, -1.5) within 3 reported sd: consistent again (the library
+    // test crates/ident/tests/feedback.rs measures |z| = 1.9 on the same loop).
+    let f1 = m.parameters.iter().find(|p| p.name == "f1").unwrap();
+    assert!((f1.value + 1.5).abs() < 3.0 * f1.std, "{f1:?}");
+}
