@@ -74,7 +74,11 @@ pub fn ident_err(e: canalid_ident::IdentError) -> PyErr {
         E::InvalidOrders { .. }
         | E::LengthMismatch { .. }
         | E::NonFiniteData { .. }
-        | E::RankDeficient { .. } => InputError::new_err(e.to_string()),
+        | E::RankDeficient { .. }
+        | E::NoExcitation { .. }
+        | E::DegenerateHankel { .. }
+        | E::OrderNotSupported { .. }
+        | E::ConstantReference => InputError::new_err(e.to_string()),
         E::NoAdmissibleCandidate { .. } => InputError::new_err(format!(
             "{e}. Widen the orders, or give allow_unstable=True to rank unstable and \
              integrating models too"

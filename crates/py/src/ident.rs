@@ -9,11 +9,12 @@ use canalid_data::{
 };
 use canalid_ident::grid::{search_space, GivenOrders};
 use canalid_ident::model::MAX_ORDER;
+use canalid_ident::subspace::{identify_ss, SsRecord, SsReport, SubspaceOptions};
 use canalid_ident::{
     identify, search_ranked, IdentifyOptions, InitialCondition, ModelReport, Orders, PemOptions,
     PolyModel, RankBy, Record, SearchReport, Structure,
 };
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 use std::ops::RangeInclusive;
@@ -22,6 +23,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyDataset>()?;
     m.add_class::<Model>()?;
     m.add_class::<SearchResult>()?;
+    m.add_class::<StateSpaceModel>()?;
     m.add_function(wrap_pyfunction!(read_csv, m)?)?;
     m.add_function(wrap_pyfunction!(py_identify, m)?)?;
     m.add_function(wrap_pyfunction!(py_search, m)?)?;
@@ -369,12 +371,13 @@ fn given_orders(
 #[pyfunction(name = "identify")]
 #[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
-    allow_unstable=false, max_iterations=100, continuous=false, validation=None))]
+    allow_unstable=false, max_iterations=100, continuous=false, validation=None, nx=None,
+    block_rows=None))]
 #[allow(clippy::too_many_arguments)]
-fn py_identify(
-    py: Python<'_>,
-    u: PyArrayLike1<'_, f64, AllowTypeChange>,
-    y: PyArrayLike1<'_, f64, AllowTypeChange>,
+fn py_identify<'py>(
+    py: Python<'py>,
+    u: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
     ts: f64,
     structure: &str,
     na: Option<&Bound<'_, PyAny>>,
@@ -394,8 +397,56 @@ fn py_identify(
     max_iterations: usize,
     continuous: bool,
     validation: Option<&Bound<'_, PyAny>>,
-) -> PyResult<Model> {
+    nx: Option<&Bound<'_, PyAny>>,
+    block_rows: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
+    if structure.trim().eq_ignore_ascii_case("ss") {
+        for (name, given) in [
+            ("na", na.is_some()),
+            ("nb", nb.is_some()),
+            ("nc", nc.is_some()),
+            ("nd", nd.is_some()),
+            ("nf", nf.is_some()),
+            ("u0", u0.is_some()),
+            ("y0", y0.is_some()),
+            ("validation", validation.is_some()),
+            ("continuous", continuous),
+        ] {
+            if given {
+                return Err(InputError::new_err(format!(
+                    "{name}: does not apply to structure=\"ss\" (a state-space model takes nx, nk and block_rows)"
+                )));
+            }
+        }
+        let m = identify_state_space(
+            py,
+            u,
+            y,
+            ts,
+            nx,
+            nk,
+            split.unwrap_or(&default_split),
+            detrend,
+            block_rows,
+        )?;
+        return Ok(Bound::new(py, m)?.into_any());
+    }
+    if nx.is_some() || block_rows.is_some() {
+        return Err(InputError::new_err(
+            "nx and block_rows are the state order of structure=\"ss\"; polynomial models take na, nb, ...",
+        ));
+    }
+    let u: PyArrayLike1<'_, f64, AllowTypeChange> = u.extract().map_err(|_| {
+        InputError::new_err(
+            "u: a 1-D array for a polynomial model; an (N, m) input needs structure=\"ss\" here",
+        )
+    })?;
+    let y: PyArrayLike1<'_, f64, AllowTypeChange> = y.extract().map_err(|_| {
+        InputError::new_err(
+            "y: a 1-D array for a polynomial model; several outputs need structure=\"ss\"",
+        )
+    })?;
     let s = setup(
         &u,
         &y,
@@ -435,7 +486,215 @@ fn py_identify(
             })
         })
         .map_err(ident_err)?;
-    Ok(Model::from_report(report))
+    Ok(Bound::new(py, Model::from_report(report))?.into_any())
+}
+
+/// The columns of a 1-D `(N,)` or 2-D `(N, k)` array, finite.
+fn columns(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+    let cols: Vec<Vec<f64>> = if let Ok(a2) = a.extract::<PyArrayLike2<'_, f64, AllowTypeChange>>()
+    {
+        let v = a2.as_array();
+        (0..v.ncols()).map(|j| v.column(j).to_vec()).collect()
+    } else if let Ok(a1) = a.extract::<PyArrayLike1<'_, f64, AllowTypeChange>>() {
+        vec![a1.as_array().to_vec()]
+    } else {
+        return Err(InputError::new_err(format!(
+            "{name}: give a 1-D array (N,) or a 2-D array (N, channels) of numbers"
+        )));
+    };
+    if cols.is_empty() || cols[0].is_empty() {
+        return Err(InputError::new_err(format!("{name}: the array is empty")));
+    }
+    for (j, c) in cols.iter().enumerate() {
+        if let Some(t) = c.iter().position(|v| !v.is_finite()) {
+            return Err(InputError::new_err(format!(
+                "{name}[{t}, {j}] = {}: the data must be finite numbers",
+                c[t]
+            )));
+        }
+    }
+    Ok(cols)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn identify_state_space(
+    py: Python<'_>,
+    u: &Bound<'_, PyAny>,
+    y: &Bound<'_, PyAny>,
+    ts: f64,
+    nx: Option<&Bound<'_, PyAny>>,
+    nk: Option<&Bound<'_, PyAny>>,
+    split: &Bound<'_, PyAny>,
+    detrend: &str,
+    block_rows: Option<usize>,
+) -> PyResult<StateSpaceModel> {
+    let ts = positive("ts", ts)?;
+    let mut uc = columns("u", u)?;
+    let mut yc = columns("y", y)?;
+    let n = uc[0].len();
+    if yc[0].len() != n {
+        return Err(InputError::new_err(format!(
+            "u has {n} samples but y has {}; give arrays of equal length",
+            yc[0].len()
+        )));
+    }
+    let nx = order_range("nx", nx, true)?.ok_or_else(|| {
+        InputError::new_err("nx: structure=\"ss\" needs the state order, an int or (lo, hi)")
+    })?;
+    let m = uc.len();
+    let nk: Vec<usize> = match nk.filter(|v| !v.is_none()) {
+        None => vec![1; m],
+        Some(v) => {
+            if let Ok(k) = v.extract::<usize>() {
+                vec![k; m]
+            } else if let Ok(ks) = v.extract::<Vec<usize>>() {
+                if ks.len() != m {
+                    return Err(InputError::new_err(format!(
+                        "nk: {} delays for {m} inputs; give one per input or one for all",
+                        ks.len()
+                    )));
+                }
+                ks
+            } else {
+                return Err(InputError::new_err(
+                    "nk: a whole number >= 0, or a list of one per input",
+                ));
+            }
+        }
+    };
+    let ne = canalid_data::split_index(n, split_of(split)?)
+        .map_err(|e| InputError::new_err(format!("split: {e}")))?;
+    match detrend {
+        "mean" => {
+            for c in uc.iter_mut().chain(yc.iter_mut()) {
+                let mean = c[..ne].iter().sum::<f64>() / ne as f64;
+                c.iter_mut().for_each(|v| *v -= mean);
+            }
+        }
+        "none" => {}
+        other => {
+            return Err(InputError::new_err(format!(
+                "detrend={other:?}: structure=\"ss\" takes \"mean\" or \"none\""
+            )))
+        }
+    }
+    let in_names: Vec<String> = (1..=m).map(|i| format!("u{i}")).collect();
+    let out_names: Vec<String> = (1..=yc.len()).map(|i| format!("y{i}")).collect();
+    let opts = SubspaceOptions { nx, nk, block_rows };
+    let report = py
+        .detach(|| {
+            let rec = SsRecord {
+                y: &yc,
+                u: &uc,
+                n_estimation: ne,
+                sample_time_s: ts,
+            };
+            identify_ss(&rec, &opts, &in_names, &out_names)
+        })
+        .map_err(ident_err)?;
+    Ok(StateSpaceModel { report })
+}
+
+/// A state-space model in innovation form `x+ = A x + B u + K e`, `y = C x + D u + e`
+/// (`identify(u, y, ts, structure="ss", nx=...)`, N4SID).
+#[pyclass(module = "canalid", frozen)]
+pub struct StateSpaceModel {
+    report: SsReport,
+}
+
+fn matrix<'py>(
+    py: Python<'py>,
+    name: &str,
+    rows: &[Vec<f64>],
+    ncols: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if rows.is_empty() {
+        return Ok(PyArray2::zeros(py, [0, ncols], false));
+    }
+    PyArray2::from_vec2(py, rows).map_err(|e| input_err(name, e))
+}
+
+#[pymethods]
+impl StateSpaceModel {
+    /// State matrix (nx, nx).
+    #[getter(A)]
+    fn a<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, "A", &self.report.ss.A, self.report.nx)
+    }
+    /// Input matrix (nx, m).
+    #[getter(B)]
+    fn b<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, "B", &self.report.ss.B, self.report.inputs.len())
+    }
+    /// Output matrix (l, nx).
+    #[getter(C)]
+    fn c<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, "C", &self.report.ss.C, self.report.nx)
+    }
+    /// Direct term (l, m).
+    #[getter(D)]
+    fn d<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, "D", &self.report.ss.D, self.report.inputs.len())
+    }
+    /// Innovation gain (nx, l).
+    #[getter(K)]
+    fn k<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix(py, "K", &self.report.ss.K, self.report.outputs.len())
+    }
+    /// Initial state (nx,).
+    #[getter]
+    fn x0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.report.ss.x0.clone().into_pyarray(py)
+    }
+    /// State order.
+    #[getter]
+    fn nx(&self) -> usize {
+        self.report.nx
+    }
+    /// Simulation FIT % per output: on the validation part, else on the estimation part.
+    #[getter]
+    fn fit(&self) -> Vec<f64> {
+        self.report
+            .fit_percent
+            .validation
+            .clone()
+            .unwrap_or_else(|| self.report.fit_percent.estimation.clone())
+    }
+    /// The frequency response at `w` (rad/s): a complex array of shape (len(w), l, m).
+    fn frequency_response<'py>(
+        &self,
+        py: Python<'py>,
+        w: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<num_complex::Complex64>>> {
+        let w = finite_vec("w", &w)?;
+        let m = self.report.model();
+        let (l, mi) = (m.n_outputs(), m.n_inputs());
+        let mut out = Vec::with_capacity(w.len() * l * mi);
+        for wk in &w {
+            let g = m.frequency_response(*wk);
+            for o in 0..l {
+                for i in 0..mi {
+                    out.push(g[(o, i)]);
+                }
+            }
+        }
+        numpy::ndarray::Array3::from_shape_vec((w.len(), l, mi), out)
+            .map(|a| a.into_pyarray(py))
+            .map_err(|e| crate::conv::analysis_err("frequency_response", e))
+    }
+    /// The JSON of `canalid identify --structure ss --json`, as a dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "StateSpaceModel(nx={}, inputs={}, outputs={}, fit={:?})",
+            self.report.nx,
+            self.report.inputs.len(),
+            self.report.outputs.len(),
+            self.fit()
+        )
+    }
 }
 
 /// Searches structures, orders and delays (`canalid identify --search`): every candidate

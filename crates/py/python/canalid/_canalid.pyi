@@ -1,7 +1,7 @@
 """Type stubs of the extension module canalid._canalid (the Rust side of the package)."""
 
 from os import PathLike
-from typing import Any, Callable, Literal, Mapping, Sequence, Union
+from typing import Any, Callable, Literal, Mapping, Sequence, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -9,7 +9,7 @@ import numpy.typing as npt
 __version__: str
 
 ArrayLike = npt.ArrayLike
-FloatArray = npt.NDArray[np.float64]
+FloatArray = npt.FloatArray
 Path = Union[str, PathLike[str]]
 Order = Union[int, tuple[int, int], str]
 Split = Union[float, int, str]
@@ -122,6 +122,45 @@ class SearchResult:
     def to_dict(self) -> dict[str, Any]:
         """The JSON of `canalid identify --search --json`."""
 
+class StateSpaceModel:
+    """x+ = A x + B u + K e, y = C x + D u + e by N4SID (`identify(..., structure="ss")`)."""
+    @property
+    def A(self) -> FloatArray: ...
+    @property
+    def B(self) -> FloatArray: ...
+    @property
+    def C(self) -> FloatArray: ...
+    @property
+    def D(self) -> FloatArray: ...
+    @property
+    def K(self) -> FloatArray: ...
+    @property
+    def x0(self) -> FloatArray: ...
+    @property
+    def nx(self) -> int: ...
+    @property
+    def fit(self) -> list[float]: ...
+    def frequency_response(self, w: ArrayLike) -> npt.NDArray[np.complex128]:
+        """G at each w (rad/s), shape (len(w), outputs, inputs)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of `canalid identify --structure ss --json`."""
+
+@overload
+def identify(
+    u: ArrayLike,
+    y: ArrayLike,
+    ts: float,
+    *,
+    structure: Literal["ss"],
+    nx: Order,
+    nk: int | Sequence[int] | None = None,
+    split: Split | None = 0.7,
+    detrend: Literal["mean", "none"] = "mean",
+    block_rows: int | None = None,
+) -> StateSpaceModel:
+    """A state-space model from u (N,) or (N, m) and y (N,) or (N, l) by N4SID."""
+
+@overload
 def identify(
     u: ArrayLike,
     y: ArrayLike,
