@@ -150,3 +150,71 @@ fn miso_armax_2_22_2_62_420_samples() -> f64 {
     .unwrap()
     .loss
 }
+
+/// 10^4 samples of a 4th-order two-input two-output system (two coupled modes) with
+/// measurement noise.
+/// Outputs and inputs, one vector per channel.
+type Channels = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+fn mimo_record() -> &'static Channels {
+    use canalid_ident::subspace::SsModel;
+    use nalgebra::{DMatrix, DVector};
+    static R: OnceLock<Channels> = OnceLock::new();
+    R.get_or_init(|| {
+        let (r1, t1, r2, t2) = (0.95f64, 0.15f64, 0.85f64, 0.6f64);
+        let mut a = DMatrix::zeros(4, 4);
+        a[(0, 0)] = r1 * t1.cos();
+        a[(0, 1)] = -r1 * t1.sin();
+        a[(1, 0)] = r1 * t1.sin();
+        a[(1, 1)] = r1 * t1.cos();
+        a[(2, 2)] = r2 * t2.cos();
+        a[(2, 3)] = -r2 * t2.sin();
+        a[(3, 2)] = r2 * t2.sin();
+        a[(3, 3)] = r2 * t2.cos();
+        let m = SsModel {
+            a,
+            b: DMatrix::from_row_slice(4, 2, &[0.1, 0.05, 0.02, -0.04, 0.3, 0.2, -0.1, 0.25]),
+            c: DMatrix::from_row_slice(2, 4, &[1.0, 0.3, 0.5, -0.2, 0.4, -0.6, 1.0, 0.3]),
+            d: DMatrix::zeros(2, 2),
+            k: DMatrix::zeros(4, 2),
+            x0: DVector::zeros(4),
+            nk: vec![1, 1],
+            sample_time_s: 60.0,
+        };
+        let mut g = canalid_data::rng::Rng::new(3);
+        let u: Vec<Vec<f64>> = (0..2)
+            .map(|_| {
+                (0..10_000)
+                    .map(|_| if g.uniform() < 0.5 { -1.0 } else { 1.0 })
+                    .collect()
+            })
+            .collect();
+        let y = m
+            .simulate(&u)
+            .into_iter()
+            .map(|c| c.into_iter().map(|v| v + 0.02 * g.normal()).collect())
+            .collect();
+        (y, u)
+    })
+}
+
+/// N4SID of order 4 on 10^4 samples, two inputs and two outputs (default 10 block rows),
+/// with the validation FIT and the frequency response of the report.
+#[divan::bench(sample_count = 10)]
+fn n4sid_order4_2x2_1e4_samples() -> usize {
+    use canalid_ident::subspace::{identify_ss, SsRecord, SubspaceOptions};
+    let (y, u) = mimo_record();
+    let rec = SsRecord {
+        y: divan::black_box(y),
+        u,
+        n_estimation: 7000,
+        sample_time_s: 60.0,
+    };
+    let opts = SubspaceOptions {
+        nx: 4..=4,
+        nk: vec![1, 1],
+        block_rows: None,
+    };
+    let names = ["a".to_string(), "b".to_string()];
+    identify_ss(&rec, &opts, &names, &names).unwrap().nx
+}
