@@ -506,27 +506,12 @@ pub(crate) struct IdentifiedPlant {
     pub report: canalid_ident::continuous::ContinuousReport,
 }
 
-/// Why the closest SOPDT of `r` is degenerate (a time constant at the fit's lower bound
-/// `Ts/1000`, or below `Ts/10`), `None` when it is not.
+/// Why the closest SOPDT of `r` is degenerate ([`canalid_ident::continuous::sopdt_degenerate`]).
 pub(crate) fn sopdt_degenerate(
     r: &canalid_ident::continuous::ContinuousReport,
     ts: f64,
 ) -> Option<String> {
-    let p = r.sopdt.as_ref()?;
-    let t2 = p.time_constants_s[1];
-    if t2 <= 1.01e-3 * ts {
-        Some(format!(
-            "its second time constant {t2:.4} s sits at the fit's lower bound Ts/1000 = {:.4} s",
-            1e-3 * ts
-        ))
-    } else if t2 < 0.1 * ts {
-        Some(format!(
-            "its second time constant {t2:.4} s is below Ts/10 = {:.4} s",
-            0.1 * ts
-        ))
-    } else {
-        None
-    }
+    canalid_ident::continuous::sopdt_degenerate(r, ts)
 }
 
 /// Reads `--model`: the identified model and its exact continuous equivalent.

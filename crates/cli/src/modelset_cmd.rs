@@ -78,6 +78,15 @@ pub struct ModelsetArgs {
     /// Confidence level of the intervals that widen the ranges.
     #[arg(long, default_value_t = 0.95)]
     pub confidence: f64,
+    /// Samples of each operating point's eq. (2) ellipsoid (at --confidence) in the
+    /// identified set that `robust --modelset` and `tune pi --robust --modelset` check
+    /// (0: the identified models only).
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    pub samples: usize,
+    /// Seed of the first point's samples (point i uses SEED + i; the same seed gives the
+    /// same set).
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    pub seed: u64,
     /// Write the model set as JSON to FILE or `-`.
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
@@ -161,7 +170,19 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
         });
     }
     // The confidence and every continuous reading are checked above.
-    let set = modelset::build(a.confidence, members).map_err(|e| bad_input(e.to_string()))?;
+    if a.samples > 5000 {
+        return Err(bad_input(format!(
+            "--samples {}: give at most 5000 samples per operating point (default 20)",
+            a.samples
+        )));
+    }
+    let sampling = modelset::Sampling {
+        samples_per_point: a.samples,
+        confidence: a.confidence,
+        seed: a.seed,
+    };
+    let set = modelset::build_with_samples(a.confidence, members, &sampling)
+        .map_err(|e| bad_input(e.to_string()))?;
     if a.json.as_deref() != Some("-") {
         for m in &set.members {
             say!(
@@ -190,6 +211,23 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
         );
         for w in &set.warnings {
             say!("warning: {w}");
+        }
+        if let Some(id) = &set.identified {
+            say!(
+                "Identified set: {} models ({} per point: the identified model and {} ellipsoid samples, seed {}), {} evaluated, {} excluded",
+                id.models.len(),
+                a.samples + 1,
+                a.samples,
+                a.seed,
+                id.n_evaluated,
+                id.excluded.len()
+            );
+            for x in &id.excluded {
+                say!("  excluded: {x}");
+            }
+            for w in &id.warnings {
+                say!("warning: {w}");
+            }
         }
     }
     if let Some(j) = &a.json {

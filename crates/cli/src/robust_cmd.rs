@@ -28,12 +28,19 @@ pub struct SetArgs {
     /// and the corners, or a grid with --grid.
     #[arg(long = "box", value_name = "K=LO..HI,T1=LO..HI,T2=LO..HI,tau=LO..HI")]
     pub param_box: Option<String>,
-    /// The JSON written by `canalid modelset --json`: its `ranges` (gain, t1_s, t2_s,
-    /// delay_s) as a box.
+    /// The JSON written by `canalid modelset --json`: its identified set (every operating
+    /// point's identified model and the samples of its eq. (2) ellipsoid, each in continuous
+    /// time with its zero and delay; the first point's model is the nominal). Members without
+    /// a continuous equivalent or unstable are named on stderr and in the JSON (`modelset`).
     #[arg(long, value_name = "FILE.json")]
     pub modelset: Option<PathBuf>,
-    /// With --box or --modelset: N equally spaced values per axis (ends included) instead of
-    /// the corners.
+    /// With --modelset: the box of its eq. (20) `ranges` (gain, t1_s, t2_s, delay_s) of the
+    /// form K e^{-tau s}/((T1 s+1)(T2 s+1)) instead of its identified models: the centre and
+    /// the corners, or --grid.
+    #[arg(long, requires = "modelset")]
+    pub modelset_box: bool,
+    /// With --box or --modelset-box: N equally spaced values per axis (ends included) instead
+    /// of the corners.
     #[arg(long, value_name = "N")]
     pub grid: Option<usize>,
     /// The JSON written by `canalid identify --json` (a model with its covariance): the
@@ -79,6 +86,8 @@ pub struct ModelSet {
     pub members: Vec<(String, Tf)>,
     /// For --ellipsoid: the sampling, every sample with its status, the excluded ones.
     pub ellipsoid: Option<serde_json::Value>,
+    /// For --modelset (identified set): its definition, the counts, the excluded members.
+    pub identified: Option<serde_json::Value>,
 }
 
 /// `N(s)/D(s) e^{-tau s}` from descending coefficients, as a design-crate model.
@@ -94,18 +103,9 @@ fn tf_of(c: &canalid_ident::continuous::ContinuousTf) -> Result<Tf> {
         .map_err(|e| anyhow::anyhow!("the continuous model is not a valid transfer function: {e}"))
 }
 
-/// The members of the uncertainty ellipsoid of the identified model in `path`.
-///
-/// The set of eq. (2) is `(theta - theta0)' P^-1 (theta - theta0) <= rho`, `rho` the
-/// chi-square quantile with `d = dim theta` degrees of freedom. The plant `B/(A F)` depends
-/// only on the `a`, `b`, `f` parameters: the plants of the set are those of the ellipsoid's
-/// projection on them, `dp' P_pp^-1 dp <= rho` (same `rho`), and the worst cases sit on its
-/// boundary. Each sample is `dp = sqrt(rho) L_pp z/|z|` (`L_pp` the Cholesky factor of
-/// `P_pp`, `z` standard normal: directions uniform in the coordinates where the ellipsoid is
-/// a sphere; uniform in surface area would depend on the units of the parameters), with the
-/// noise parameters (`c`, `d`) at their conditional mean `P_np P_pp^-1 dp`: that point of
-/// the full ellipsoid's boundary (quadratic form exactly `rho`) is the one whose plant
-/// is `dp` (for ARX and OE every parameter is a plant parameter).
+/// The members of the uncertainty ellipsoid of the identified model in `path`: the model
+/// (`centre`) and `samples` parameter vectors on the boundary of eq. (2)'s ellipsoid
+/// ([`canalid_ident::uncertainty::ellipsoid_boundary`], which documents the sampling).
 fn ellipsoid_set(
     path: &Path,
     samples: usize,
@@ -113,8 +113,6 @@ fn ellipsoid_set(
     confidence: f64,
 ) -> Result<(Vec<(String, Tf)>, serde_json::Value)> {
     use canalid_ident::continuous::d2c_plant;
-    use canalid_ident::PolyModel;
-    use nalgebra::{DMatrix, DVector};
     let flag = "--ellipsoid";
     let file = path.display().to_string();
     let (m, cov) =
@@ -124,55 +122,31 @@ fn ellipsoid_set(
             "{flag} {file}: the model has no finite covariance (missing, or some parameters not identifiable), so no uncertainty ellipsoid; give the JSON written by `canalid identify --json`, which carries the covariance"
         )));
     };
-    let theta0 = m.theta();
-    let d = theta0.len();
     let names = m.parameter_names();
-    let (plant_idx, noise_idx): (Vec<usize>, Vec<usize>) =
-        (0..d).partition(|&i| matches!(names[i].chars().next(), Some('a' | 'b' | 'f')));
-    let np = plant_idx.len();
-    let ppp = DMatrix::from_fn(np, np, |i, j| cov[(plant_idx[i], plant_idx[j])]);
-    let pnp = DMatrix::from_fn(noise_idx.len(), np, |i, j| {
-        cov[(noise_idx[i], plant_idx[j])]
-    });
-    let chol = ppp.clone().cholesky().ok_or_else(|| {
-        bad_input(format!(
-            "{flag} {file}: the covariance of the plant parameters is not positive definite; the model set is degenerate (re-identify with more informative data)"
-        ))
-    })?;
-    let l = chol.l();
+    let b = canalid_ident::uncertainty::ellipsoid_boundary(&m, &cov, confidence, samples, seed, &file)
+        .map_err(|e| {
+            bad_input(format!(
+                "{flag} {file}: {e}; the model set is degenerate (re-identify with more informative data)"
+            ))
+        })?;
     let full = cov.clone().cholesky();
-    let rho = canalid_ident::uncertainty::rho(confidence, d);
-    let mut rng = canalid_data::rng::Rng::new(seed);
+    let theta0 = m.theta();
     let mut members = Vec::with_capacity(samples + 1);
     let mut described = Vec::with_capacity(samples + 1);
     let mut excluded = Vec::new();
-    for k in 0..=samples {
+    let centre = canalid_ident::uncertainty::BoundarySample {
+        theta: theta0.clone(),
+        quadratic_form: full.as_ref().map(|_| 0.0),
+        model: m.clone(),
+    };
+    for (k, s) in std::iter::once(&centre).chain(&b.samples).enumerate() {
         let name = if k == 0 {
             "centre".to_string()
         } else {
             format!("sample {k}")
         };
-        let mut theta = theta0.clone();
-        if k > 0 {
-            let z = loop {
-                let z = DVector::from_fn(np, |_, _| rng.normal());
-                if z.norm() > 0.0 {
-                    break z;
-                }
-            };
-            let dp = &l * &z * (rho.sqrt() / z.norm());
-            let dn = &pnp * chol.solve(&dp);
-            for (i, &j) in plant_idx.iter().enumerate() {
-                theta[j] += dp[i];
-            }
-            for (i, &j) in noise_idx.iter().enumerate() {
-                theta[j] += dn[i];
-            }
-        }
-        let dx = DVector::from_fn(d, |i, _| theta[i] - theta0[i]);
-        let quadratic_form = full.as_ref().map(|c| dx.dot(&c.solve(&dx)));
-        let model = PolyModel::from_theta(m.structure, m.orders, m.sample_time_s, &theta);
-        let d2c = d2c_plant(&model);
+        let model = &s.model;
+        let d2c = d2c_plant(model);
         let (status, reason, tf) = match &d2c {
             Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
             Ok(_) if !model.is_stable() => (
@@ -189,8 +163,8 @@ fn ellipsoid_set(
             "name": name,
             "status": status,
             "reason": reason,
-            "theta": theta,
-            "quadratic_form": quadratic_form,
+            "theta": s.theta,
+            "quadratic_form": s.quadratic_form,
             "continuous": d2c.ok(),
             "plant": tf.as_ref().map(|t| t.to_expression()),
         }));
@@ -209,10 +183,10 @@ fn ellipsoid_set(
         "source": file,
         "structure": m.structure,
         "parameters": names,
-        "plant_parameters": plant_idx.iter().map(|&i| names[i].clone()).collect::<Vec<_>>(),
+        "plant_parameters": b.plant_parameters.iter().map(|&i| names[i].clone()).collect::<Vec<_>>(),
         "confidence": confidence,
-        "dof": d,
-        "rho": rho,
+        "dof": b.dof,
+        "rho": b.rho,
         "samples": samples,
         "seed": seed,
         "sampling": "centre, then samples on the boundary of eq. (2)'s ellipsoid: plant parameters theta0 + sqrt(rho) L z/|z| (L the Cholesky factor of their covariance, z standard normal), noise parameters at their conditional mean, so that the quadratic form is rho; each converted by the exact ZOH inverse (d2c) with its delay",
@@ -220,6 +194,57 @@ fn ellipsoid_set(
         "excluded": excluded.len(),
         "excluded_members": excluded,
         "members": described,
+    });
+    Ok((members, info))
+}
+
+/// The identified set of a `canalid modelset --json` file (its `identified`): every
+/// operating point's identified model and the samples of its ellipsoid, in continuous time,
+/// and a description for the JSON (`modelset`).
+fn identified_members(path: &Path) -> Result<(Vec<(String, Tf)>, serde_json::Value)> {
+    let flag = "--modelset";
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad_input(format!("{flag} {file}: cannot read: {e}")))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+        bad_input(format!(
+            "{flag} {file}: not JSON ({e}); give the file written by `canalid modelset --json`"
+        ))
+    })?;
+    if v.get("identified").is_none_or(|x| x.is_null()) {
+        return Err(bad_input(format!(
+            "{flag} {file}: no `identified` set in the file (written by hand or by an older canalid); rebuild it with `canalid modelset --json`, or add --modelset-box to check on the box of its `ranges`"
+        )));
+    }
+    let set: canalid_ident::modelset::IdentifiedSet =
+        serde_json::from_value(v["identified"].clone()).map_err(|e| {
+            bad_input(format!(
+                "{flag} {file}: `identified` is not the set `canalid modelset --json` writes ({e}); rebuild the file"
+            ))
+        })?;
+    let mut members = Vec::new();
+    let mut excluded = set.excluded.clone();
+    for (name, c) in set.members() {
+        match tf_of(c) {
+            Ok(tf) => members.push((name.to_string(), tf)),
+            Err(e) => excluded.push(format!("{name} (no continuous equivalent): {e}")),
+        }
+    }
+    if members.is_empty() {
+        return Err(bad_input(format!(
+            "{flag} {file}: no member of the identified set can be evaluated ({}); re-identify the operating points",
+            excluded.join("; ")
+        )));
+    }
+    let info = json!({
+        "source": file,
+        "definition": set.definition,
+        "sampling": set.sampling,
+        "models": set.models.len(),
+        "evaluated": members.len(),
+        "excluded": excluded.len(),
+        "excluded_members": excluded,
+        "warnings": set.warnings,
     });
     Ok((members, info))
 }
@@ -362,7 +387,7 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
     }
     if let Some(path) = &a.ellipsoid {
         if a.grid.is_some() {
-            return Err(bad_input("--grid applies to --box or --modelset only"));
+            return Err(bad_input("--grid applies to --box or --modelset-box only"));
         }
         let samples = a.samples.unwrap_or(50);
         if !(1..=5000).contains(&samples) {
@@ -380,20 +405,30 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         return Ok(Some(ModelSet {
             members,
             ellipsoid: Some(info),
+            identified: None,
         }));
     }
     if let Some(path) = &a.model {
         if a.grid.is_some() {
-            return Err(bad_input("--grid applies to --box or --modelset only"));
+            return Err(bad_input("--grid applies to --box or --modelset-box only"));
         }
         let p = crate::design_loop_cmd::identified_plant(path)?;
         return Ok(Some(ModelSet {
             members: vec![(format!("identified model {}", p.file), p.tf)],
             ellipsoid: None,
+            identified: None,
         }));
     }
-    if a.grid.is_some() && a.param_box.is_none() && a.modelset.is_none() {
-        return Err(bad_input("--grid applies to --box or --modelset only"));
+    if a.grid.is_some() && a.param_box.is_none() && !a.modelset_box {
+        return Err(bad_input("--grid applies to --box or --modelset-box only"));
+    }
+    if let Some(m) = a.modelset.as_ref().filter(|_| !a.modelset_box) {
+        let (members, info) = identified_members(m)?;
+        return Ok(Some(ModelSet {
+            members,
+            ellipsoid: None,
+            identified: Some(info),
+        }));
     }
     let from_exprs = |flag: &str, items: Vec<&str>| -> Result<Vec<(String, Tf)>> {
         let v: Vec<(String, Tf)> = items
@@ -434,14 +469,49 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
     } else if let Some(b) = &a.param_box {
         boxed(parse_box(b)?, "--box")?
     } else if let Some(m) = &a.modelset {
-        boxed(modelset_box(m)?, "--modelset")?
+        boxed(modelset_box(m)?, "--modelset-box")?
     } else {
         return Ok(None);
     };
     Ok(Some(ModelSet {
         members,
         ellipsoid: None,
+        identified: None,
     }))
+}
+
+/// Tells on stderr which members of an identified set were left out, and why.
+fn note_identified(info: &Option<serde_json::Value>) {
+    let Some(info) = info else { return };
+    for w in info["warnings"].as_array().into_iter().flatten() {
+        eprintln!("note: {}", w.as_str().unwrap_or(""));
+    }
+    let n = info["excluded"].as_u64().unwrap_or(0);
+    if n == 0 {
+        return;
+    }
+    let list: Vec<&str> = info["excluded_members"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|m| m.as_str()).collect())
+        .unwrap_or_default();
+    eprintln!(
+        "note: {n} of {} models of the identified set excluded from the evaluation (`modelset.excluded_members` in the JSON): {}",
+        info["models"].as_u64().unwrap_or(0),
+        list.join("; ")
+    );
+}
+
+fn print_identified(info: &Option<serde_json::Value>) {
+    if let Some(e) = info {
+        say!(
+            "identified set of {}: {} models, {} evaluated, {} excluded ({})",
+            e["source"].as_str().unwrap_or("?"),
+            e["models"],
+            e["evaluated"],
+            e["excluded"],
+            e["definition"].as_str().unwrap_or("")
+        );
+    }
 }
 
 /// Tells on stderr which ellipsoid samples were left out of the set, and why.
@@ -684,14 +754,19 @@ pub fn run(a: RobustArgs) -> Result<()> {
     if let Some(e) = &ms.ellipsoid {
         out["ellipsoid"] = e.clone();
     }
+    if let Some(e) = &ms.identified {
+        out["modelset"] = e.clone();
+    }
     match a.json.as_deref() {
         Some(t) => emit_json(t, &out)?,
         None => {
             print_report(&r);
             print_ellipsoid(&ms.ellipsoid);
+            print_identified(&ms.identified);
         }
     }
     note_excluded(&ms.ellipsoid);
+    note_identified(&ms.identified);
     if !r.worst.all_stable {
         eprintln!("note: the controller does not stabilise every member of the set");
     } else if !r.worst.all_settled {
@@ -817,6 +892,9 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
     if let Some(e) = &ms.ellipsoid {
         out["ellipsoid"] = e.clone();
     }
+    if let Some(e) = &ms.identified {
+        out["modelset"] = e.clone();
+    }
     if let Some(r) = &refined {
         out["grid_optimum"] = json!({
             "kp": t.best.kp,
@@ -850,6 +928,7 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
         None => {
             print_report(report);
             print_ellipsoid(&ms.ellipsoid);
+            print_identified(&ms.identified);
             let feasible = t
                 .candidates
                 .iter()
@@ -886,6 +965,7 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
         }
     }
     note_excluded(&ms.ellipsoid);
+    note_identified(&ms.identified);
     if let Some(p) = &a.plot {
         // The unit steps of every member under the chosen PI; the nominal and the slowest
         // member are named in the legend.

@@ -153,6 +153,7 @@ fn a_modelset_file_is_the_box_of_its_ranges() {
         c,
         "--modelset",
         f.to_str().unwrap(),
+        "--modelset-box",
     ];
     a.extend(common);
     let from_file = json_of(&a);
@@ -166,6 +167,24 @@ fn a_modelset_file_is_the_box_of_its_ranges() {
     b.extend(common);
     let from_box = json_of(&b);
     assert_eq!(from_file["members"].as_array().unwrap().len(), 17);
+    // The file has ranges only: its identified set is missing, and the message says how to
+    // use the ranges.
+    let (code, err) = status_and_stderr(&[
+        "robust",
+        "--controller",
+        c,
+        "--modelset",
+        f.to_str().unwrap(),
+        "--t-end",
+        "1",
+        "--band",
+        "0.05",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no `identified` set") && err.contains("--modelset-box"),
+        "{err}"
+    );
     assert_eq!(from_file["members"], from_box["members"]);
     assert_eq!(from_file["worst"]["all_stable"], Value::Bool(true));
     // A plants file with the centre and one corner gives the same numbers.
@@ -424,6 +443,7 @@ fn robust_reads_the_output_of_canalid_modelset() {
         "(35.3379*s+0.0329)/s",
         "--modelset",
         set.to_str().unwrap(),
+        "--modelset-box",
         "--t-end",
         "8000",
         "--band",
@@ -456,4 +476,44 @@ fn robust_reads_the_output_of_canalid_modelset() {
         .unwrap()
         .starts_with(&format!("K={:.4}", k_hi)[..8]));
     assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+    // Without --modelset-box: the identified set of the file (the three identified models
+    // and 20 boundary samples of each ellipsoid), in the file's order, the excluded ones
+    // named.
+    let v = json_of(&[
+        "robust",
+        "--controller",
+        "(35.3379*s+0.0329)/s",
+        "--modelset",
+        set.to_str().unwrap(),
+        "--t-end",
+        "8000",
+        "--band",
+        "0.05",
+        "--json",
+        "-",
+    ]);
+    let id = &ranges["identified"];
+    let models = id["models"].as_array().unwrap();
+    assert_eq!(models.len(), 3 * 21);
+    let ok: Vec<&Value> = models.iter().filter(|m| m["status"] == "ok").collect();
+    let members = v["members"].as_array().unwrap();
+    assert_eq!(members.len(), ok.len());
+    assert_eq!(v["modelset"]["evaluated"].as_u64().unwrap() as usize, ok.len());
+    assert_eq!(
+        v["modelset"]["excluded"].as_u64().unwrap() as usize,
+        models.len() - ok.len()
+    );
+    for (m, o) in members.iter().zip(&ok) {
+        assert_eq!(m["name"], o["name"]);
+    }
+    // No --label: each point is named by its file's stem.
+    assert_eq!(members[0]["name"], "bocal-prbs");
+    assert_eq!(members[1]["name"], "bocal-prbs sample 1");
+    // The members are the identified models in continuous time: the first is the exact
+    // equivalent of the first point's model, whose delay is (nk - 1) Ts.
+    let nk = ranges["members"][0]["model"]["orders"]["nk"].as_f64().unwrap();
+    assert_eq!(
+        ok[0]["transfer_function"]["delay_s"].as_f64().unwrap(),
+        (nk - 1.0) * 60.0
+    );
 }

@@ -245,18 +245,42 @@ fn run_split(
     Ok((y, u))
 }
 
+/// `sum_i a_i b_i` with four partial sums (so that the convolutions of the hold scheme,
+/// O(n^2) in the steps, run on every lane of the processor; the rounding differs from one
+/// running sum by a few ulp of the largest term).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// `w` reversed: `r[i] = w[n - i]`, so that `sum_j e_j w_{k-j}` is a [`dot`] of two
+/// ascending slices.
+fn reversed(w: &[f64]) -> Vec<f64> {
+    w.iter().rev().copied().collect()
+}
+
 /// `u = c * e` for the held error `e` (module docs).
 fn control(c: &Tf, e: &[f64], h: f64, n: usize, method: Method) -> Result<Vec<f64>, DesignError> {
     let (sc, rc) = step_and_ramp(c, h, n, method)?;
     let (w0c, wc) = weights(&sc, &rc, h, n);
     let mut u = vec![0.0; n + 1];
     u[0] = e[0] * w0c[0];
+    let wr = reversed(&wc[..=n]);
     for k in 1..=n {
-        let mut b = e[0] * w0c[k];
-        for j in 1..=k {
-            b += e[j] * wc[k - j];
-        }
-        u[k] = b;
+        // sum_{j=1}^{k} e_j wc_{k-j}, wr[n - k + j] = wc[k - j].
+        u[k] = e[0] * w0c[k] + dot(&e[1..=k], &wr[n - k + 1..=n]);
     }
     Ok(u)
 }
@@ -290,21 +314,17 @@ fn run(
     y[0] = w0l[0] * r / (1.0 + w0l[0]);
     e[0] = r - y[0];
     u[0] = e[0] * w0c[0];
+    let wlr = reversed(&wl[..=n]);
     for k in 1..=n {
-        let mut a = e[0] * w0l[k];
-        for j in 1..k {
-            a += e[j] * wl[k - j];
-        }
+        // sum_{j=1}^{k-1} e_j wl_{k-j}, wlr[n - k + j] = wl[k - j].
+        let a = e[0] * w0l[k] + dot(&e[1..k], &wlr[n - k + 1..n]);
         y[k] = (a + wl[0] * r) / (1.0 + wl[0]);
         e[k] = r - y[k];
     }
     if with_u {
+        let wcr = reversed(&wc[..=n]);
         for k in 1..=n {
-            let mut b = e[0] * w0c[k];
-            for j in 1..=k {
-                b += e[j] * wc[k - j];
-            }
-            u[k] = b;
+            u[k] = e[0] * w0c[k] + dot(&e[1..=k], &wcr[n - k + 1..=n]);
         }
     }
     Ok((y, u))

@@ -205,6 +205,25 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
                     .into(),
         });
     }
+    // With a delay and a strictly proper loop, the grid that follows the delay's phase in
+    // steps of 0.05/tau ends one delay period (2 pi/tau) past the tail where |L| stays below
+    // 1e-2 on the 10-per-decade scan: there every phase crossover has GM > 100 (the first
+    // one, on the grid, is the least of a decreasing tail), no gain crossover is left, and
+    // |S| = 1/|1 + L| <= 1/0.99. Without the cut the grid ran to 10x the 1e-3 point: a PI
+    // on a plant of relative degree 1 and a 300 s delay needed 5e5 frequencies per call.
+    if lr.grid_delay > 0.0 && c == 0.0 {
+        let tail_tol = 1e-2;
+        let step = 10f64.powf(0.1);
+        let mut w_tail = W_LO;
+        let mut w = W_LO;
+        while w < w_hi {
+            if rational(w).norm() >= tail_tol {
+                w_tail = w * step;
+            }
+            w *= step;
+        }
+        w_hi = w_hi.min(w_tail + 2.0 * PI / lr.grid_delay * 1.05);
+    }
     // The grid and the unwrapped phase (radians, delay included).
     let ratio = 10f64.powf(1.0 / 200.0);
     let mut ws = vec![W_LO];

@@ -376,6 +376,28 @@ pub struct Sopdt {
     pub horizon_s: f64,
 }
 
+/// Why the closest SOPDT of `r` is degenerate, `None` when it is not: its second time
+/// constant at the fit's lower bound `Ts/1000` (the fit wanted a first-order model), or
+/// below `Ts/10` (a time constant the samples at `ts` do not resolve). A degenerate SOPDT is
+/// a reading, never a design plant.
+pub fn sopdt_degenerate(r: &ContinuousReport, ts: f64) -> Option<String> {
+    let p = r.sopdt.as_ref()?;
+    let t2 = p.time_constants_s[1];
+    if t2 <= 1.01e-3 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s sits at the fit's lower bound Ts/1000 = {:.4} s",
+            1e-3 * ts
+        ))
+    } else if t2 < 0.1 * ts {
+        Some(format!(
+            "its second time constant {t2:.4} s is below Ts/10 = {:.4} s",
+            0.1 * ts
+        ))
+    } else {
+        None
+    }
+}
+
 /// Step response of a strictly-proper-plus-feedthrough residue form at time `t` after the delay.
 fn residue_step(r: &Residues, t: f64) -> f64 {
     let mut y = r.feedthrough;

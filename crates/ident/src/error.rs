@@ -122,6 +122,18 @@ pub enum IdentError {
         /// Its value.
         value: f64,
     },
+    /// A model whose covariance cannot draw the ellipsoid of eq. (2): missing, not finite,
+    /// or not positive definite on the plant parameters.
+    #[error(
+        "the model `{label}` has no usable covariance ({message}), so no samples of its \
+         uncertainty ellipsoid; re-identify it with more informative data"
+    )]
+    NoEllipsoid {
+        /// The model (operating point).
+        label: String,
+        /// What is wrong with the covariance.
+        message: String,
+    },
     /// The validation part is too short to tell candidates apart or test residuals.
     #[error(
         "the validation part has {available} samples but models with {parameters} parameters \

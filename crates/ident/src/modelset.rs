@@ -39,8 +39,10 @@
 //! # Ok::<(), canalid_ident::IdentError>(())
 //! ```
 
+use crate::continuous::{d2c_plant, ContinuousTf};
 use crate::error::IdentError;
 use crate::identify::ModelReport;
+use crate::model::PolyModel;
 use serde::{Deserialize, Serialize};
 
 /// Version of the [`ModelSet`] JSON schema.
@@ -107,6 +109,11 @@ pub struct ModelSet {
     /// gain range that contains zero.
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// The set of identified models on which a controller is checked ([`identified_set`]):
+    /// every operating point's model and samples of its ellipsoid. Absent in files written
+    /// before it existed, and from [`build`] alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identified: Option<IdentifiedSet>,
 }
 
 /// The model set of eq. (20) from one identified model per operating point: the ranges are
@@ -220,6 +227,7 @@ pub fn build(confidence: f64, points: Vec<OperatingPoint>) -> Result<ModelSet, I
             delay_s: [lo[3], hi[3]],
         },
         members: out,
+        identified: None,
         warnings: {
             if lo[0] <= 0.0 && hi[0] >= 0.0 {
                 warnings.push(format!(
@@ -230,6 +238,220 @@ pub fn build(confidence: f64, points: Vec<OperatingPoint>) -> Result<ModelSet, I
             warnings
         },
     })
+}
+
+/// Why a member of an [`IdentifiedSet`] is, or is not, evaluated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SetModelStatus {
+    /// Stable, with its exact continuous equivalent: a member of the set.
+    Ok,
+    /// No real continuous model samples to it under zero-order hold (a pole at `z = 0` or
+    /// on the negative real axis, repeated poles, `nk = 0`).
+    NoContinuousEquivalent,
+    /// `A F` has a root outside the unit circle: an unstable plant, not one of the pool.
+    OpenLoopUnstable,
+}
+
+/// One model of an [`IdentifiedSet`]: an operating point's identified model or a sample of
+/// its ellipsoid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SetModel {
+    /// `LABEL` for the identified model, `LABEL sample K` for its K-th sample.
+    pub name: String,
+    /// The operating point.
+    pub point: String,
+    /// `null` for the identified model, `K` (from 1) for a sample.
+    pub sample: Option<usize>,
+    /// Whether it is evaluated.
+    pub status: SetModelStatus,
+    /// Why not, when it is not.
+    pub reason: Option<String>,
+    /// `(theta - theta0)' P^-1 (theta - theta0)` of a sample (`rho` up to rounding).
+    pub quadratic_form: Option<f64>,
+    /// Its parameter vector, in the order of the model's `parameters`.
+    pub theta: Vec<f64>,
+    /// Its exact continuous equivalent (zero and delay kept), when it has one.
+    pub transfer_function: Option<ContinuousTf>,
+}
+
+/// How [`identified_set`] draws its samples.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Samples of each operating point's ellipsoid (0: the identified models only).
+    pub samples_per_point: usize,
+    /// Probability of the ellipsoid of eq. (2).
+    pub confidence: f64,
+    /// Seed of the first point; point `i` (from 0) uses `seed + i`.
+    pub seed: u64,
+}
+
+impl Default for Sampling {
+    /// 20 samples per point of the 95 % ellipsoid, seed 1.
+    fn default() -> Self {
+        Sampling {
+            samples_per_point: 20,
+            confidence: 0.95,
+            seed: 1,
+        }
+    }
+}
+
+/// The set of identified models on which a controller is checked and the robust PI tuned:
+/// every operating point's identified model, in continuous time by the exact ZOH inverse
+/// (its zero and its delay kept), and [`Sampling::samples_per_point`] samples of the
+/// boundary of its eq. (2) ellipsoid ([`crate::uncertainty::ellipsoid_boundary`]), each
+/// converted the same way: every member is of the family of the design plant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IdentifiedSet {
+    /// How the members are made, in words.
+    pub definition: String,
+    /// The sampling.
+    pub sampling: Sampling,
+    /// Every model, evaluated or not, point by point (the identified model first).
+    pub models: Vec<SetModel>,
+    /// Members evaluated (status `ok`).
+    pub n_evaluated: usize,
+    /// The models left out, `NAME (status): reason`; never dropped silently.
+    pub excluded: Vec<String>,
+    /// Points without samples (no usable covariance), and why.
+    pub warnings: Vec<String>,
+}
+
+impl IdentifiedSet {
+    /// The evaluated members as `(name, transfer function)`, the first operating point's
+    /// identified model first when it is evaluated.
+    pub fn members(&self) -> impl Iterator<Item = (&str, &ContinuousTf)> {
+        self.models.iter().filter_map(|m| {
+            (m.status == SetModelStatus::Ok)
+                .then_some(())
+                .and(m.transfer_function.as_ref())
+                .map(|tf| (m.name.as_str(), tf))
+        })
+    }
+}
+
+fn set_model(
+    name: String,
+    point: &str,
+    sample: Option<usize>,
+    model: &PolyModel,
+    quadratic_form: Option<f64>,
+) -> SetModel {
+    let (status, reason, tf) = match d2c_plant(model) {
+        Err(e) => (SetModelStatus::NoContinuousEquivalent, Some(e.to_string()), None),
+        Ok(_) if !model.is_stable() => (
+            SetModelStatus::OpenLoopUnstable,
+            Some("A F has a root outside the unit circle: the plant is unstable".to_string()),
+            None,
+        ),
+        Ok(tf) => (SetModelStatus::Ok, None, Some(tf)),
+    };
+    SetModel {
+        name,
+        point: point.to_string(),
+        sample,
+        status,
+        reason,
+        quadratic_form,
+        theta: model.theta(),
+        transfer_function: tf,
+    }
+}
+
+/// The [`IdentifiedSet`] of the operating points: for each, its identified model and
+/// `sampling.samples_per_point` samples of the boundary of its ellipsoid (seed
+/// `sampling.seed + i` for the `i`-th point, so that a point's samples do not depend on the
+/// others). A model without a continuous equivalent, or unstable, is kept in `models` with
+/// its status and listed in `excluded`; a point whose covariance cannot draw the ellipsoid
+/// gives its identified model only, with a warning.
+///
+/// Errors: [`IdentError::InvalidConfidence`] unless `0 < confidence < 1`;
+/// [`IdentError::EmptyModelSet`] without any point.
+pub fn identified_set(
+    points: &[OperatingPoint],
+    sampling: &Sampling,
+) -> Result<IdentifiedSet, IdentError> {
+    let p = sampling.confidence;
+    if !(p > 0.0 && p < 1.0) {
+        return Err(IdentError::InvalidConfidence { value: p });
+    }
+    if points.is_empty() {
+        return Err(IdentError::EmptyModelSet);
+    }
+    let mut models = Vec::new();
+    let mut warnings = Vec::new();
+    for (i, pt) in points.iter().enumerate() {
+        let m = pt.model.model();
+        models.push(set_model(pt.label.clone(), &pt.label, None, &m, None));
+        if sampling.samples_per_point == 0 {
+            continue;
+        }
+        let cov = pt.model.covariance_matrix();
+        match crate::uncertainty::ellipsoid_boundary(
+            &m,
+            &cov,
+            p,
+            sampling.samples_per_point,
+            sampling.seed.wrapping_add(i as u64),
+            &pt.label,
+        ) {
+            Ok(b) => {
+                for (k, s) in b.samples.iter().enumerate() {
+                    models.push(set_model(
+                        format!("{} sample {}", pt.label, k + 1),
+                        &pt.label,
+                        Some(k + 1),
+                        &s.model,
+                        s.quadratic_form,
+                    ));
+                }
+            }
+            Err(e) => warnings.push(format!("{}: no samples: {e}", pt.label)),
+        }
+    }
+    let excluded: Vec<String> = models
+        .iter()
+        .filter(|m| m.status != SetModelStatus::Ok)
+        .map(|m| {
+            format!(
+                "{} ({}): {}",
+                m.name,
+                match m.status {
+                    SetModelStatus::NoContinuousEquivalent => "no continuous equivalent",
+                    _ => "open-loop unstable",
+                },
+                m.reason.as_deref().unwrap_or("")
+            )
+        })
+        .collect();
+    Ok(IdentifiedSet {
+        definition: format!(
+            "every operating point's identified model and {} samples of the boundary of its eq. (2) ellipsoid at {} (plant parameters theta0 + sqrt(rho) L z/|z|, noise parameters at their conditional mean; seed {} + point index), each in continuous time by the exact ZOH inverse with its zero and delay",
+            sampling.samples_per_point, p, sampling.seed
+        ),
+        sampling: *sampling,
+        n_evaluated: models.len() - excluded.len(),
+        models,
+        excluded,
+        warnings,
+    })
+}
+
+/// [`build`], with the [`IdentifiedSet`] of the same points in
+/// [`ModelSet::identified`] (`sampling.confidence` is that of the ellipsoid; `confidence`
+/// that of the ranges).
+///
+/// Errors: those of [`build`] and of [`identified_set`].
+pub fn build_with_samples(
+    confidence: f64,
+    points: Vec<OperatingPoint>,
+    sampling: &Sampling,
+) -> Result<ModelSet, IdentError> {
+    let set = identified_set(&points, sampling)?;
+    let mut out = build(confidence, points)?;
+    out.identified = Some(set);
+    Ok(out)
 }
 
 /// Two-sided normal quantile of a confidence level in (0, 1).
@@ -257,6 +479,36 @@ mod tests {
         let rec = Record {
             y: &y,
             u: &u,
+            n_estimation: 300,
+            sample_time_s: 60.0,
+        };
+        let orders = Orders {
+            na: 2,
+            nb: 2,
+            nk,
+            ..Default::default()
+        };
+        let model = identify(&rec, Structure::Arx, orders, &IdentifyOptions::default())
+            .unwrap()
+            .with_continuous()
+            .unwrap();
+        OperatingPoint {
+            label: label.into(),
+            data: format!("{label}.csv"),
+            model,
+        }
+    }
+
+    /// As [`point`], on the PRBS of the Bocal experiment with innovations of sd 0.05 (so
+    /// that the covariance is that of a real estimate, not of noise-free data).
+    fn noisy_point(label: &str, time_scale: f64, gain_scale: f64, nk: usize) -> OperatingPoint {
+        use crate::synthetic::{paper000_prbs, simulate_with_noise};
+        let truth = paper000_operating_point(time_scale, gain_scale, nk);
+        let u = paper000_prbs(1).generate().unwrap();
+        let e = simulate_with_noise(&truth, &u, 0.05, 7);
+        let rec = Record {
+            y: &e.y,
+            u: &e.u,
             n_estimation: 300,
             sample_time_s: 60.0,
         };
@@ -320,6 +572,137 @@ mod tests {
             matches!(&e, IdentError::NonFiniteReading { label, parameter, .. } if label == "nominal" && parameter == "gain"),
             "{e}"
         );
+    }
+
+    /// Every member of the identified set is checked against a computation of its own:
+    /// the identified model's continuous equivalent, the quadratic form of each sample by
+    /// an LU inverse of the covariance (rho of eq. 2), the reproducibility by seed.
+    #[test]
+    fn identified_set_holds_the_models_and_samples_on_the_ellipsoid() {
+        let pts = vec![
+            noisy_point("nominal", 1.0, 1.0, 6),
+            noisy_point("faster", 0.8, 0.8, 5),
+        ];
+        let sampling = Sampling {
+            samples_per_point: 7,
+            confidence: 0.95,
+            seed: 3,
+        };
+        let set = identified_set(&pts, &sampling).unwrap();
+        assert_eq!(set.models.len(), 2 * 8);
+        assert_eq!(set.n_evaluated + set.excluded.len(), set.models.len());
+        assert_eq!(set.models[0].name, "nominal");
+        assert_eq!(set.models[1].name, "nominal sample 1");
+        assert_eq!(set.models[8].name, "faster");
+        for (i, pt) in pts.iter().enumerate() {
+            let own = &set.models[8 * i];
+            let exact = d2c_plant(&pt.model.model()).unwrap();
+            assert_eq!(own.transfer_function.as_ref(), Some(&exact));
+            assert_eq!(own.sample, None);
+            let cov = pt.model.covariance_matrix();
+            let inv = cov.clone().lu().try_inverse().unwrap();
+            let theta0 = pt.model.model().theta();
+            let rho = crate::uncertainty::rho(0.95, theta0.len());
+            for m in &set.models[8 * i + 1..8 * i + 8] {
+                let dx = nalgebra::DVector::from_iterator(
+                    theta0.len(),
+                    m.theta.iter().zip(&theta0).map(|(a, b)| a - b),
+                );
+                let q = (dx.transpose() * &inv * &dx)[(0, 0)];
+                // ARX: every parameter is a plant parameter, so each sample is on the
+                // boundary; 1e-6 relative covers the conditioning of the inverse.
+                assert!((q - rho).abs() < 1e-6 * rho, "{}: {q} vs {rho}", m.name);
+                assert!((m.quadratic_form.unwrap() - rho).abs() < 1e-6 * rho);
+                if m.status == SetModelStatus::Ok {
+                    let back = PolyModel::from_theta(
+                        pt.model.structure,
+                        pt.model.orders,
+                        60.0,
+                        &m.theta,
+                    );
+                    assert_eq!(m.transfer_function.as_ref(), Some(&d2c_plant(&back).unwrap()));
+                    // The delay of the family: (nk - 1) Ts, as the identified model.
+                    assert_eq!(m.transfer_function.as_ref().unwrap().delay_s, exact.delay_s);
+                }
+            }
+        }
+        let again = identified_set(&pts, &sampling).unwrap();
+        assert_eq!(again, set, "the same seed gives the same set");
+        let other = identified_set(
+            &pts,
+            &Sampling {
+                seed: 4,
+                ..sampling
+            },
+        )
+        .unwrap();
+        assert_ne!(other.models[1].theta, set.models[1].theta);
+        // Point i draws with seed + i: the second point's samples under seed 3 are the
+        // first point's... of a set whose first point is it, under seed 4.
+        let shifted = identified_set(
+            &pts[1..],
+            &Sampling {
+                seed: 4,
+                ..sampling
+            },
+        )
+        .unwrap();
+        assert_eq!(shifted.models[1].theta, set.models[9].theta);
+    }
+
+    #[test]
+    fn unstable_samples_and_missing_covariances_are_counted_and_named() {
+        // A covariance 1e4 times the estimate's puts boundary samples far out: some are
+        // unstable (checked here by the roots of A F, independently of is_stable).
+        let mut p = noisy_point("nominal", 1.0, 1.0, 6);
+        for row in &mut p.model.covariance {
+            for v in row.iter_mut() {
+                *v *= 1e4;
+            }
+        }
+        let set = identified_set(
+            &[p],
+            &Sampling {
+                samples_per_point: 40,
+                ..Sampling::default()
+            },
+        )
+        .unwrap();
+        let bad: Vec<&SetModel> = set
+            .models
+            .iter()
+            .filter(|m| m.status != SetModelStatus::Ok)
+            .collect();
+        assert!(!bad.is_empty(), "a 100-sd ellipsoid has unstable members");
+        assert_eq!(set.excluded.len(), bad.len());
+        assert_eq!(set.n_evaluated, 41 - bad.len());
+        assert_eq!(set.members().count(), set.n_evaluated);
+        for (m, text) in bad.iter().zip(&set.excluded) {
+            assert!(text.starts_with(&m.name), "{text}");
+            assert!(m.transfer_function.is_none());
+            if m.status == SetModelStatus::OpenLoopUnstable {
+                let pm = PolyModel::from_theta(Structure::Arx, set_orders(), 60.0, &m.theta);
+                // [1, a1, a2] in powers of q^-1 is z^2 + a1 z + a2.
+                let roots = canalid_lti::poly::roots(&pm.g_denominator());
+                assert!(roots.iter().any(|z| z.norm() >= 1.0), "{}: {roots:?}", m.name);
+            }
+        }
+        // No covariance: the identified model alone, and a warning naming the point.
+        let mut p = noisy_point("nominal", 1.0, 1.0, 6);
+        p.model.covariance[0][0] = f64::NAN;
+        let set = identified_set(&[p], &Sampling::default()).unwrap();
+        assert_eq!(set.models.len(), 1);
+        assert_eq!(set.warnings.len(), 1);
+        assert!(set.warnings[0].starts_with("nominal: no samples"), "{}", set.warnings[0]);
+    }
+
+    fn set_orders() -> Orders {
+        Orders {
+            na: 2,
+            nb: 2,
+            nk: 6,
+            ..Default::default()
+        }
     }
 
     #[test]

@@ -229,6 +229,116 @@ pub fn uncertainty(
     })
 }
 
+/// One parameter vector of [`ellipsoid_boundary`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundarySample {
+    /// The parameter vector, in [`PolyModel::theta`] order.
+    pub theta: Vec<f64>,
+    /// `(theta - theta0)' P^-1 (theta - theta0)`, `rho` up to rounding (`None` when the full
+    /// covariance is not positive definite).
+    pub quadratic_form: Option<f64>,
+    /// The model of `theta`.
+    pub model: PolyModel,
+}
+
+/// Samples of the boundary of eq. (2)'s ellipsoid, and how they were drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EllipsoidBoundary {
+    /// `rho` of eq. (2): the chi-square quantile with `dof` degrees of freedom.
+    pub rho: f64,
+    /// Free parameters `d`.
+    pub dof: usize,
+    /// Indices (into `theta`) of the plant parameters (`a`, `b`, `f`).
+    pub plant_parameters: Vec<usize>,
+    /// The samples, in the order drawn.
+    pub samples: Vec<BoundarySample>,
+}
+
+/// `samples` parameter vectors on the boundary of the ellipsoid of eq. (2) of paper 000,
+/// `(theta - theta0)' P^-1 (theta - theta0) <= rho`, `rho` the chi-square quantile with
+/// `d = dim theta` degrees of freedom at `probability`.
+///
+/// The plant `B/(A F)` depends only on the `a`, `b`, `f` parameters: the plants of the set
+/// are those of the ellipsoid's projection on them, `dp' P_pp^-1 dp <= rho` (same `rho`),
+/// and the worst cases sit on its boundary. Each sample is `dp = sqrt(rho) L_pp z/|z|`
+/// (`L_pp` the Cholesky factor of `P_pp`, `z` standard normal from [`Rng::new`]`(seed)`:
+/// directions uniform in the coordinates where the ellipsoid is a sphere), with the noise
+/// parameters (`c`, `d`) at their conditional mean `P_np P_pp^-1 dp`: that point of the full
+/// ellipsoid's boundary (quadratic form exactly `rho`) is the one whose plant is `dp` (for
+/// ARX and OE every parameter is a plant parameter). The same seed gives the same samples.
+///
+/// Errors: [`crate::IdentError::NoEllipsoid`] (named `label`) when `covariance` is not
+/// finite, not `d x d`, or not positive definite on the plant parameters.
+pub fn ellipsoid_boundary(
+    model: &PolyModel,
+    covariance: &DMatrix<f64>,
+    probability: f64,
+    samples: usize,
+    seed: u64,
+    label: &str,
+) -> Result<EllipsoidBoundary, crate::IdentError> {
+    use nalgebra::DVector;
+    let no = |message: &str| crate::IdentError::NoEllipsoid {
+        label: label.to_string(),
+        message: message.to_string(),
+    };
+    let theta0 = model.theta();
+    let d = theta0.len();
+    if covariance.nrows() != d || covariance.ncols() != d {
+        return Err(no("its size is not the number of parameters"));
+    }
+    if !covariance.iter().all(|v| v.is_finite()) {
+        return Err(no("some parameters are not identifiable"));
+    }
+    let names = model.parameter_names();
+    let (plant_idx, noise_idx): (Vec<usize>, Vec<usize>) =
+        (0..d).partition(|&i| matches!(names[i].chars().next(), Some('a' | 'b' | 'f')));
+    let np = plant_idx.len();
+    let ppp = DMatrix::from_fn(np, np, |i, j| covariance[(plant_idx[i], plant_idx[j])]);
+    let pnp = DMatrix::from_fn(noise_idx.len(), np, |i, j| {
+        covariance[(noise_idx[i], plant_idx[j])]
+    });
+    let chol = ppp
+        .cholesky()
+        .ok_or_else(|| no("not positive definite on the plant parameters"))?;
+    let l = chol.l();
+    let full = covariance.clone().cholesky();
+    let rho = rho(probability, d);
+    let mut rng = Rng::new(seed);
+    let mut out = Vec::with_capacity(samples);
+    for _ in 0..samples {
+        let z = loop {
+            let z = DVector::from_fn(np, |_, _| rng.normal());
+            if z.norm() > 0.0 {
+                break z;
+            }
+        };
+        let dp = &l * &z * (rho.sqrt() / z.norm());
+        let dn = &pnp * chol.solve(&dp);
+        let mut theta = theta0.clone();
+        for (i, &j) in plant_idx.iter().enumerate() {
+            theta[j] += dp[i];
+        }
+        for (i, &j) in noise_idx.iter().enumerate() {
+            theta[j] += dn[i];
+        }
+        let dx = DVector::from_fn(d, |i, _| theta[i] - theta0[i]);
+        let quadratic_form = full.as_ref().map(|c| dx.dot(&c.solve(&dx)));
+        let m = PolyModel::from_theta(model.structure, model.orders, model.sample_time_s, &theta);
+        out.push(BoundarySample {
+            theta,
+            quadratic_form,
+            model: m,
+        });
+    }
+    Ok(EllipsoidBoundary {
+        rho,
+        dof: d,
+        plant_parameters: plant_idx,
+        samples: out,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

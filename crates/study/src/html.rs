@@ -83,7 +83,8 @@ fn model_label(e: &ExperimentResult) -> String {
 
 /// The HTML page of the report, with its figures inlined.
 pub fn render(r: &StudyReport) -> String {
-    let sections = vec![
+    let mut sections: Vec<Section> = crate::verdict::verdict_section(r).into_iter().collect();
+    sections.extend([
         summary_section(r),
         experiments_section(r),
         search_section(r),
@@ -93,7 +94,7 @@ pub fn render(r: &StudyReport) -> String {
         model_set_section(r),
         controller_section(r),
         commands_section(r),
-    ];
+    ]);
     render_html(&Document {
         title: format!("Study: {}", r.study.name),
         subtitle: Some(format!(
@@ -117,7 +118,13 @@ pub fn render(r: &StudyReport) -> String {
 
 fn summary_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
-    if r.failures.is_empty() {
+    // Never a green banner over a controller that misses its specification: with a
+    // controller step, green needs a recommendation.
+    let unrecommended = r
+        .controller
+        .ok()
+        .is_some_and(|c| c.recommended.is_none());
+    if r.failures.is_empty() && !unrecommended {
         b.push(Block::Note(
             Tone::Good,
             "Every step gave its result.".into(),
@@ -185,7 +192,7 @@ fn summary_section(r: &StudyReport) -> Section {
         let mut items = Vec::new();
         if let Some(p) = c.nominal_pi.ok() {
             items.push(format!(
-                "Nominal PI: {} (w_c = {} rad/s), settling {} s on the nominal SOPDT",
+                "Nominal PI: {} (w_c = {} rad/s), settling {} s on the nominal identified model",
                 pi_text(p.kp, p.ki),
                 num(p.wc),
                 opt(p.settling_time_s, "-")
@@ -784,10 +791,22 @@ fn controller_section(r: &StudyReport) -> Section {
     };
     let p = &c.nominal_plant;
     b.push(Block::Paragraph(format!(
-        "PI C(s) = Kp + Ki/s by the phase-margin condition of paper 001 (eqs. 15-16) at each crossover of {}..{} rad/s (step {}), phase margin {}°, the least settling time ({} % band) winning. Nominal plant: the closest SOPDT of the experiment `{}`, G0(s) = K e^(-tau s)/((T1 s + 1)(T2 s + 1)) with K = {}, T1 = {} s, T2 = {} s, tau = {} s (RMS step error {:.2} % of the gain against the exact continuous model).",
-        num(c.wc[0]), num(c.wc[1]), num(c.wc_step), c.phase_margin_deg, 100.0 * c.band, p.experiment,
-        num(p.gain), num(p.time_constants_s[0]), num(p.time_constants_s[1]), num(p.delay_s), 100.0 * p.fit_error
+        "PI C(s) = Kp + Ki/s by the phase-margin condition of paper 001 (eqs. 15-16) at each crossover of {}..{} rad/s (step {}), phase margin {}°, the least settling time ({} % band) winning. Nominal plant: the identified {} of the experiment `{}` itself, {} (gain {}, delay {} s): G0(s) = {}.",
+        num(c.wc[0]), num(c.wc[1]), num(c.wc_step), c.phase_margin_deg, 100.0 * c.band, p.model, p.experiment,
+        p.kind, num(p.gain), num(p.delay_s), p.expression
     )));
+    if let Some(s) = &p.closest_sopdt {
+        let text = format!(
+            "Its closest SOPDT, a reading only: K = {}, T1 = {} s, T2 = {} s, tau = {} s (RMS step error {:.2} % of the gain){}.",
+            num(s.gain), num(s.time_constants_s[0]), num(s.time_constants_s[1]), num(s.delay_s), 100.0 * s.fit_error,
+            s.why_degenerate.as_ref().map(|w| format!("; degenerate: {w}")).unwrap_or_default()
+        );
+        b.push(if s.degenerate {
+            Block::Note(Tone::Warning, text)
+        } else {
+            Block::Paragraph(text)
+        });
+    }
     match &c.nominal_pi {
         Outcome::Ok(pi) => {
             let m = pi.margins.as_ref();
@@ -854,7 +873,7 @@ fn controller_section(r: &StudyReport) -> Section {
         o => b.extend(failed_note("The robust PI", o)),
     }
     b.push(Block::Heading("Robustness".into()));
-    b.push(Block::Paragraph("Each controller on every member of the model set (the box of the ranges: its centre and corners, as `canalid robust --modelset`) and on the exact continuous model of each experiment: closed-loop stability (Nyquist count), gain, phase and delay margins, Ms, the unit step's settling time and peak (delays exact). An unstable member has no numbers.".into()));
+    b.push(Block::Paragraph(format!("Each controller on every member of the model set ({}: {}; {} of {} models evaluated) and on the exact continuous model of each experiment: closed-loop stability (Nyquist count), gain, phase and delay margins, Ms, the unit step's settling time and peak (delays exact). An unstable member has no numbers.", c.check_set.kind, c.check_set.definition, c.check_set.n_evaluated, c.check_set.n_models)));
     for ev in &c.evaluations {
         b.extend(evaluation_table(ev));
     }
@@ -946,9 +965,10 @@ pub fn summary(r: &StudyReport) -> String {
     }
     match &r.controller {
         Outcome::Ok(c) => {
+            s.push_str(&format!("Verdict: {}\n", c.verdict.summary));
             match &c.nominal_pi {
                 Outcome::Ok(p) => s.push_str(&format!(
-                    "Nominal PI: {} at w_c = {} rad/s, settling {} s on {}\n",
+                    "Nominal PI: {} at w_c = {} rad/s, settling {} s on the identified model {}\n",
                     pi_text(p.kp, p.ki),
                     num(p.wc),
                     opt(p.settling_time_s, "-"),

@@ -102,6 +102,7 @@ pub mod observe;
 pub mod report;
 pub mod run;
 pub mod spec;
+pub mod verdict;
 
 pub use error::StudyError;
 pub use observe::{Event, Observe, Quiet};

@@ -263,21 +263,59 @@ pub struct ModelSetResult {
     pub file: String,
 }
 
-/// The nominal plant of the tuning.
+/// The nominal plant of the tuning: the first experiment's identified model itself.
 #[derive(Debug, Serialize)]
 pub struct NominalPlant {
     /// The experiment it comes from (the first).
     pub experiment: String,
-    /// SOPDT gain.
+    /// The identified model, e.g. `ARMAX na=2 nb=2 nc=2 nk=6`.
+    pub model: String,
+    /// What the plant is: the exact zero-order-hold continuous equivalent of the identified
+    /// model, zeros and delay kept (as `tune pi --model`).
+    pub kind: String,
+    /// Its static gain.
+    pub gain: f64,
+    /// Its delay, s.
+    pub delay_s: f64,
+    /// The plant as `tune pi --plant` takes it.
+    pub expression: String,
+    /// The closest SOPDT of the model, a reading only (never the design plant).
+    pub closest_sopdt: Option<SopdtReading>,
+}
+
+/// The closest SOPDT `K e^(-tau s)/((T1 s + 1)(T2 s + 1))` of a model, as a reading.
+#[derive(Debug, Serialize)]
+pub struct SopdtReading {
+    /// K.
     pub gain: f64,
     /// `[T1, T2]`, s.
     pub time_constants_s: [f64; 2],
-    /// Delay, s.
+    /// tau, s.
     pub delay_s: f64,
-    /// RMS step error of the SOPDT against the exact continuous model, fraction of the gain.
+    /// RMS step error against the exact continuous model, fraction of the gain.
     pub fit_error: f64,
-    /// The plant as `tune pi --plant` takes it.
-    pub expression: String,
+    /// A time constant at the fit's bound or below Ts/10.
+    pub degenerate: bool,
+    /// Why, when degenerate.
+    pub why_degenerate: Option<String>,
+}
+
+/// The set on which the controllers are checked and the robust PI tuned.
+#[derive(Debug, Serialize)]
+pub struct CheckSet {
+    /// `identified` (the identified models and samples of their ellipsoids) or `box` (the
+    /// centre and corners of eq. (20)'s ranges, `modelset_box = true`).
+    pub kind: String,
+    /// How its members are made.
+    pub definition: String,
+    /// Models in the set, evaluated or not.
+    pub n_models: usize,
+    /// Members evaluated.
+    pub n_evaluated: usize,
+    /// The models left out (no continuous equivalent, or unstable), `NAME (status): reason`.
+    pub excluded: Vec<String>,
+    /// Points without ellipsoid samples, and why.
+    pub warnings: Vec<String>,
 }
 
 /// The margins of a loop, as `tune pi --json` writes them (`margins`).
@@ -403,8 +441,9 @@ pub struct Evaluation {
     pub kp: f64,
     /// Its integral gain, 1/s.
     pub ki: f64,
-    /// `model set` (the box of the ranges: centre and corners) or `operating points` (the
-    /// exact continuous model of each experiment).
+    /// `model set` (the identified models and their ellipsoid samples, or with
+    /// `modelset_box` the box of the ranges) or `operating points` (the exact continuous
+    /// model of each experiment).
     pub set: String,
     /// Horizon of each simulation, s (step `t_end_s/2000` and its half).
     pub t_end_s: f64,
@@ -435,6 +474,13 @@ pub struct ControllerResult {
     pub nominal_pi: Outcome<PiResult>,
     /// The robust PI (`skipped` unless `robust = true`).
     pub robust_pi: Outcome<RobustPiResult>,
+    /// The key in this object of the recommended PI (`nominal_pi` or `robust_pi`), `null`
+    /// when none meets the specification on every identified model and set member.
+    pub recommended: Option<String>,
+    /// Why: each PI judged against the specification ([`crate::verdict`]).
+    pub verdict: crate::verdict::Verdict,
+    /// The set on which the PIs are checked (and the robust PI tuned).
+    pub check_set: CheckSet,
     /// Each controller on the model set and on the operating points.
     pub evaluations: Vec<Evaluation>,
     /// Figures, relative to the report folder.

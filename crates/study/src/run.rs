@@ -27,7 +27,7 @@ use canalid_data::{
 };
 use canalid_design::closed_loop::closed_loop_step;
 use canalid_design::robust::{
-    box_members, evaluate, robust_tune_pi, sopdt, CandidateStatus, RobustTuneOptions, SopdtBox,
+    box_members, evaluate, robust_tune_pi, CandidateStatus, RobustTuneOptions, SopdtBox,
 };
 use canalid_design::tune::tune_pi;
 use canalid_ident::identify::NO_CONTINUOUS_WARNING;
@@ -265,23 +265,16 @@ fn execute(
     observer.event(&Event::Step {
         name: format!("model set over {n} experiment(s)"),
     });
-    let (model_set, set_members) = model_set(study, &experiments, &mut acc)?;
+    let (model_set, sets) = model_set(study, &experiments, &mut acc)?;
     let controller = match &study.controller {
         None => Outcome::Skipped {
             reason: "no [controller] in the study".into(),
         },
         Some(spec) => {
             observer.event(&Event::Step {
-                name: "controller: PI by phase margin on the nominal SOPDT".into(),
+                name: "controller: PI by phase margin on the nominal identified model".into(),
             });
-            controller(
-                spec,
-                &experiments,
-                &model_set,
-                set_members.as_deref(),
-                &mut acc,
-                observer,
-            )
+            controller(spec, &experiments, &model_set, &sets, &mut acc, observer)
         }
     };
     let commands = commands(study, loaded, &experiments, &model_set, &controller, out);
@@ -554,14 +547,72 @@ fn band_figure(r: &UncertaintyReport, name: &str) -> Figure {
     })
 }
 
-/// The model set of `canalid modelset` and the members of its box (centre and corners, as
-/// `robust --modelset` takes them).
-#[allow(clippy::type_complexity)]
+/// The sets a controller can be checked on: the identified set (every experiment's
+/// identified model and the samples of its ellipsoid, [`modelset::identified_set`]) and the
+/// box of eq. (20)'s ranges (centre and corners, as `robust --modelset --modelset-box`).
+#[derive(Default)]
+struct Sets {
+    /// The identified set, when some experiment has a model.
+    identified: Option<modelset::IdentifiedSet>,
+    /// Its evaluated members in continuous time (the first experiment's model first).
+    identified_members: Vec<(String, Tf)>,
+    /// The members of the box, when the ranges are one.
+    box_members: Option<Vec<(String, Tf)>>,
+}
+
+/// The model set of `canalid modelset`: the identified set and the eq. (20) reading with
+/// the members of its box.
 fn model_set(
     study: &Study,
     experiments: &[ExperimentResult],
     acc: &mut Acc,
-) -> Result<(Outcome<ModelSetResult>, Option<Vec<(String, Tf)>>), StudyError> {
+) -> Result<(Outcome<ModelSetResult>, Sets), StudyError> {
+    let mut sets = Sets::default();
+    let with_model: Vec<OperatingPoint> = experiments
+        .iter()
+        .filter_map(|e| {
+            Some(OperatingPoint {
+                label: e.name.clone(),
+                data: e.data_path.clone(),
+                model: e.model.clone()?,
+            })
+        })
+        .collect();
+    let u = &study.uncertainty;
+    let sampling = modelset::Sampling {
+        samples_per_point: u.set_samples,
+        confidence: u.confidence,
+        seed: u.seed,
+    };
+    if !with_model.is_empty() {
+        match modelset::identified_set(&with_model, &sampling) {
+            Ok(id) => {
+                for (name, c) in id.members() {
+                    match c.to_tf() {
+                        Ok(tf) => sets.identified_members.push((name.to_string(), tf)),
+                        Err(err) => acc
+                            .warnings
+                            .push(format!("model set: `{name}` left out: {err}")),
+                    }
+                }
+                if !id.excluded.is_empty() {
+                    acc.warnings.push(format!(
+                        "model set: {} of its {} models are not evaluated (no continuous equivalent, or unstable): {}",
+                        id.excluded.len(),
+                        id.models.len(),
+                        id.excluded.join("; ")
+                    ));
+                }
+                for w in &id.warnings {
+                    acc.warnings.push(format!("model set: {w}"));
+                }
+                sets.identified = Some(id);
+            }
+            Err(err) => acc
+                .failures
+                .push(format!("model set: no identified set: {err}")),
+        }
+    }
     let missing: Vec<&str> = experiments
         .iter()
         .filter(|e| e.model.as_ref().is_none_or(|m| m.continuous.is_none()))
@@ -573,26 +624,17 @@ fn model_set(
             missing.join(", ")
         );
         acc.failures.push(format!("model set: {reason}"));
-        return Ok((Outcome::Skipped { reason }, None));
+        return Ok((Outcome::Skipped { reason }, sets));
     }
-    let points = experiments
-        .iter()
-        .filter_map(|e| {
-            Some(OperatingPoint {
-                label: e.name.clone(),
-                data: e.data_path.clone(),
-                model: e.model.clone()?,
-            })
-        })
-        .collect();
-    let set = match modelset::build(study.uncertainty.confidence, points) {
+    let mut set = match modelset::build(study.uncertainty.confidence, with_model) {
         Ok(set) => set,
         Err(err) => {
             let reason = err.to_string();
             acc.failures.push(format!("model set: {reason}"));
-            return Ok((Outcome::Failed { reason }, None));
+            return Ok((Outcome::Failed { reason }, sets));
         }
     };
+    set.identified = sets.identified.clone();
     let file = acc.json("models/modelset.json".into(), &set)?;
     let members: Vec<SetMember> = set
         .members
@@ -621,10 +663,10 @@ fn model_set(
         t2: r.t2_s,
         delay: r.delay_s,
     };
-    let box_set = match box_members(&b, None) {
+    sets.box_members = match box_members(&b, None) {
         Ok(v) => Some(v),
         Err(err) => {
-            acc.failures.push(format!(
+            acc.warnings.push(format!(
                 "model set: its ranges are not a box of K e^(-tau s)/((T1 s+1)(T2 s+1)) models: {err}"
             ));
             None
@@ -639,7 +681,7 @@ fn model_set(
             ranges,
             file,
         }),
-        box_set,
+        sets,
     ))
 }
 
@@ -676,43 +718,51 @@ fn controller(
     spec: &ControllerSpec,
     experiments: &[ExperimentResult],
     model_set: &Outcome<ModelSetResult>,
-    set: Option<&[(String, Tf)]>,
+    sets: &Sets,
     acc: &mut Acc,
     observer: &mut impl Observe,
 ) -> Outcome<ControllerResult> {
     let first = &experiments[0];
-    let Some(sop) = first
+    let Some((m, c)) = first
         .model
         .as_ref()
-        .and_then(|m| m.continuous.as_ref())
-        .and_then(|c| c.sopdt.clone())
+        .and_then(|m| Some((m, m.continuous.as_ref()?)))
     else {
         let reason = format!(
-            "the nominal experiment `{}` has no closest SOPDT (its search or its continuous reading failed, or the model is not stable with real dominant poles)",
+            "the nominal experiment `{}` has no identified model with a continuous equivalent (its search or its continuous reading failed)",
             first.name
         );
         acc.failures.push(format!("controller: {reason}"));
         return Outcome::Failed { reason };
     };
-    let [t1, t2] = sop.time_constants_s;
-    let g0 = match sopdt(sop.gain, t1, Some(t2), sop.delay_s) {
+    // `canalid tune pi --model`: the identified model itself, zero and delay kept.
+    let g0 = match c.transfer_function.to_tf() {
         Ok(g) => g,
         Err(err) => {
-            let reason = format!("the nominal SOPDT is not a valid model: {err}");
+            let reason = format!("the nominal model's continuous equivalent is not valid: {err}");
             acc.failures.push(format!("controller: {reason}"));
             return Outcome::Failed { reason };
         }
     };
+    let why = canalid_ident::continuous::sopdt_degenerate(c, m.sample_time_s);
     let nominal_plant = NominalPlant {
         experiment: first.name.clone(),
-        gain: sop.gain,
-        time_constants_s: sop.time_constants_s,
-        delay_s: sop.delay_s,
-        fit_error: sop.fit_error,
+        model: model_label(m),
+        kind: "the exact zero-order-hold continuous equivalent of the identified model, zeros and delay kept".into(),
+        gain: c.gain,
+        delay_s: c.delay_s,
         expression: g0.to_expression(),
+        closest_sopdt: c.sopdt.as_ref().map(|s| SopdtReading {
+            gain: s.gain,
+            time_constants_s: s.time_constants_s,
+            delay_s: s.delay_s,
+            fit_error: s.fit_error,
+            degenerate: why.is_some(),
+            why_degenerate: why.clone(),
+        }),
     };
     let band = spec.band;
-    // `canalid tune pi`.
+    // `canalid tune pi --model`.
     let nominal_pi = match tune_pi(&g0, spec.phase_margin_deg, band, &spec.wcs) {
         Ok(t) => Outcome::Ok(PiResult {
             kp: t.best.kp,
@@ -728,10 +778,39 @@ fn controller(
             sweep: t.sweep,
         }),
         Err(err) => {
-            let reason = format!("no PI on the nominal plant: {err}");
+            let reason = format!("no PI on the nominal identified model: {err}");
             acc.failures.push(format!("controller: {reason}"));
             Outcome::Failed { reason }
         }
+    };
+    // The set of the checks and of the robust tuning.
+    let (set, check_set): (Option<&[(String, Tf)]>, CheckSet) = if spec.modelset_box {
+        let b = sets.box_members.as_deref();
+        (
+            b,
+            CheckSet {
+                kind: "box".into(),
+                definition: "the centre and the corners of the box of eq. (20)'s ranges, K e^(-tau s)/((T1 s+1)(T2 s+1)) (modelset_box = true)".into(),
+                n_models: b.map_or(0, |b| b.len()),
+                n_evaluated: b.map_or(0, |b| b.len()),
+                excluded: vec![],
+                warnings: vec![],
+            },
+        )
+    } else {
+        let id = sets.identified.as_ref();
+        let members = &sets.identified_members;
+        (
+            (!members.is_empty()).then_some(members.as_slice()),
+            CheckSet {
+                kind: "identified".into(),
+                definition: id.map(|i| i.definition.clone()).unwrap_or_else(|| "no identified set".into()),
+                n_models: id.map_or(0, |i| i.models.len()),
+                n_evaluated: members.len(),
+                excluded: id.map(|i| i.excluded.clone()).unwrap_or_default(),
+                warnings: id.map(|i| i.warnings.clone()).unwrap_or_default(),
+            },
+        )
     };
     // `canalid tune pi --robust --modelset`.
     if spec.robust && set.is_some() {
@@ -780,10 +859,14 @@ fn controller(
             }
         }
     } else {
-        let reason = format!(
-            "the model set is not available ({})",
-            model_set.reason().unwrap_or("its ranges are not a box")
-        );
+        let reason = if spec.modelset_box {
+            format!(
+                "the box of the model set is not available ({})",
+                model_set.reason().unwrap_or("its ranges are not a box")
+            )
+        } else {
+            "no identified model can be evaluated".to_string()
+        };
         acc.failures
             .push(format!("controller: robust PI skipped: {reason}"));
         Outcome::Skipped { reason }
@@ -797,6 +880,13 @@ fn controller(
         })
         .collect();
     let mut controllers: Vec<(String, [f64; 2], f64, f64)> = Vec::new();
+    let mut pis: Vec<(String, String, f64, f64)> = Vec::new();
+    if let Some(p) = nominal_pi.ok() {
+        pis.push(("nominal_pi".into(), "nominal PI".into(), p.kp, p.ki));
+    }
+    if let Some(p) = robust_pi.ok() {
+        pis.push(("robust_pi".into(), "robust PI".into(), p.kp, p.ki));
+    }
     if let Some(p) = nominal_pi.ok() {
         controllers.push((
             "nominal PI".into(),
@@ -907,7 +997,7 @@ fn controller(
 
         let plot = LinePlot {
             title: format!(
-                "settling time ({} % band) against w_c, PM {}° on the nominal SOPDT",
+                "settling time ({} % band) against w_c, PM {}° on the nominal identified model",
                 100.0 * band,
                 spec.phase_margin_deg
             ),
@@ -925,6 +1015,18 @@ fn controller(
             Err(err) => acc.warnings.push(format!("no tuning-sweep figure: {err}")),
         }
     }
+    let verdict = crate::verdict::judge(
+        crate::verdict::Specification {
+            phase_margin_deg: spec.phase_margin_deg,
+            gain_margin: spec.gain_margin,
+        },
+        &pis,
+        &evaluations,
+    );
+    if verdict.recommended.is_none() {
+        acc.failures
+            .push(format!("controller: no recommendation: {}", verdict.summary));
+    }
     Outcome::Ok(ControllerResult {
         phase_margin_deg: spec.phase_margin_deg,
         band,
@@ -933,6 +1035,9 @@ fn controller(
         nominal_plant,
         nominal_pi,
         robust_pi,
+        recommended: verdict.recommended.clone(),
+        verdict,
+        check_set,
         evaluations,
         figures: figs,
     })
@@ -1112,15 +1217,24 @@ fn commands(
             c.band, c.wc[0], c.wc[1], c.wc_step
         );
         let plant = quote(&c.nominal_plant.expression);
-        if c.nominal_pi.ok().is_some() {
+        let nominal_file = experiments[0]
+            .model_file
+            .as_ref()
+            .map(|f| quote(&out.join(f).to_string_lossy()));
+        if let (Some(_), Some(f)) = (c.nominal_pi.ok(), &nominal_file) {
             v.push(CommandLine {
                 step: "nominal PI".into(),
                 command: format!(
-                    "canalid tune pi --plant {plant} --phase-margin {} {grid}",
+                    "canalid tune pi --model {f} --phase-margin {} {grid}",
                     c.phase_margin_deg
                 ),
             });
         }
+        let box_flag = if c.check_set.kind == "box" {
+            " --modelset-box"
+        } else {
+            ""
+        };
         let set_file = model_set
             .ok()
             .map(|m| quote(&out.join(&m.file).to_string_lossy()));
@@ -1130,7 +1244,7 @@ fn commands(
             v.push(CommandLine {
                 step: "robust PI".into(),
                 command: format!(
-                    "canalid tune pi --robust --modelset {set_file} --plant {plant} --phase-margin {}{} --design-pm {}..{} --design-pm-step {} {grid}",
+                    "canalid tune pi --robust --modelset {set_file}{box_flag} --plant {plant} --phase-margin {}{} --design-pm {}..{} --design-pm-step {} {grid}",
                     c.phase_margin_deg,
                     spec.gain_margin.map(|g| format!(" --gain-margin {g}")).unwrap_or_default(),
                     spec.design_pm[0],
@@ -1141,7 +1255,7 @@ fn commands(
         }
         for ev in &c.evaluations {
             let set = match (ev.set.as_str(), &set_file) {
-                ("model set", Some(f)) => format!("--modelset {f}"),
+                ("model set", Some(f)) => format!("--modelset {f}{box_flag}"),
                 _ => format!("--plants {}", quote(&ev.plants.join(";"))),
             };
             v.push(CommandLine {

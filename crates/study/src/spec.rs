@@ -37,6 +37,7 @@
 //! confidence = 0.95                       # eq. (2), the step band, eq. (20)'s ranges
 //! samples = 1000                          # parameter vectors of the step band
 //! seed = 1
+//! set_samples = 20                        # ellipsoid samples per point in the model set
 //!
 //! [controller]                            # optional: PI by phase margin (paper 001)
 //! phase_margin_deg = 60                   # required
@@ -47,6 +48,7 @@
 //! gain_margin = 2.0                       # with robust: GM on every member
 //! design_pm = [60, 90]                    # with robust (default PM..PM+30)
 //! design_pm_step = 5                      # with robust (default 5)
+//! modelset_box = false                    # check on eq. (20)'s box, not the identified set
 //! ```
 
 use crate::error::StudyError;
@@ -236,6 +238,10 @@ pub struct UncertaintySpec {
     pub samples: usize,
     /// Seed of the sampling.
     pub seed: u64,
+    /// Samples of each operating point's ellipsoid in the model set on which the
+    /// controllers are checked and the robust PI tuned (`set_samples`, default 20; 0: the
+    /// identified models only).
+    pub set_samples: usize,
 }
 
 /// The `[controller]` table: PI by the phase-margin condition, optionally robust.
@@ -263,6 +269,10 @@ pub struct ControllerSpec {
     pub design_pm: [f64; 2],
     /// Their step.
     pub design_pm_step: f64,
+    /// Check and tune on the box of eq. (20)'s ranges (centre and corners of
+    /// `K e^(-tau s)/((T1 s+1)(T2 s+1))`) instead of the identified models and their
+    /// ellipsoid samples (`modelset_box`, default false).
+    pub modelset_box: bool,
 }
 
 /// A parsed and checked study.
@@ -712,7 +722,7 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
     };
     let uncertainty = match top.subtable("uncertainty")? {
         Some(mut t) => {
-            t.only(&["confidence", "samples", "seed"])?;
+            t.only(&["confidence", "samples", "seed", "set_samples"])?;
             let confidence = t
                 .number("confidence", |p| {
                     (!(p > 0.0 && p < 1.0))
@@ -721,17 +731,20 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
                 .unwrap_or(0.95);
             let samples = t.count("samples", 20, 100_000)?.unwrap_or(1000) as usize;
             let seed = t.count("seed", 0, i64::MAX)?.unwrap_or(1) as u64;
+            let set_samples = t.count("set_samples", 0, 5000)?.unwrap_or(20) as usize;
             t.finish()?;
             UncertaintySpec {
                 confidence,
                 samples,
                 seed,
+                set_samples,
             }
         }
         None => UncertaintySpec {
             confidence: 0.95,
             samples: 1000,
             seed: 1,
+            set_samples: 20,
         },
     };
     let controller = match top.subtable("controller")? {
@@ -1021,6 +1034,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         "gain_margin",
         "design_pm",
         "design_pm_step",
+        "modelset_box",
     ])?;
     t.required("phase_margin_deg", "60")?;
     let phase_margin_deg = t
@@ -1053,6 +1067,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         .filter(|w| *w > 0.0)
         .collect();
     let robust = t.boolean("robust")?.unwrap_or(false);
+    let modelset_box = t.boolean("modelset_box")?.unwrap_or(false);
     let gain_margin = t.number("gain_margin", |x| {
         (!(x.is_finite() && x > 1.0)).then_some("a ratio greater than 1, e.g. 2")
     })?;
@@ -1111,6 +1126,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         design_pms_deg,
         design_pm,
         design_pm_step,
+        modelset_box,
     })
 }
 

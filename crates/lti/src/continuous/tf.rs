@@ -181,16 +181,30 @@ impl FracPoly {
             .sum()
     }
 
-    /// The value at `s = j w` (`w > 0`): `(jw)^q = w^q e^{i pi q / 2}` exactly.
+    /// The value at `s = j w` (`w > 0`): `(jw)^q = w^q e^{i pi q / 2}` exactly. An integer
+    /// power `k` (|k| <= 64) is `w^k j^k` with `j^k` one of `1, j, -1, -j` (no sine, cosine
+    /// or logarithm: the loop tools evaluate rational loops at millions of frequencies).
     pub fn eval_jw(&self, w: f64) -> Complex64 {
         let lw = w.ln();
         self.terms
             .iter()
             .map(|t| {
-                Complex64::from_polar(
-                    t.coef * (t.power * lw).exp(),
-                    t.power * std::f64::consts::FRAC_PI_2,
-                )
+                let q = t.power;
+                if q == q.round() && q.abs() <= 64.0 {
+                    let k = q as i32;
+                    let m = t.coef * w.powi(k);
+                    match k.rem_euclid(4) {
+                        0 => Complex64::new(m, 0.0),
+                        1 => Complex64::new(0.0, m),
+                        2 => Complex64::new(-m, 0.0),
+                        _ => Complex64::new(0.0, -m),
+                    }
+                } else {
+                    Complex64::from_polar(
+                        t.coef * (q * lw).exp(),
+                        q * std::f64::consts::FRAC_PI_2,
+                    )
+                }
             })
             .sum()
     }
@@ -538,6 +552,20 @@ mod tests {
         // (j)^2 = -1 exactly for whole powers.
         let q = FracPoly::monomial(1.0, 2.0);
         assert!((q.eval_jw(1.0) - Complex64::new(-1.0, 0.0)).norm() < 1e-15);
+        // Whole powers (the fast path, negative ones included) against Horner's scheme in
+        // complex arithmetic on s = jw, written out here.
+        let coefs = [1.5e-5, 0.0136, 1.0, -2.0, 0.25]; // c_k of s^k, k = 0..4
+        let pairs: Vec<(f64, f64)> = coefs.iter().enumerate().map(|(k, c)| (*c, k as f64)).collect();
+        let p = FracPoly::new(&pairs);
+        let inv = FracPoly::monomial(3.0, -1.0);
+        for w in [1e-4, 3e-3, 0.7, 1.0, 42.0] {
+            let s = Complex64::new(0.0, w);
+            let h = coefs.iter().rev().fold(Complex64::new(0.0, 0.0), |acc, c| acc * s + c);
+            let a = p.eval_jw(w);
+            assert!((a - h).norm() <= 4.0 * f64::EPSILON * (1.0 + h.norm()), "w={w}: {a} vs {h}");
+            let b = inv.eval_jw(w);
+            assert!((b - 3.0 / s).norm() <= 2.0 * f64::EPSILON * b.norm(), "w={w}");
+        }
     }
 
     #[test]
