@@ -10,15 +10,18 @@ macro_rules! say {
 }
 
 mod canal_cmd;
+mod canal_control_cmd;
 mod convert_cmd;
 mod demo;
 mod design_cmd;
 mod design_loop_cmd;
 mod identify_cmd;
 mod loop_cmd;
+mod miso_cmd;
 mod model_cmd;
 mod modelset_cmd;
 mod output;
+mod recursive_cmd;
 mod robust_cmd;
 mod run_cmd;
 mod shell_cmd;

@@ -95,6 +95,8 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod canal_loop;
+pub mod closed_loop_step;
 pub mod error;
 pub mod figures;
 pub mod html;

@@ -74,10 +74,14 @@ pub struct StudyReport {
     pub study: StudyInfo,
     /// One per `[[experiment]]`, in the study's order.
     pub experiments: Vec<ExperimentResult>,
+    /// The unit steps of every experiment's model overlaid, when at least one has a model.
+    pub steps_figure: Option<String>,
     /// The model set over the experiments (eq. 20).
     pub model_set: Outcome<ModelSetResult>,
     /// The controller (`skipped` without `[controller]`).
     pub controller: Outcome<ControllerResult>,
+    /// The closed-loop step on a virtual canal (`[closed_loop]`).
+    pub closed_loop: Outcome<crate::closed_loop_step::ClosedLoopResult>,
     /// The steps that failed, in words.
     pub failures: Vec<String>,
     /// What to know before trusting a number (non-converged estimates, failed residual
@@ -186,6 +190,10 @@ pub struct ExperimentFigures {
     pub residuals: Option<String>,
     /// Unit step with its confidence band.
     pub step_band: Option<String>,
+    /// The raw data: input and output as read, with the split.
+    pub data: Option<String>,
+    /// Bode diagram with the band of the parameter ellipsoid.
+    pub bode_band: Option<String>,
 }
 
 /// One experiment, from its data to its model set `U_p`.
