@@ -94,7 +94,56 @@ pub struct TuneArgs {
 pub enum TuneWhat {
     /// PI by the phase-margin condition at the crossover w_c (paper 001, eqs. 15-16), swept
     /// over w_c for the least settling time (Fig. 10).
-    Pi(TunePiArgs),
+    Pi(Box<TunePiArgs>),
+    /// PID with a filtered derivative, Kp + Ki/s + Kd s/(Tf s + 1), Ti = r Td, Tf = Td/N,
+    /// by the same phase-margin condition at w_c, swept over w_c for the least settling time.
+    Pid(TunePidArgs),
+}
+
+/// Arguments of `canalid tune pid`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "At each w_c of the grid: with x = w_c Td, the PID at w_c is Kp S(x), \
+S(x) = 1 - j/(r x) + j x/(1 + j x/N); the least x with arg S(x) = arg(e^{j(-180° + PM)}/G(j w_c)) \
+(bisection), then Kp = 1/|G S|; a crossover needing a phase outside (-90°, max arg S] is \
+infeasible. Stability by a Nyquist count, the unit step with the exact delay; the least settling \
+time wins (as `tune pi`).\n\nExample (paper 001, eq. 17):\n  canalid tune pid --plant \
+'2.056/(1+5.041*s)*exp(-1.05*s)' --phase-margin 60 --band 0.05 --wc 0.02..1.2 --wc-step 0.02"
+)]
+pub struct TunePidArgs {
+    /// The plant G.
+    #[arg(
+        long,
+        value_name = "EXPR",
+        required_unless_present = "model",
+        conflicts_with = "model"
+    )]
+    pub plant: Option<String>,
+    /// The JSON of an identified model (`identify --json`, a study's `models/NAME.json`):
+    /// tune on its exact continuous equivalent, zero and delay kept.
+    #[arg(long, value_name = "MODEL.json")]
+    pub model: Option<PathBuf>,
+    /// Phase margin asked for at w_c (degrees).
+    #[arg(long, value_name = "DEG")]
+    pub phase_margin: f64,
+    /// Settling band, a fraction of the step size.
+    #[arg(long, value_name = "FRACTION")]
+    pub band: f64,
+    /// Crossover range LO..HI (rad/s); w_c = 0 is skipped.
+    #[arg(long, value_name = "LO..HI")]
+    pub wc: String,
+    /// Grid step of w_c (rad/s); default (HI - LO)/100.
+    #[arg(long, value_name = "W")]
+    pub wc_step: Option<f64>,
+    /// r = Ti/Td, the integral time over the derivative time (Ziegler-Nichols' 4).
+    #[arg(long, value_name = "R", default_value_t = 4.0)]
+    pub ti_td: f64,
+    /// N = Td/Tf, the derivative time over the filter's time constant.
+    #[arg(long, value_name = "N", default_value_t = 10.0)]
+    pub filter_n: f64,
+    /// Write the result as JSON to FILE, or to standard output with `-`.
+    #[arg(long, value_name = "FILE|-")]
+    pub json: Option<String>,
 }
 
 /// Arguments of `canalid tune pi`.
@@ -1027,20 +1076,122 @@ pub(crate) fn parse_range(text: &str) -> Result<(f64, f64)> {
 /// `canalid tune pi`.
 pub fn run_tune(a: TuneArgs) -> Result<()> {
     match a.what {
-        TuneWhat::Pi(p) => run_tune_pi(p),
+        TuneWhat::Pi(p) => run_tune_pi(*p),
+        TuneWhat::Pid(p) => run_tune_pid(p),
     }
+}
+
+/// `canalid tune pid`.
+fn run_tune_pid(a: TunePidArgs) -> Result<()> {
+    use canalid_design::pid::{tune_pid, PidShape};
+    check_outputs(&a.json, &None)?;
+    let ident = match &a.model {
+        Some(path) => Some(identified_plant(path)?),
+        None => None,
+    };
+    let g = match (&ident, a.plant.as_deref()) {
+        (Some(p), _) => p.tf.clone(),
+        (None, Some(plant)) => model("--plant", plant)?,
+        (None, None) => return Err(bad_input("--plant EXPR or --model MODEL.json is required")),
+    };
+    for (flag, v) in [("--ti-td", a.ti_td), ("--filter-n", a.filter_n)] {
+        if !(v.is_finite() && v > 0.0 && v <= 1e6) {
+            return Err(bad_input(format!(
+                "{flag} {v}: a positive ratio of at most 1e6"
+            )));
+        }
+    }
+    let shape = PidShape {
+        ti_over_td: a.ti_td,
+        filter_n: a.filter_n,
+    };
+    let band = band_arg(a.band)?;
+    let wcs = wc_grid_of(a.phase_margin, &a.wc, a.wc_step)?;
+    let t =
+        tune_pid(&g, a.phase_margin, band, &wcs, &shape).map_err(|e| design_error("--wc", e))?;
+    let c = t.best.tf().map_err(|e| design_error("--wc", e))?;
+    let mg = margins(&c.mul(&g)).ok();
+    let mut out = json!({
+        "kp": t.best.kp,
+        "ki": t.best.ki,
+        "kd": t.best.kd,
+        "tf_s": t.best.tf_s,
+        "ti_s": t.best.kp / t.best.ki,
+        "td_s": t.best.kd / t.best.kp,
+        "ti_over_td": shape.ti_over_td,
+        "filter_n": shape.filter_n,
+        "wc": t.best.wc,
+        "settling_time_s": t.metrics.settling_time_s,
+        "peak": t.metrics.peak,
+        "overshoot_percent": t.metrics.overshoot_percent,
+        "control_peak": t.metrics.control_peak,
+        "error_estimate": t.error_estimate,
+        "phase_margin_deg": a.phase_margin,
+        "band": band,
+        "controller": c.to_expression(),
+        "margins": mg.as_ref().map(margins_json),
+        "sweep": t.sweep,
+    });
+    if let Some(p) = &ident {
+        out["model"] = identified_json(p);
+    }
+    match a.json.as_deref() {
+        Some(target) => emit_json(target, &out)?,
+        None => {
+            if let Some(p) = &ident {
+                say_identified(p);
+            }
+            say!("wc,kp,ki,kd,tf_s,status,settling_time_s,peak");
+            for p in &t.sweep {
+                let st = match p.status {
+                    PointStatus::Ok => "ok",
+                    PointStatus::Infeasible => "infeasible",
+                    PointStatus::Unstable => "unstable",
+                    PointStatus::NotSettled => "not-settled",
+                };
+                let g = |f: fn(&canalid_design::pid::Pid) -> f64| {
+                    p.pid.as_ref().map(|x| f(x).to_string()).unwrap_or_default()
+                };
+                say!(
+                    "{},{},{},{},{},{st},{},{}",
+                    p.wc,
+                    g(|x| x.kp),
+                    g(|x| x.ki),
+                    g(|x| x.kd),
+                    g(|x| x.tf_s),
+                    p.settling_time_s.map(|v| v.to_string()).unwrap_or_default(),
+                    p.peak.map(|v| v.to_string()).unwrap_or_default()
+                );
+            }
+            eprintln!(
+                "optimum: w_c = {} rad/s, C(s) = {:.4} + {:.4}/s + {:.4} s/({:.4} s + 1), settling {:.4} s, peak {:.4}",
+                t.best.wc,
+                t.best.kp,
+                t.best.ki,
+                t.best.kd,
+                t.best.tf_s,
+                t.metrics.settling_time_s.unwrap_or(f64::NAN),
+                t.metrics.peak
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The phase margin checked and the grid of `--wc`/`--wc-step` (w_c = 0 skipped).
 pub(crate) fn wc_grid(a: &TunePiArgs) -> Result<Vec<f64>> {
-    if !(a.phase_margin > 0.0 && a.phase_margin < 180.0) {
+    wc_grid_of(a.phase_margin, &a.wc, a.wc_step)
+}
+
+/// [`wc_grid`] from the values of `--phase-margin`, `--wc` and `--wc-step`.
+fn wc_grid_of(phase_margin: f64, wc: &str, wc_step: Option<f64>) -> Result<Vec<f64>> {
+    if !(phase_margin > 0.0 && phase_margin < 180.0) {
         return Err(bad_input(format!(
-            "--phase-margin {}: between 0 and 180 degrees",
-            a.phase_margin
+            "--phase-margin {phase_margin}: between 0 and 180 degrees"
         )));
     }
-    let (lo, hi) = parse_range(&a.wc)?;
-    let step = a.wc_step.unwrap_or((hi - lo) / 100.0);
+    let (lo, hi) = parse_range(wc)?;
+    let step = wc_step.unwrap_or((hi - lo) / 100.0);
     if !(step.is_finite() && step > 0.0) {
         return Err(bad_input(format!(
             "--wc-step {step}: must be a positive number of rad/s"

@@ -857,7 +857,13 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
     } else {
         None
     };
-    let t = robust_tune_pi(&nominal, &set, &opts).map_err(|e| design_error("--wc", e))?;
+    let t = robust_tune_pi(&nominal, &set, &opts).map_err(|e| match e {
+        // The library names no flag: the hint of which flags widen the grid is ours.
+        e @ canalid_design::DesignError::NoRobustCandidate { .. } => bad_input(format!(
+            "{e} (--wc, --wc-step, --design-pm, --design-pm-step; --phase-margin, --gain-margin)"
+        )),
+        e => design_error("--wc", e),
+    })?;
     let refined = match &ropts {
         Some(o) => Some(
             refine_robust_pi(&nominal, &set, &opts, &t, o)

@@ -426,3 +426,88 @@ fn step_input_disturbance_reports_the_closed_form_metrics() {
     assert!((v["final_control"].as_f64().unwrap() + 1.0).abs() < 1e-4);
     assert_eq!(v["disturbance"], "input");
 }
+
+/// `tune pid` (issue 11, item 3): the PID's phase margin, computed here from its gains by
+/// complex arithmetic on the loop written out (crossover by bisection of |L(jw)| = 1), is
+/// the one asked for; Ti = 4 Td and Tf = Td/10 by default; bad shapes are usage errors.
+#[test]
+fn tune_pid_gives_the_requested_phase_margin() {
+    let v = json_of(&[
+        "tune",
+        "pid",
+        "--plant",
+        "2.056/(1+5.041*s)*exp(-1.05*s)",
+        "--phase-margin",
+        "50",
+        "--band",
+        "0.05",
+        "--wc",
+        "0.02..1.2",
+        "--wc-step",
+        "0.02",
+        "--json",
+        "-",
+    ]);
+    let f = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+    let (kp, ki, kd, tf) = (f("kp"), f("ki"), f("kd"), f("tf_s"));
+    let l = |w: f64| {
+        // (re, im) of C(jw) G(jw), C = kp + ki/(jw) + kd jw/(1 + tf jw),
+        // G = 2.056 e^{-1.05 jw}/(1 + 5.041 jw).
+        let (dr, di) = (1.0, tf * w);
+        let d2 = dr * dr + di * di;
+        // kd jw/(1 + j tf w) = kd w (j (1 - j tf w))/d2 = kd w (tf w + j)/d2
+        let c = (kp + kd * w * tf * w / d2, -ki / w + kd * w / d2);
+        let (gr, gi) = (1.0, 5.041 * w);
+        let g2 = gr * gr + gi * gi;
+        let ph = -1.05 * w;
+        let e = (ph.cos(), ph.sin());
+        // 2.056 e / (1 + j 5.041 w)
+        let q = (
+            2.056 * (e.0 * gr + e.1 * gi) / g2,
+            2.056 * (e.1 * gr - e.0 * gi) / g2,
+        );
+        (c.0 * q.0 - c.1 * q.1, c.0 * q.1 + c.1 * q.0)
+    };
+    let mag = |w: f64| {
+        let (a, b) = l(w);
+        (a * a + b * b).sqrt()
+    };
+    let wc = f("wc");
+    let (mut lo, mut hi) = (wc / 3.0, wc * 3.0);
+    assert!(mag(lo) > 1.0 && mag(hi) < 1.0);
+    for _ in 0..100 {
+        let mid = (lo * hi).sqrt();
+        if mag(mid) > 1.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let (a, b) = l(lo);
+    let pm = 180.0 + b.atan2(a).to_degrees();
+    // The closed form meets the condition at the grid's w_c to the bisection's 1e-9.
+    assert!((pm - 50.0).abs() < 1e-6, "PM {pm}");
+    assert!((lo - wc).abs() < 1e-9 * wc);
+    assert!(((kp / ki) / (kd / kp) - 4.0).abs() < 1e-9);
+    assert!(((kd / kp) / tf - 10.0).abs() < 1e-6);
+    // The margins the command reports agree (0.05°: the frequency grid of the routine).
+    let m = v["margins"]["phase_margin_deg"].as_f64().unwrap();
+    assert!((m - 50.0).abs() < 0.05, "{m}");
+    assert!(v["settling_time_s"].as_f64().unwrap() > 0.0);
+    let (code, err) = status_and_stderr(&[
+        "tune",
+        "pid",
+        "--plant",
+        "1/(1+s)",
+        "--phase-margin",
+        "50",
+        "--band",
+        "0.05",
+        "--wc",
+        "0.1..1",
+        "--ti-td",
+        "0",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--ti-td"), "{err}");
+}

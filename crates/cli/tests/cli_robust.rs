@@ -498,7 +498,10 @@ fn robust_reads_the_output_of_canalid_modelset() {
     let ok: Vec<&Value> = models.iter().filter(|m| m["status"] == "ok").collect();
     let members = v["members"].as_array().unwrap();
     assert_eq!(members.len(), ok.len());
-    assert_eq!(v["modelset"]["evaluated"].as_u64().unwrap() as usize, ok.len());
+    assert_eq!(
+        v["modelset"]["evaluated"].as_u64().unwrap() as usize,
+        ok.len()
+    );
     assert_eq!(
         v["modelset"]["excluded"].as_u64().unwrap() as usize,
         models.len() - ok.len()
@@ -511,7 +514,9 @@ fn robust_reads_the_output_of_canalid_modelset() {
     assert_eq!(members[1]["name"], "bocal-prbs sample 1");
     // The members are the identified models in continuous time: the first is the exact
     // equivalent of the first point's model, whose delay is (nk - 1) Ts.
-    let nk = ranges["members"][0]["model"]["orders"]["nk"].as_f64().unwrap();
+    let nk = ranges["members"][0]["model"]["orders"]["nk"]
+        .as_f64()
+        .unwrap();
     assert_eq!(
         ok[0]["transfer_function"]["delay_s"].as_f64().unwrap(),
         (nk - 1.0) * 60.0

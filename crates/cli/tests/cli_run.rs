@@ -242,10 +242,21 @@ fn a_study_runs_end_to_end_and_agrees_with_its_subcommands() {
         .iter()
         .find(|e| e["controller_name"] == "robust PI" && e["set"] == "model set")
         .unwrap();
+    // The identified set: 3 models and 20 samples of each ellipsoid, the excluded named.
+    let set = &ctrl["check_set"];
+    assert_eq!(set["kind"], "identified");
+    assert_eq!(set["n_models"], 3 * 21);
     assert_eq!(
-        robust_on_set["result"]["members"].as_array().unwrap().len(),
-        17
+        set["n_evaluated"].as_u64().unwrap() as usize + set["excluded"].as_array().unwrap().len(),
+        63
     );
+    assert_eq!(
+        robust_on_set["result"]["members"].as_array().unwrap().len() as u64,
+        set["n_evaluated"].as_u64().unwrap()
+    );
+    // Every step succeeded, so a PI is recommended, by its key.
+    let key = ctrl["recommended"].as_str().expect("a recommendation");
+    assert!(ctrl[key]["kp"].is_number() && ctrl[key]["ki"].is_number());
     assert_eq!(robust_on_set["result"]["worst"]["all_stable"], true);
 
     // The subcommand lines of the report give the report's numbers.

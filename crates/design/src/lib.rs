@@ -50,6 +50,7 @@ pub mod interconnect;
 pub mod margins;
 pub mod metrics;
 pub mod pade;
+pub mod pid;
 pub mod robust;
 pub mod stability;
 pub mod tito;
@@ -85,6 +86,20 @@ pub enum DesignError {
         value: f64,
         /// The allowed range.
         reason: String,
+    },
+    /// No candidate of a robust tuning's grid keeps every member of the set stable with the
+    /// required margins and a settled step.
+    #[error(
+        "none of the {candidates} candidates of the grid keeps every member stable with PM >= {phase_margin_deg}°{} and settles; widen the crossover or design-margin grid, or relax the margins",
+        gain_margin.map(|g| format!(", GM >= {g}")).unwrap_or_default()
+    )]
+    NoRobustCandidate {
+        /// Candidates tried (crossovers x design margins).
+        candidates: usize,
+        /// The phase margin required on every member, degrees.
+        phase_margin_deg: f64,
+        /// The gain margin required on every member, when one is.
+        gain_margin: Option<f64>,
     },
     /// The response has no finite final value (an open integrator, or an unstable model).
     #[error(

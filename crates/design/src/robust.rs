@@ -507,13 +507,10 @@ pub fn robust_tune_pi(
         .filter(|&i| cands[i].status == CandidateStatus::Ok)
         .collect();
     if order.is_empty() {
-        return Err(DesignError::InvalidArgument {
-            name: "wc grid",
-            value: opts.wcs.len() as f64,
-            reason: format!(
-                "no candidate of the grid keeps every member stable with PM >= {pm_req}°{} and settles; widen --wc or --design-pm, or relax the margins",
-                opts.gain_margin.map(|g| format!(", GM >= {g}")).unwrap_or_default()
-            ),
+        return Err(DesignError::NoRobustCandidate {
+            candidates: cands.len(),
+            phase_margin_deg: pm_req,
+            gain_margin: opts.gain_margin,
         });
     }
     order.sort_by(|&a, &b| {

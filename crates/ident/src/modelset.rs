@@ -339,7 +339,11 @@ fn set_model(
     quadratic_form: Option<f64>,
 ) -> SetModel {
     let (status, reason, tf) = match d2c_plant(model) {
-        Err(e) => (SetModelStatus::NoContinuousEquivalent, Some(e.to_string()), None),
+        Err(e) => (
+            SetModelStatus::NoContinuousEquivalent,
+            Some(e.to_string()),
+            None,
+        ),
         Ok(_) if !model.is_stable() => (
             SetModelStatus::OpenLoopUnstable,
             Some("A F has a root outside the unit circle: the plant is unstable".to_string()),
@@ -614,13 +618,12 @@ mod tests {
                 assert!((q - rho).abs() < 1e-6 * rho, "{}: {q} vs {rho}", m.name);
                 assert!((m.quadratic_form.unwrap() - rho).abs() < 1e-6 * rho);
                 if m.status == SetModelStatus::Ok {
-                    let back = PolyModel::from_theta(
-                        pt.model.structure,
-                        pt.model.orders,
-                        60.0,
-                        &m.theta,
+                    let back =
+                        PolyModel::from_theta(pt.model.structure, pt.model.orders, 60.0, &m.theta);
+                    assert_eq!(
+                        m.transfer_function.as_ref(),
+                        Some(&d2c_plant(&back).unwrap())
                     );
-                    assert_eq!(m.transfer_function.as_ref(), Some(&d2c_plant(&back).unwrap()));
                     // The delay of the family: (nk - 1) Ts, as the identified model.
                     assert_eq!(m.transfer_function.as_ref().unwrap().delay_s, exact.delay_s);
                 }
@@ -684,7 +687,11 @@ mod tests {
                 let pm = PolyModel::from_theta(Structure::Arx, set_orders(), 60.0, &m.theta);
                 // [1, a1, a2] in powers of q^-1 is z^2 + a1 z + a2.
                 let roots = canalid_lti::poly::roots(&pm.g_denominator());
-                assert!(roots.iter().any(|z| z.norm() >= 1.0), "{}: {roots:?}", m.name);
+                assert!(
+                    roots.iter().any(|z| z.norm() >= 1.0),
+                    "{}: {roots:?}",
+                    m.name
+                );
             }
         }
         // No covariance: the identified model alone, and a warning naming the point.
@@ -693,7 +700,11 @@ mod tests {
         let set = identified_set(&[p], &Sampling::default()).unwrap();
         assert_eq!(set.models.len(), 1);
         assert_eq!(set.warnings.len(), 1);
-        assert!(set.warnings[0].starts_with("nominal: no samples"), "{}", set.warnings[0]);
+        assert!(
+            set.warnings[0].starts_with("nominal: no samples"),
+            "{}",
+            set.warnings[0]
+        );
     }
 
     fn set_orders() -> Orders {

@@ -122,10 +122,7 @@ fn summary_section(r: &StudyReport) -> Section {
     let mut b = Vec::new();
     // Never a green banner over a controller that misses its specification: with a
     // controller step, green needs a recommendation.
-    let unrecommended = r
-        .controller
-        .ok()
-        .is_some_and(|c| c.recommended.is_none());
+    let unrecommended = r.controller.ok().is_some_and(|c| c.recommended.is_none());
     if r.failures.is_empty() && !unrecommended {
         b.push(Block::Note(
             Tone::Good,

@@ -289,6 +289,12 @@ pub struct NominalPlant {
     pub expression: String,
     /// The closest SOPDT of the model, a reading only (never the design plant).
     pub closest_sopdt: Option<SopdtReading>,
+    /// `[T1, T2]` of the closest SOPDT, s (`closest_sopdt.time_constants_s`; the key of
+    /// reports written when the SOPDT was the design plant, kept for their readers).
+    pub time_constants_s: Option<[f64; 2]>,
+    /// RMS step error of the closest SOPDT against the model, fraction of the gain
+    /// (`closest_sopdt.fit_error`, kept as `time_constants_s`).
+    pub fit_error: Option<f64>,
 }
 
 /// The closest SOPDT `K e^(-tau s)/((T1 s + 1)(T2 s + 1))` of a model, as a reading.

@@ -808,6 +808,8 @@ fn controller(
             degenerate: why.is_some(),
             why_degenerate: why.clone(),
         }),
+        time_constants_s: c.sopdt.as_ref().map(|s| s.time_constants_s),
+        fit_error: c.sopdt.as_ref().map(|s| s.fit_error),
     };
     let band = spec.band;
     // `canalid tune pi --model`.
@@ -852,7 +854,9 @@ fn controller(
             (!members.is_empty()).then_some(members.as_slice()),
             CheckSet {
                 kind: "identified".into(),
-                definition: id.map(|i| i.definition.clone()).unwrap_or_else(|| "no identified set".into()),
+                definition: id
+                    .map(|i| i.definition.clone())
+                    .unwrap_or_else(|| "no identified set".into()),
                 n_models: id.map_or(0, |i| i.models.len()),
                 n_evaluated: members.len(),
                 excluded: id.map(|i| i.excluded.clone()).unwrap_or_default(),
@@ -1072,8 +1076,10 @@ fn controller(
         &evaluations,
     );
     if verdict.recommended.is_none() {
-        acc.failures
-            .push(format!("controller: no recommendation: {}", verdict.summary));
+        acc.failures.push(format!(
+            "controller: no recommendation: {}",
+            verdict.summary
+        ));
     }
     Outcome::Ok(ControllerResult {
         phase_margin_deg: spec.phase_margin_deg,
@@ -1248,11 +1254,13 @@ fn commands(
         ));
         orders(&mut f);
         f.push(format!(
-            "--search --split {} --detrend {} --rank-by {} --confidence {}",
+            "--search --split {} --detrend {} --rank-by {} --confidence {} --samples {} --seed {}",
             i.split,
             i.detrend,
             i.rank_by_name(),
-            study.uncertainty.confidence
+            study.uncertainty.confidence,
+            study.uncertainty.set_samples,
+            study.uncertainty.seed
         ));
         v.push(CommandLine {
             step: "model set".into(),
@@ -1320,25 +1328,6 @@ fn commands(
     v
 }
 
-#[cfg(test)]
-mod tests {
-    use super::slug;
-
-    #[test]
-    fn slugs_are_file_names_of_bounded_length_and_unique() {
-        let mut taken = Vec::new();
-        let long = "x".repeat(300);
-        let a = slug(&long, &mut taken);
-        let b = slug(&long, &mut taken);
-        assert_eq!(a.len(), 64);
-        assert_eq!(b, format!("{a}-2"));
-        assert_eq!(slug("Q = 3.5 m3/s", &mut taken), "Q---3-5-m3-s");
-        // A multi-byte name is cut on characters, not bytes.
-        let c = slug(&"é".repeat(100), &mut taken);
-        assert_eq!(c.chars().count(), 64);
-    }
-}
-
 /// The `[closed_loop]` step ([`crate::closed_loop_step`]); its figure is kept as
 /// `figures/closed-loop.svg`.
 fn virtual_canal_step(
@@ -1369,5 +1358,24 @@ fn virtual_canal_step(
             acc.failures.push(format!("closed loop: {reason}"));
             Outcome::Failed { reason }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slug;
+
+    #[test]
+    fn slugs_are_file_names_of_bounded_length_and_unique() {
+        let mut taken = Vec::new();
+        let long = "x".repeat(300);
+        let a = slug(&long, &mut taken);
+        let b = slug(&long, &mut taken);
+        assert_eq!(a.len(), 64);
+        assert_eq!(b, format!("{a}-2"));
+        assert_eq!(slug("Q = 3.5 m3/s", &mut taken), "Q---3-5-m3-s");
+        // A multi-byte name is cut on characters, not bytes.
+        let c = slug(&"é".repeat(100), &mut taken);
+        assert_eq!(c.chars().count(), 64);
     }
 }

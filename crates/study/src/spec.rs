@@ -767,7 +767,10 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
         },
     };
     let controller = match top.subtable("controller")? {
-        Some(t) => Some(controller(t)?),
+        Some(t) => Some(controller(
+            t,
+            experiments.len() * (1 + uncertainty.set_samples),
+        )?),
         None => None,
     };
     let closed_loop = match top.subtable("closed_loop")? {
@@ -1084,7 +1087,10 @@ fn closed_loop(src: &Source<'_>, mut t: Table<'_, '_>) -> Result<ClosedLoopSpec>
     })
 }
 
-fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
+/// `[controller]`; `identified_members` is the size of the identified set (every
+/// experiment's model and its `set_samples` ellipsoid samples), for the limit of the robust
+/// tuning's work.
+fn controller(mut t: Table<'_, '_>, identified_members: usize) -> Result<ControllerSpec> {
     t.only(&[
         "phase_margin_deg",
         "band",
@@ -1159,15 +1165,22 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
     let design_pms_deg: Vec<f64> = (0..n)
         .map(|k| design_pm[0] + k as f64 * design_pm_step)
         .collect();
-    // The limit of `tune pi --robust`, with the largest box (17 members: centre and corners).
-    if robust && design_pms_deg.len() * wcs.len() * 17 > 200_000 {
+    // The limit of `tune pi --robust`: with the box, its largest (17 members: centre and
+    // corners); else the identified set.
+    let members = if modelset_box {
+        17
+    } else {
+        identified_members.max(1)
+    };
+    if robust && design_pms_deg.len() * wcs.len() * members > 200_000 {
         return Err(t.src.err(
             t.span.clone(),
             &t.path,
             format!(
-                "{} design margins x {} crossovers x 17 members is too many; coarsen wc_step or design_pm_step",
+                "{} design margins x {} crossovers x {members} members is too many; coarsen wc_step or design_pm_step{}",
                 design_pms_deg.len(),
-                wcs.len()
+                wcs.len(),
+                if modelset_box { "" } else { ", or lower [uncertainty] set_samples" }
             ),
         ));
     }

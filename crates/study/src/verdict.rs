@@ -130,7 +130,10 @@ pub fn judge(
                         .push(format!("its margins cannot be computed on {at}"));
                 }
                 if let Some(pm) = m.phase_margin_deg {
-                    if j.least_phase_margin_deg.as_ref().is_none_or(|(v, _)| pm < *v) {
+                    if j.least_phase_margin_deg
+                        .as_ref()
+                        .is_none_or(|(v, _)| pm < *v)
+                    {
                         j.least_phase_margin_deg = Some((pm, m.name.clone()));
                     }
                     if pm < spec.phase_margin_deg - 1e-6 {
@@ -152,14 +155,19 @@ pub fn judge(
                 }
                 match m.settling_time_s {
                     Some(ts) => {
-                        if j.worst_settling_time_s.as_ref().is_none_or(|(v, _)| ts > *v) {
+                        if j.worst_settling_time_s
+                            .as_ref()
+                            .is_none_or(|(v, _)| ts > *v)
+                        {
                             j.worst_settling_time_s = Some((ts, m.name.clone()));
                         }
                     }
                     None => {
                         all_settled = false;
-                        j.failures
-                            .push(format!("not settled within {} s on {at}", short(ev.t_end_s)));
+                        j.failures.push(format!(
+                            "not settled within {} s on {at}",
+                            short(ev.t_end_s)
+                        ));
                     }
                 }
             }
@@ -336,4 +344,223 @@ pub fn verdict_section(r: &StudyReport) -> Option<Section> {
         title: "Verdict".into(),
         blocks,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::{EvalResult, EvaluatedMember};
+    use canalid_design::robust::{evaluate, sopdt};
+    use canalid_design::Tf;
+
+    /// Two first-order-plus-delay members, `K e^(-tau s)/(T s + 1)`.
+    fn members() -> Vec<(String, Tf)> {
+        vec![
+            ("g1".into(), sopdt(1.0, 1.0, None, 1.0).unwrap()),
+            ("g2".into(), sopdt(1.6, 1.2, None, 1.3).unwrap()),
+        ]
+    }
+
+    /// Phase margin of `(kp + ki/s) K e^(-tau s)/(T s + 1)`, degrees, written out: the
+    /// gain crossover by bisection of `log |L(jw)|` on `[1e-3, 1e2]` rad/s (one crossover
+    /// for these loops, |L| decreasing), the phase `atan2(-ki/w, kp) - atan(w T) - w tau`.
+    fn phase_margin(kp: f64, ki: f64, k: f64, t: f64, tau: f64) -> f64 {
+        let mag = |w: f64| (kp * kp + (ki / w).powi(2)).sqrt() * k / (1.0 + (w * t).powi(2)).sqrt();
+        let (mut lo, mut hi) = (1e-3f64, 1e2f64);
+        for _ in 0..200 {
+            let mid = (lo * hi).sqrt();
+            if mag(mid) > 1.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let w = (lo * hi).sqrt();
+        180.0 + ((-ki / w).atan2(kp) - (w * t).atan() - w * tau).to_degrees()
+    }
+
+    fn evaluation(name: &str, kp: f64, ki: f64) -> Evaluation {
+        let set = members();
+        let c = canalid_design::tune::Pi { kp, ki, wc: 1.0 }.tf();
+        let r = evaluate(&c, &set, 200.0, 0.05).unwrap();
+        Evaluation {
+            controller_name: name.into(),
+            controller: c.to_expression(),
+            kp,
+            ki,
+            set: "operating points".into(),
+            t_end_s: 200.0,
+            band: 0.05,
+            names: set.iter().map(|(n, _)| n.clone()).collect(),
+            plants: set.iter().map(|(_, g)| g.to_expression()).collect(),
+            result: Outcome::Ok(EvalResult {
+                n_unstable: r.members.iter().filter(|m| m.rhp_poles != 0).count(),
+                members: r
+                    .members
+                    .iter()
+                    .map(|m| EvaluatedMember {
+                        member: m.clone(),
+                        stable: m.rhp_poles == 0,
+                    })
+                    .collect(),
+                worst: r.worst,
+            }),
+        }
+    }
+
+    const GENTLE: (f64, f64) = (0.3, 0.2);
+    const AGGRESSIVE: (f64, f64) = (0.9, 0.6);
+
+    fn pis() -> Vec<(String, String, f64, f64)> {
+        vec![
+            (
+                "nominal_pi".into(),
+                "nominal PI".into(),
+                AGGRESSIVE.0,
+                AGGRESSIVE.1,
+            ),
+            ("robust_pi".into(), "robust PI".into(), GENTLE.0, GENTLE.1),
+        ]
+    }
+
+    fn evaluations() -> Vec<Evaluation> {
+        vec![
+            evaluation("nominal PI", AGGRESSIVE.0, AGGRESSIVE.1),
+            evaluation("robust PI", GENTLE.0, GENTLE.1),
+        ]
+    }
+
+    /// The premise, computed here: the gentle PI keeps PM > 65° on both members, the
+    /// aggressive one keeps 60° on `g1` and only 12° on `g2` (each at least 5° clear of the
+    /// specifications below, so the 1e-6° tolerance of the verdict does not decide).
+    #[test]
+    fn the_premise_of_the_verdict_tests() {
+        let (g, a) = (GENTLE, AGGRESSIVE);
+        assert!(phase_margin(g.0, g.1, 1.0, 1.0, 1.0) > 80.0);
+        assert!((phase_margin(g.0, g.1, 1.6, 1.2, 1.3) - 70.0).abs() < 0.5);
+        assert!(phase_margin(a.0, a.1, 1.0, 1.0, 1.0) > 60.0);
+        assert!(phase_margin(a.0, a.1, 1.6, 1.2, 1.3) < 13.0);
+        // The margins the verdict reads are those of these loops (0.05° covers the
+        // frequency grid of the margins routine).
+        let ev = evaluations();
+        let m = &ev[0].result.ok().unwrap().members[1].member;
+        let pm = m.phase_margin_deg.unwrap();
+        assert!(
+            (pm - phase_margin(a.0, a.1, 1.6, 1.2, 1.3)).abs() < 0.05,
+            "{pm}"
+        );
+    }
+
+    #[test]
+    fn the_pi_that_meets_the_specification_everywhere_is_recommended() {
+        let spec = Specification {
+            phase_margin_deg: 45.0,
+            gain_margin: Some(2.0),
+        };
+        let v = judge(spec, &pis(), &evaluations());
+        assert_eq!(v.recommended.as_deref(), Some("robust_pi"), "{}", v.summary);
+        let (nominal, robust) = (&v.judgements[0], &v.judgements[1]);
+        assert!(robust.meets_specification && robust.failures.is_empty());
+        assert_eq!(robust.n_members, 2);
+        // The aggressive PI misses PM and GM on `g2`, not on `g1`.
+        assert!(!nominal.meets_specification);
+        assert!(nominal
+            .failures
+            .iter()
+            .any(|f| f.starts_with("PM ") && f.contains("`g2`")));
+        assert!(nominal
+            .failures
+            .iter()
+            .any(|f| f.starts_with("GM ") && f.contains("`g2`")));
+        assert!(
+            nominal.failures.iter().all(|f| !f.contains("`g1`")),
+            "{:?}",
+            nominal.failures
+        );
+        assert_eq!(nominal.least_phase_margin_deg.as_ref().unwrap().1, "g2");
+        assert!(
+            v.summary.starts_with("Recommended: the robust PI"),
+            "{}",
+            v.summary
+        );
+        assert!(
+            v.summary.contains("The nominal PI does not: PM"),
+            "{}",
+            v.summary
+        );
+    }
+
+    #[test]
+    fn no_pi_meeting_the_specification_gives_no_recommendation_and_says_where() {
+        // PM 75°: the gentle PI has 70° on `g2`; the aggressive one fails there too.
+        let spec = Specification {
+            phase_margin_deg: 75.0,
+            gain_margin: None,
+        };
+        let v = judge(spec, &pis(), &evaluations());
+        assert_eq!(v.recommended, None);
+        assert!(v.judgements.iter().all(|j| !j.meets_specification));
+        assert!(
+            v.summary.starts_with("No PI is recommended"),
+            "{}",
+            v.summary
+        );
+        // The failing margin, its value and the member, for each PI.
+        let gentle_pm = v.judgements[1].least_phase_margin_deg.clone().unwrap();
+        assert_eq!(gentle_pm.1, "g2");
+        assert!(
+            v.summary.contains(&format!(
+                "The robust PI: PM {}° < {}° on `g2` (operating points)",
+                short(gentle_pm.0),
+                short(75.0)
+            )),
+            "{}",
+            v.summary
+        );
+        assert!(v.summary.contains("The nominal PI: PM"), "{}", v.summary);
+        // A GM asked for alone: the aggressive PI's 1.13 on `g2` is named.
+        let v = judge(
+            Specification {
+                phase_margin_deg: 10.0,
+                gain_margin: Some(1.5),
+            },
+            &pis()[..1],
+            &evaluations()[..1],
+        );
+        assert_eq!(v.recommended, None);
+        assert!(
+            v.summary.contains("GM 1.1") && v.summary.contains("< 1.500 on `g2`"),
+            "{}",
+            v.summary
+        );
+        // No evaluation at all is never a recommendation.
+        let v = judge(spec, &pis(), &[]);
+        assert_eq!(v.recommended, None);
+        assert!(v.judgements[0].failures[0].contains("not evaluated"));
+    }
+
+    #[test]
+    fn an_unstable_member_fails_the_specification() {
+        // Kp = 3 on g2 (GM 1.13 at Kp = 0.9): the loop is unstable.
+        let ev = vec![evaluation("nominal PI", 3.0, 0.6)];
+        let pis = vec![("nominal_pi".into(), "nominal PI".into(), 3.0, 0.6)];
+        let v = judge(
+            Specification {
+                phase_margin_deg: 30.0,
+                gain_margin: None,
+            },
+            &pis,
+            &ev,
+        );
+        assert_eq!(v.recommended, None);
+        assert!(
+            v.judgements[0]
+                .failures
+                .iter()
+                .any(|f| f.starts_with("unstable on `g2`")),
+            "{:?}",
+            v.judgements[0].failures
+        );
+        assert_eq!(v.judgements[0].worst_settling_time_s, None);
+    }
 }

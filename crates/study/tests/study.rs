@@ -79,7 +79,14 @@ fn a_small_study_runs_in_memory_and_writes_on_request() {
         .unwrap();
     // Pure: nothing was written.
     assert!(!out.exists());
-    assert!(report.failures.is_empty(), "{:?}", report.failures);
+    // Every step gave its result; the one failure is the verdict's: the nominal PI tuned on
+    // `a` misses its phase margin on `b` (no_green_banner_over_a_pi_that_misses_...).
+    assert_eq!(report.failures.len(), 1, "{:?}", report.failures);
+    assert!(
+        report.failures[0].starts_with("controller: no recommendation: No PI is recommended"),
+        "{:?}",
+        report.failures
+    );
     // The observer heard of every step, in order.
     assert!(matches!(events[0], Event::Checked { experiments: 2, .. }));
     assert!(
@@ -271,4 +278,214 @@ split = 300
         report.warnings
     );
     assert!(report.model_set.ok().is_some());
+}
+
+/// The three operating points of `canalid demo`'s study: eq. (17) and two synthetic flows
+/// ([`paper000_operating_point`]), the truths of the data written by [`write_flows`].
+const FLOWS: [(&str, f64, f64, usize); 3] = [
+    ("nominal", 1.0, 1.0, 6),
+    ("slower", 1.3, 1.25, 7),
+    ("faster", 0.8, 0.8, 5),
+];
+
+/// Writes `bocal-NAME.csv` for each of [`FLOWS`] (the paper's PRBS, innovations of sd 0.05)
+/// and returns the study's `[[experiment]]` tables.
+fn write_flows(dir: &Path) -> String {
+    let mut text = String::new();
+    for (k, (name, time_scale, gain_scale, nk)) in FLOWS.into_iter().enumerate() {
+        let model = paper000_operating_point(time_scale, gain_scale, nk);
+        let u = paper000_prbs(k as u64 + 1).generate().unwrap();
+        let exp = simulate_with_noise(&model, &u, 0.05, 101 + k as u64);
+        let ds = Dataset::new(
+            60.0,
+            vec!["gate_cm".into(), "level".into()],
+            vec![exp.u, exp.y],
+        )
+        .unwrap();
+        write_csv(&dir.join(format!("bocal-{name}.csv")), &ds, Some("time_s")).unwrap();
+        text.push_str(&format!(
+            "[[experiment]]\nname = \"{name}\"\ndata = \"bocal-{name}.csv\"\ninput = \"gate_cm\"\noutput = \"level\"\ntime = \"time_s\"\n\n"
+        ));
+    }
+    text
+}
+
+/// The search and specification of the demo's study (PM 45°, robust PI with GM 1.5).
+const FLOWS_STUDY: &str = r#"
+[identify]
+structures = ["armax"]
+na = 2
+nb = "1..2"
+nc = "1..2"
+nk = "3..12"
+split = 300
+detrend = "none"
+
+[controller]
+phase_margin_deg = 45
+band = 0.05
+wc = [0.0004, 0.004]
+wc_step = 0.0004
+robust = true
+gain_margin = 1.5
+design_pm = [65, 85]
+design_pm_step = 10
+"#;
+
+/// The true continuous plant of each flow: the exact ZOH equivalent of the model that made
+/// the data (its noise model aside).
+fn truths() -> Vec<(String, canalid_design::Tf)> {
+    FLOWS
+        .iter()
+        .map(|(name, ts, gs, nk)| {
+            let m = paper000_operating_point(*ts, *gs, *nk);
+            let c = canalid_ident::continuous::d2c_plant(&m).unwrap();
+            (name.to_string(), c.to_tf().unwrap())
+        })
+        .collect()
+}
+
+/// Issue 11's acceptance on pools whose truth is known: the recommended PI keeps
+/// PM >= spec - 5° and GM >= spec - 0.2 on the *true* plants (not the identified ones), and
+/// its worst settling time on them is within 1.3 times that of the best candidate of the
+/// robust grid that keeps those margins on all of them.
+#[test]
+fn the_recommended_pi_holds_on_the_true_plants_at_three_flows() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "name = \"three flows\"\n{}{FLOWS_STUDY}",
+        write_flows(dir.path())
+    );
+    let s = study(dir.path(), &text).unwrap();
+    let report = s
+        .run(&RunOptions::default(), &mut canalid_study::Quiet)
+        .unwrap();
+    let c = report.controller.ok().expect("a controller");
+    let key = c.recommended.as_deref().unwrap_or_else(|| {
+        panic!("no recommendation: {}", c.verdict.summary);
+    });
+    let (kp, ki) = match key {
+        "nominal_pi" => {
+            let p = c.nominal_pi.ok().unwrap();
+            (p.kp, p.ki)
+        }
+        "robust_pi" => {
+            let p = c.robust_pi.ok().unwrap();
+            (p.kp, p.ki)
+        }
+        other => panic!("unknown key {other}"),
+    };
+    // The identified set: 3 models and 20 samples of each ellipsoid.
+    assert_eq!(c.check_set.kind, "identified");
+    assert_eq!(c.check_set.n_models, 3 * 21);
+    assert_eq!(
+        c.check_set.n_evaluated + c.check_set.excluded.len(),
+        c.check_set.n_models
+    );
+    let truths = truths();
+    let pi = |kp: f64, ki: f64| canalid_design::tune::Pi { kp, ki, wc: 1.0 }.tf();
+    let (pm_min, gm_min) = (45.0 - 5.0, 1.5 - 0.2);
+    let holds = |kp: f64, ki: f64| -> Option<f64> {
+        let r = canalid_design::robust::evaluate(&pi(kp, ki), &truths, 40_000.0, 0.05).ok()?;
+        let ok = r.members.iter().all(|m| {
+            m.rhp_poles == 0
+                && m.phase_margin_deg.is_some_and(|p| p >= pm_min)
+                && m.gain_margin.is_none_or(|g| g >= gm_min)
+        });
+        (ok && r.worst.all_settled).then(|| {
+            r.members
+                .iter()
+                .filter_map(|m| m.settling_time_s)
+                .fold(0.0, f64::max)
+        })
+    };
+    // The margins on each truth, by the margins routine on C G (the loop as written).
+    for (name, g) in &truths {
+        let m = canalid_design::margins::margins(&pi(kp, ki).mul(g)).unwrap();
+        let pm = m.phase_margin_deg.unwrap();
+        assert!(pm >= pm_min, "{key} on the true `{name}`: PM {pm}°");
+        if let Some(gm) = m.gain_margin {
+            assert!(gm >= gm_min, "{key} on the true `{name}`: GM {gm}");
+        }
+    }
+    let worst = holds(kp, ki).expect("the recommended PI settles on every truth");
+    let best = c
+        .robust_pi
+        .ok()
+        .unwrap()
+        .candidates
+        .iter()
+        .filter(|cand| cand.kp.is_finite() && cand.ki.is_finite())
+        .filter_map(|cand| holds(cand.kp, cand.ki))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        worst <= 1.3 * best,
+        "worst settling {worst} s against the best candidate's {best} s"
+    );
+    // The verdict at the top of the page, its tone that of the recommendation.
+    let html = report.to_html();
+    let verdict_at = html.find("Verdict").expect("a verdict section");
+    assert!(verdict_at < html.find("Experiments").unwrap_or(usize::MAX));
+    assert!(html.contains("Recommended: the "), "{}", c.verdict.summary);
+}
+
+/// A controller that misses its specification on an identified model gets no green banner:
+/// the nominal PI, tuned for PM 45° on the first experiment, is checked on the second,
+/// slower one, where (computed here on its exact continuous model) its PM is below 45°.
+#[test]
+fn no_green_banner_over_a_pi_that_misses_on_an_identified_model() {
+    let dir = tempfile::tempdir().unwrap();
+    write_data(dir.path());
+    let s = study(dir.path(), STUDY).unwrap();
+    let report = s
+        .run(&RunOptions::default(), &mut canalid_study::Quiet)
+        .unwrap();
+    let c = report.controller.ok().expect("a controller");
+    let p = c.nominal_pi.ok().expect("a nominal PI");
+    let b = report.experiments[1].model.as_ref().unwrap();
+    let g = b
+        .continuous
+        .as_ref()
+        .unwrap()
+        .transfer_function
+        .to_tf()
+        .unwrap();
+    let l = canalid_design::tune::Pi {
+        kp: p.kp,
+        ki: p.ki,
+        wc: p.wc,
+    }
+    .tf()
+    .mul(&g);
+    let pm = canalid_design::margins::margins(&l)
+        .unwrap()
+        .phase_margin_deg
+        .unwrap();
+    // The premise, 1° clear of the specification.
+    assert!(
+        pm < 44.0,
+        "PM {pm}° on `b`: the premise of the test does not hold"
+    );
+    assert_eq!(c.recommended, None, "{}", c.verdict.summary);
+    let j = &c.verdict.judgements[0];
+    assert!(!j.meets_specification);
+    assert!(
+        j.failures
+            .iter()
+            .any(|f| f.starts_with("PM ") && f.contains("`b`")),
+        "{:?}",
+        j.failures
+    );
+    assert!(c.verdict.summary.contains("No PI is recommended"));
+    let html = report.to_html();
+    assert!(
+        !html.contains("Every step gave its result."),
+        "a green banner"
+    );
+    assert!(html.contains("<div class=\"note bad\">No PI is recommended"));
+    // report.json: `recommended` is null, every PI keeps kp and ki.
+    let json: serde_json::Value = serde_json::to_value(&report).unwrap();
+    assert!(json["controller"]["recommended"].is_null());
+    assert!(json["controller"]["nominal_pi"]["kp"].is_number());
+    assert!(json["controller"]["nominal_pi"]["ki"].is_number());
 }

@@ -200,10 +200,7 @@ impl FracPoly {
                         _ => Complex64::new(0.0, -m),
                     }
                 } else {
-                    Complex64::from_polar(
-                        t.coef * (q * lw).exp(),
-                        q * std::f64::consts::FRAC_PI_2,
-                    )
+                    Complex64::from_polar(t.coef * (q * lw).exp(), q * std::f64::consts::FRAC_PI_2)
                 }
             })
             .sum()
@@ -555,16 +552,29 @@ mod tests {
         // Whole powers (the fast path, negative ones included) against Horner's scheme in
         // complex arithmetic on s = jw, written out here.
         let coefs = [1.5e-5, 0.0136, 1.0, -2.0, 0.25]; // c_k of s^k, k = 0..4
-        let pairs: Vec<(f64, f64)> = coefs.iter().enumerate().map(|(k, c)| (*c, k as f64)).collect();
+        let pairs: Vec<(f64, f64)> = coefs
+            .iter()
+            .enumerate()
+            .map(|(k, c)| (*c, k as f64))
+            .collect();
         let p = FracPoly::new(&pairs);
         let inv = FracPoly::monomial(3.0, -1.0);
         for w in [1e-4, 3e-3, 0.7, 1.0, 42.0] {
             let s = Complex64::new(0.0, w);
-            let h = coefs.iter().rev().fold(Complex64::new(0.0, 0.0), |acc, c| acc * s + c);
+            let h = coefs
+                .iter()
+                .rev()
+                .fold(Complex64::new(0.0, 0.0), |acc, c| acc * s + c);
             let a = p.eval_jw(w);
-            assert!((a - h).norm() <= 4.0 * f64::EPSILON * (1.0 + h.norm()), "w={w}: {a} vs {h}");
+            assert!(
+                (a - h).norm() <= 4.0 * f64::EPSILON * (1.0 + h.norm()),
+                "w={w}: {a} vs {h}"
+            );
             let b = inv.eval_jw(w);
-            assert!((b - 3.0 / s).norm() <= 2.0 * f64::EPSILON * b.norm(), "w={w}");
+            assert!(
+                (b - 3.0 / s).norm() <= 2.0 * f64::EPSILON * b.norm(),
+                "w={w}"
+            );
         }
     }
 
