@@ -20,6 +20,7 @@ use crate::stability::closed_loop_rhp_poles;
 use crate::tune::Pi;
 use crate::DesignError;
 use canalid_lti::continuous::Tf;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// One member of the set.
@@ -448,16 +449,31 @@ pub fn robust_tune_pi(
             cand.kp = pi.kp;
             cand.ki = pi.ki;
             let c = pi.tf();
-            let (mut min_pm, mut min_gm, mut stable) = (f64::INFINITY, f64::INFINITY, true);
-            for (_, g) in plants {
-                let l = c.mul(g);
-                let ok = matches!(closed_loop_rhp_poles(&l), Ok(0));
-                match (ok, margins(&l)) {
-                    (true, Ok(mg)) => {
-                        min_pm = min_pm.min(mg.phase_margin_deg.unwrap_or(f64::INFINITY));
-                        min_gm = min_gm.min(mg.gain_margin.unwrap_or(f64::INFINITY));
+            // The members in parallel (rayon), the results read in the members' order: the
+            // same decisions as one pass over them.
+            let checks: Vec<Option<(f64, f64)>> = plants
+                .par_iter()
+                .map(|(_, g)| {
+                    let l = c.mul(g);
+                    if !matches!(closed_loop_rhp_poles(&l), Ok(0)) {
+                        return None;
                     }
-                    _ => {
+                    margins(&l).ok().map(|mg| {
+                        (
+                            mg.phase_margin_deg.unwrap_or(f64::INFINITY),
+                            mg.gain_margin.unwrap_or(f64::INFINITY),
+                        )
+                    })
+                })
+                .collect();
+            let (mut min_pm, mut min_gm, mut stable) = (f64::INFINITY, f64::INFINITY, true);
+            for chk in &checks {
+                match chk {
+                    Some((pm, gm)) => {
+                        min_pm = min_pm.min(*pm);
+                        min_gm = min_gm.min(*gm);
+                    }
+                    None => {
                         stable = false;
                         break;
                     }
@@ -472,8 +488,12 @@ pub fn robust_tune_pi(
                     cand.status = CandidateStatus::Margins;
                 } else {
                     cand.status = CandidateStatus::Ok;
-                    for (_, g) in plants {
-                        match settle(g, &pi, opts.band) {
+                    let settled: Vec<_> = plants
+                        .par_iter()
+                        .map(|(_, g)| settle(g, &pi, opts.band))
+                        .collect();
+                    for r in settled {
+                        match r {
                             (PointStatus::Ok, Some(m)) => {
                                 let ts = m.settling_time_s.unwrap_or(f64::INFINITY);
                                 ts_members.push(ts);
@@ -527,16 +547,39 @@ pub fn robust_tune_pi(
             wc: cands[i].wc,
         };
         let (mut worst, mut t_max) = (0.0f64, 0.0f64);
-        let mut t_ends = Vec::with_capacity(plants.len());
+        let n = plants.len();
+        let mut t_ends = vec![0.0; n];
         for (j, (_, g)) in plants.iter().enumerate() {
-            let t_end = horizon(g, pi.wc).max(3.0 * fast_ts[i][j]);
-            t_ends.push(t_end);
-            let (_, m) = closed_loop_metrics(g, &pi.tf(), t_end, t_end / 2000.0, opts.band)?;
-            let Some(ts) = m.settling_time_s else {
-                continue 'cand;
-            };
-            worst = worst.max(ts);
-            t_max = t_max.max(t_end);
+            t_ends[j] = horizon(g, pi.wc).max(3.0 * fast_ts[i][j]);
+        }
+        // The members slowest first (by the screening), a few at a time in parallel: a
+        // candidate stops as soon as one member settles no sooner than the chosen one's
+        // worst case, which it then cannot beat (`worst < chosen` below) — the optimum is
+        // that of the full pass, found with far fewer accurate simulations.
+        let mut by_slowest: Vec<usize> = (0..n).collect();
+        by_slowest.sort_by(|&a, &b| fast_ts[i][b].total_cmp(&fast_ts[i][a]));
+        let bound = chosen.as_ref().map(|c| c.0);
+        let c = pi.tf();
+        let batch = 2 * rayon::current_num_threads().max(1);
+        for chunk in by_slowest.chunks(batch) {
+            let runs: Vec<_> = chunk
+                .par_iter()
+                .map(|&j| {
+                    let g = &plants[j].1;
+                    closed_loop_metrics(g, &c, t_ends[j], t_ends[j] / 2000.0, opts.band)
+                })
+                .collect();
+            for (&j, run) in chunk.iter().zip(runs) {
+                let (_, m) = run?;
+                let Some(ts) = m.settling_time_s else {
+                    continue 'cand;
+                };
+                if bound.is_some_and(|b| ts >= b) {
+                    continue 'cand;
+                }
+                worst = worst.max(ts);
+                t_max = t_max.max(t_ends[j]);
+            }
         }
         cands[i].worst_settling_time_s = Some(worst);
         cands[i].refined = true;

@@ -403,6 +403,10 @@ fn the_recommended_pi_holds_on_the_true_plants_at_three_flows() {
     for (name, g) in &truths {
         let m = canalid_design::margins::margins(&pi(kp, ki).mul(g)).unwrap();
         let pm = m.phase_margin_deg.unwrap();
+        eprintln!(
+            "{key} Kp {kp:.4} Ki {ki:.5} on the true `{name}`: PM {pm:.2}°, GM {:?}",
+            m.gain_margin
+        );
         assert!(pm >= pm_min, "{key} on the true `{name}`: PM {pm}°");
         if let Some(gm) = m.gain_margin {
             assert!(gm >= gm_min, "{key} on the true `{name}`: GM {gm}");
@@ -418,6 +422,7 @@ fn the_recommended_pi_holds_on_the_true_plants_at_three_flows() {
         .filter(|cand| cand.kp.is_finite() && cand.ki.is_finite())
         .filter_map(|cand| holds(cand.kp, cand.ki))
         .fold(f64::INFINITY, f64::min);
+    eprintln!("worst settling on the truths {worst:.0} s, best holding candidate {best:.0} s");
     assert!(
         worst <= 1.3 * best,
         "worst settling {worst} s against the best candidate's {best} s"

@@ -190,8 +190,10 @@ impl FracPoly {
             .iter()
             .map(|t| {
                 let q = t.power;
-                if q == q.round() && q.abs() <= 64.0 {
-                    let k = q as i32;
+                // `as` saturates and truncates (one instruction, where `round` is a libm call
+                // on the baseline x86-64 target): `k as f64 == q` exactly for whole powers.
+                let k = q as i32;
+                if k as f64 == q && k.abs() <= 64 {
                     let m = t.coef * w.powi(k);
                     match k.rem_euclid(4) {
                         0 => Complex64::new(m, 0.0),
