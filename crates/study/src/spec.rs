@@ -38,6 +38,7 @@
 //! confidence = 0.95                       # eq. (2), the step band, eq. (20)'s ranges
 //! samples = 1000                          # parameter vectors of the step band
 //! seed = 1
+//! set_samples = 20                        # ellipsoid samples per point in the model set
 //!
 //! [controller]                            # optional: PI by phase margin (paper 001)
 //! phase_margin_deg = 60                   # required
@@ -48,6 +49,7 @@
 //! gain_margin = 2.0                       # with robust: GM on every member
 //! design_pm = [60, 90]                    # with robust (default PM..PM+30)
 //! design_pm_step = 5                      # with robust (default 5)
+//! modelset_box = false                    # check on eq. (20)'s box, not the identified set
 //! ```
 
 use crate::error::StudyError;
@@ -244,6 +246,10 @@ pub struct UncertaintySpec {
     pub samples: usize,
     /// Seed of the sampling.
     pub seed: u64,
+    /// Samples of each operating point's ellipsoid in the model set on which the
+    /// controllers are checked and the robust PI tuned (`set_samples`, default 20; 0: the
+    /// identified models only).
+    pub set_samples: usize,
 }
 
 /// The `[controller]` table: PI by the phase-margin condition, optionally robust.
@@ -271,6 +277,10 @@ pub struct ControllerSpec {
     pub design_pm: [f64; 2],
     /// Their step.
     pub design_pm_step: f64,
+    /// Check and tune on the box of eq. (20)'s ranges (centre and corners of
+    /// `K e^(-tau s)/((T1 s+1)(T2 s+1))`) instead of the identified models and their
+    /// ellipsoid samples (`modelset_box`, default false).
+    pub modelset_box: bool,
 }
 
 /// A parsed and checked study.
@@ -760,7 +770,7 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
     };
     let uncertainty = match top.subtable("uncertainty")? {
         Some(mut t) => {
-            t.only(&["confidence", "samples", "seed"])?;
+            t.only(&["confidence", "samples", "seed", "set_samples"])?;
             let confidence = t
                 .number("confidence", |p| {
                     (!(p > 0.0 && p < 1.0))
@@ -769,21 +779,27 @@ fn parse(text: &str, file: &Path) -> Result<Study> {
                 .unwrap_or(0.95);
             let samples = t.count("samples", 20, 100_000)?.unwrap_or(1000) as usize;
             let seed = t.count("seed", 0, i64::MAX)?.unwrap_or(1) as u64;
+            let set_samples = t.count("set_samples", 0, 5000)?.unwrap_or(20) as usize;
             t.finish()?;
             UncertaintySpec {
                 confidence,
                 samples,
                 seed,
+                set_samples,
             }
         }
         None => UncertaintySpec {
             confidence: 0.95,
             samples: 1000,
             seed: 1,
+            set_samples: 20,
         },
     };
     let controller = match top.subtable("controller")? {
-        Some(t) => Some(controller(t)?),
+        Some(t) => Some(controller(
+            t,
+            experiments.len() * (1 + uncertainty.set_samples),
+        )?),
         None => None,
     };
     let closed_loop = match top.subtable("closed_loop")? {
@@ -1132,7 +1148,10 @@ fn closed_loop(src: &Source<'_>, mut t: Table<'_, '_>) -> Result<ClosedLoopSpec>
     })
 }
 
-fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
+/// `[controller]`; `identified_members` is the size of the identified set (every
+/// experiment's model and its `set_samples` ellipsoid samples), for the limit of the robust
+/// tuning's work.
+fn controller(mut t: Table<'_, '_>, identified_members: usize) -> Result<ControllerSpec> {
     t.only(&[
         "phase_margin_deg",
         "band",
@@ -1142,6 +1161,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         "gain_margin",
         "design_pm",
         "design_pm_step",
+        "modelset_box",
     ])?;
     t.required("phase_margin_deg", "60")?;
     let phase_margin_deg = t
@@ -1174,6 +1194,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         .filter(|w| *w > 0.0)
         .collect();
     let robust = t.boolean("robust")?.unwrap_or(false);
+    let modelset_box = t.boolean("modelset_box")?.unwrap_or(false);
     let gain_margin = t.number("gain_margin", |x| {
         (!(x.is_finite() && x > 1.0)).then_some("a ratio greater than 1, e.g. 2")
     })?;
@@ -1205,15 +1226,22 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
     let design_pms_deg: Vec<f64> = (0..n)
         .map(|k| design_pm[0] + k as f64 * design_pm_step)
         .collect();
-    // The limit of `tune pi --robust`, with the largest box (17 members: centre and corners).
-    if robust && design_pms_deg.len() * wcs.len() * 17 > 200_000 {
+    // The limit of `tune pi --robust`: with the box, its largest (17 members: centre and
+    // corners); else the identified set.
+    let members = if modelset_box {
+        17
+    } else {
+        identified_members.max(1)
+    };
+    if robust && design_pms_deg.len() * wcs.len() * members > 200_000 {
         return Err(t.src.err(
             t.span.clone(),
             &t.path,
             format!(
-                "{} design margins x {} crossovers x 17 members is too many; coarsen wc_step or design_pm_step",
+                "{} design margins x {} crossovers x {members} members is too many; coarsen wc_step or design_pm_step{}",
                 design_pms_deg.len(),
-                wcs.len()
+                wcs.len(),
+                if modelset_box { "" } else { ", or lower [uncertainty] set_samples" }
             ),
         ));
     }
@@ -1232,6 +1260,7 @@ fn controller(mut t: Table<'_, '_>) -> Result<ControllerSpec> {
         design_pms_deg,
         design_pm,
         design_pm_step,
+        modelset_box,
     })
 }
 
