@@ -209,7 +209,7 @@ fn structures(v: &Bound<'_, PyAny>) -> PyResult<Vec<Structure>> {
 }
 
 /// `split`: a fraction (0.7), a sample count (300) or `"all"`.
-fn split_of(v: &Bound<'_, PyAny>) -> PyResult<Split> {
+pub(crate) fn split_of(v: &Bound<'_, PyAny>) -> PyResult<Split> {
     let text = if v.is_instance_of::<pyo3::types::PyBool>() {
         return Err(InputError::new_err(
             "split: give a fraction (0.7), a sample count (300) or \"all\"",
@@ -247,6 +247,8 @@ fn initial_condition(name: &str, v: &str, allowed: &[&str]) -> PyResult<InitialC
 struct Setup {
     prepared: Prepared,
     options: IdentifyOptions,
+    /// What the preparation did that the report must say (the two-stage projection).
+    warning: Option<String>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -264,10 +266,19 @@ fn setup(
     allow_unstable: bool,
     max_iterations: usize,
     validation: Option<&Bound<'_, PyAny>>,
+    reference: Option<(&PyArrayLike1<'_, f64, AllowTypeChange>, usize)>,
 ) -> PyResult<Setup> {
     let u = finite_vec("u", u)?;
     let y = finite_vec("y", y)?;
     same_length(("u", &u), ("y", &y))?;
+    let reference = match reference {
+        None => None,
+        Some((r, taps)) => {
+            let r = finite_vec("reference", r)?;
+            same_length(("u", &u), ("reference", &r))?;
+            Some((r, taps))
+        }
+    };
     let ts = positive("ts", ts)?;
     for (name, v) in [("u0", u0), ("y0", y0)] {
         if let Some(v) = v.filter(|v| !v.is_finite()) {
@@ -279,8 +290,13 @@ fn setup(
     let detrend: Detrend = detrend
         .parse()
         .map_err(|e| input_err(&format!("detrend=\"{detrend}\""), e))?;
-    let ds = Dataset::new(ts, vec!["u".into(), "y".into()], vec![u, y])
-        .map_err(|e| input_err("u, y", e))?;
+    let (mut names, mut cols) = (vec!["u".to_string(), "y".to_string()], vec![u, y]);
+    let taps = reference.as_ref().map(|(_, taps)| *taps);
+    if let Some((r, _)) = reference {
+        names.push("reference".into());
+        cols.push(r);
+    }
+    let ds = Dataset::new(ts, names, cols).map_err(|e| input_err("u, y", e))?;
     let vds = match validation.filter(|v| !v.is_none()) {
         None => None,
         Some(v) => {
@@ -311,11 +327,36 @@ fn setup(
         u0,
         y0,
     };
-    let prepared = match &vds {
+    let mut prepared = match &vds {
         None => prepare(&ds, &popts),
         Some(v) => prepare_with_validation(&ds, v, &popts),
     }
     .map_err(|e| InputError::new_err(e.to_string()))?;
+    // Stage 1 of the two-stage method, as `canalid identify --reference COL`: the input
+    // replaced by its projection on the reference (prepared as the input is, without u0).
+    let warning = match taps {
+        None => None,
+        Some(taps) => {
+            let mut po = popts.clone();
+            po.input = "reference".into();
+            po.u0 = None;
+            let pr = prepare(&ds, &po).map_err(|e| input_err("reference", e))?;
+            let (ur, fit) = canalid_ident::feedback::project_on_reference(
+                &prepared.u,
+                &pr.u,
+                prepared.n_estimation,
+                taps,
+            )
+            .map_err(|e| input_err("reference", e))?;
+            prepared.u = ur;
+            Some(format!(
+                "two-stage method (Van den Hof & Schrama 1993): the model is estimated from \
+                 the input projected on the reference `reference` (causal FIR of {taps} taps \
+                 fitted on the estimation part, FIT {fit:.1} % of the input); FIT and \
+                 residual tests are on the projected input"
+            ))
+        }
+    };
     let options = IdentifyOptions {
         pem: PemOptions {
             max_iterations,
@@ -332,7 +373,11 @@ fn setup(
         allow_unstable,
         separate_validation: vds.is_some(),
     };
-    Ok(Setup { prepared, options })
+    Ok(Setup {
+        prepared,
+        options,
+        warning,
+    })
 }
 
 fn record(p: &Prepared) -> Record<'_> {
@@ -368,11 +413,26 @@ fn given_orders(
 /// `continuous`. `validation=(u_val, y_val)` validates on a separate record (the whole of
 /// `u`, `y` estimates). Returns a `Model`; `Model.to_dict()` is the JSON of
 /// `canalid identify --json`. The GIL is released during the estimate.
+///
+/// Several inputs (`canalid identify --input a,b`): `u` of shape `(N, m)`, `m >= 2`, one
+/// column per input, gives Ljung's MISO model `A y = sum_i B_i/F_i u_i(t - nk_i) + C/D e`
+/// as a `MisoModel`. `nb`, `nf` and `nk` are an int for every input or a list of one per
+/// input (`nb=[2, 2], nk=[6, 2]`); `na`, `nc`, `nd` are shared. `inputs=["gate", "offtake"]`
+/// names the inputs (default `u1, u2, ...`). Not yet with several inputs: `u0`,
+/// `validation`, `reference`, `detrend="linear"`, `ic`, `estimation_ic`, `horizon`,
+/// `allow_unstable`. An `(N, 1)` array is the single-input model.
+///
+/// Data recorded under control (`--reference COL`): `reference=r`, the recorded reference
+/// (set point) of the loop, same length as `u`, runs the two-stage method (Van den Hof &
+/// Schrama 1993): the input is projected on `r` by a causal FIR of `reference_taps`
+/// coefficients (default 50) fitted on the estimation part, and the model is identified
+/// from the projected input (the first warning says so). Every single-input model carries
+/// the feedback test of its residuals (`Model.feedback`, the `feedback` key).
 #[pyfunction(name = "identify")]
 #[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, validation=None, nx=None,
-    block_rows=None))]
+    block_rows=None, reference=None, reference_taps=None, inputs=None))]
 #[allow(clippy::too_many_arguments)]
 fn py_identify<'py>(
     py: Python<'py>,
@@ -399,10 +459,21 @@ fn py_identify<'py>(
     validation: Option<&Bound<'_, PyAny>>,
     nx: Option<&Bound<'_, PyAny>>,
     block_rows: Option<usize>,
+    reference: Option<&Bound<'py, PyAny>>,
+    reference_taps: Option<usize>,
+    inputs: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
+    let reference = reference.filter(|r| !r.is_none());
+    if reference.is_none() && reference_taps.is_some() {
+        return Err(InputError::new_err(
+            "reference_taps: the FIR length of the two-stage method; give reference= too",
+        ));
+    }
     if structure.trim().eq_ignore_ascii_case("ss") {
         for (name, given) in [
+            ("reference", reference.is_some()),
+            ("inputs", inputs.is_some()),
             ("na", na.is_some()),
             ("nb", nb.is_some()),
             ("nc", nc.is_some()),
@@ -437,6 +508,89 @@ fn py_identify<'py>(
             "nx and block_rows are the state order of structure=\"ss\"; polynomial models take na, nb, ...",
         ));
     }
+    // Several inputs: u of shape (N, m), m >= 2 (an (N, 1) array is one input).
+    let flat;
+    let mut u = u;
+    let mut orders = [na, nb, nc, nd, nf, nk];
+    let single: [Option<Bound<'_, PyAny>>; 6];
+    if let Ok(u2) = u.extract::<PyArrayLike2<'_, f64, AllowTypeChange>>() {
+        let m = u2.as_array().ncols();
+        if m >= 2 {
+            for (name, given) in [
+                ("reference", reference.is_some()),
+                ("validation", validation.is_some()),
+                ("u0", u0.is_some()),
+                ("ic", ic != "carry"),
+                ("estimation_ic", estimation_ic != "estimate"),
+                ("horizon", horizon != 1),
+                ("allow_unstable", allow_unstable),
+            ] {
+                if given {
+                    return Err(InputError::new_err(format!(
+                        "{name}: not available with several inputs (u of shape (N, {m})) yet; \
+                         identify without it"
+                    )));
+                }
+            }
+            let r = crate::miso::identify(
+                py,
+                crate::miso::MisoArgs {
+                    u: u2,
+                    y,
+                    ts,
+                    structure,
+                    orders,
+                    split: split.unwrap_or(&default_split),
+                    detrend,
+                    y0,
+                    max_iterations,
+                    continuous,
+                    inputs,
+                },
+            )?;
+            return Ok(Bound::new(py, r)?.into_any());
+        }
+        if m == 0 {
+            return Err(InputError::new_err("u: an (N, 0) array has no input"));
+        }
+        // One column: the single-input model, per-input lists of one entry accepted.
+        flat = u2.as_array().column(0).to_vec().into_pyarray(py).into_any();
+        u = &flat;
+        single = orders.map(|o| {
+            o.and_then(|o| match o.extract::<Vec<Bound<'_, PyAny>>>() {
+                Ok(l) if l.len() == 1 && !o.is_instance_of::<PyString>() => l.into_iter().next(),
+                _ => Some(o.clone()),
+            })
+        });
+        orders = [0, 1, 2, 3, 4, 5].map(|i| single[i].as_ref());
+    }
+    if let Some(names) = inputs.as_ref().filter(|n| n.len() != 1) {
+        return Err(InputError::new_err(format!(
+            "inputs: {} names for 1 input; give one per column of u",
+            names.len()
+        )));
+    }
+    let [na, nb, nc, nd, nf, nk] = orders;
+    let reference: Option<PyArrayLike1<'_, f64, AllowTypeChange>> = reference
+        .map(|r| {
+            r.extract().map_err(|_| {
+                InputError::new_err("reference: a 1-D array of the recorded reference (set point)")
+            })
+        })
+        .transpose()?;
+    let taps = reference_taps.unwrap_or(50);
+    if reference.is_some() {
+        if validation.is_some_and(|v| !v.is_none()) {
+            return Err(InputError::new_err(
+                "reference: not available with validation=(u, y) yet; identify without one of them",
+            ));
+        }
+        if taps == 0 {
+            return Err(InputError::new_err(
+                "reference_taps=0: the FIR needs at least 1 coefficient",
+            ));
+        }
+    }
     let u: PyArrayLike1<'_, f64, AllowTypeChange> = u.extract().map_err(|_| {
         InputError::new_err(
             "u: a 1-D array for a polynomial model; an (N, m) input needs structure=\"ss\" here",
@@ -461,6 +615,7 @@ fn py_identify<'py>(
         allow_unstable,
         max_iterations,
         validation,
+        reference.as_ref().map(|r| (r, taps)),
     )?;
     let st: Structure = structure
         .parse()
@@ -477,7 +632,10 @@ fn py_identify<'py>(
     };
     let report = py
         .detach(|| {
-            identify(&record(&s.prepared), st, orders, &s.options).map(|r| {
+            identify(&record(&s.prepared), st, orders, &s.options).map(|mut r| {
+                if let Some(w) = s.warning.clone() {
+                    r.warnings.insert(0, w);
+                }
                 if continuous {
                     r.with_continuous_or_warning()
                 } else {
@@ -751,6 +909,7 @@ fn py_search(
         allow_unstable,
         max_iterations,
         validation,
+        None,
     )?;
     let list = structures(structure.unwrap_or(&default_structures))?;
     let space = search_space(&list, &given_orders([na, nb, nc, nd, nf, nk], true)?)
@@ -1024,6 +1183,13 @@ impl Model {
     #[getter]
     fn warnings(&self) -> PyResult<Vec<String>> {
         Ok(self.report()?.warnings.clone())
+    }
+    /// The feedback test on the estimation part (`feedback` of the JSON): whether past
+    /// residuals predict the input, as in data recorded under control; `None` when the part
+    /// is too short to test. A detection also adds a warning.
+    #[getter]
+    fn feedback<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report()?.feedback)
     }
     /// The continuous-time reading (exact ZOH equivalent, gain, time constants, delay,
     /// closest SOPDT, with standard deviations when the covariance is known): the

@@ -24,6 +24,7 @@ pub mod conv;
 pub mod design;
 pub mod ident;
 pub mod lti;
+pub mod miso;
 pub mod study;
 
 pyo3::create_exception!(
@@ -50,6 +51,7 @@ fn _canalid(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     ident::register(m)?;
     lti::register(m)?;
+    miso::register(m)?;
     design::register(m)?;
     study::register(m)?;
     canal::register(m)?;

@@ -96,6 +96,11 @@ class Model:
     def admissible(self) -> bool: ...
     @property
     def warnings(self) -> list[str]: ...
+    @property
+    def feedback(self) -> dict[str, Any] | None:
+        """The feedback test on the estimation part (`feedback` of the JSON): statistic,
+        lags, confidence, threshold, p_value, ar_order, n, max_abs_correlation, max_lag,
+        feedback_detected; None when the part is too short to test."""
     def continuous(self) -> dict[str, Any]:
         """The continuous-time reading (identify --continuous's `continuous` object)."""
     def tf(self) -> Tf:
@@ -104,6 +109,70 @@ class Model:
     def predict(self, y: ArrayLike, u: ArrayLike, k: int = 1) -> FloatArray: ...
     def to_dict(self) -> dict[str, Any]:
         """The JSON of `canalid identify --json`."""
+    def to_json(self) -> str: ...
+
+class MisoModel:
+    """A model with several inputs, A y = sum_i B_i/F_i u_i(t - nk_i) + C/D e (Ljung's MISO
+    form): `identify(u, y, ...)` with u of shape (N, m), m >= 2."""
+    @property
+    def structure(self) -> Literal["arx", "oe", "armax", "bj"]: ...
+    @property
+    def inputs(self) -> list[str]:
+        """Input names, in the order of u's columns."""
+    @property
+    def sample_time_s(self) -> float: ...
+    @property
+    def orders(self) -> dict[str, Any]:
+        """na, nc, nd ints; nb, nf, nk lists, one per input."""
+    @property
+    def A(self) -> FloatArray: ...
+    @property
+    def B(self) -> list[FloatArray]:
+        """B_i of each input, without the delay's leading zeros."""
+    @property
+    def C(self) -> FloatArray: ...
+    @property
+    def D(self) -> FloatArray: ...
+    @property
+    def F(self) -> list[FloatArray]: ...
+    @property
+    def parameter_names(self) -> list[str]:
+        """a1, .., b1_u1, b2_u1, .., b1_u2, .., c1, .. (inputs numbered by column)."""
+    @property
+    def theta(self) -> FloatArray: ...
+    @property
+    def std(self) -> FloatArray: ...
+    @property
+    def parameters(self) -> list[dict[str, Any]]: ...
+    @property
+    def covariance(self) -> FloatArray: ...
+    @property
+    def fit(self) -> float | None:
+        """Validation FIT % by simulation."""
+    @property
+    def fit_percent(self) -> dict[str, Any]: ...
+    @property
+    def residual_tests(self) -> dict[str, Any]:
+        """Whiteness, and independence from each input (a list)."""
+    @property
+    def information_criteria(self) -> dict[str, Any]: ...
+    @property
+    def noise_variance(self) -> float: ...
+    @property
+    def loss(self) -> float: ...
+    @property
+    def static_gain(self) -> list[float]: ...
+    @property
+    def admissible(self) -> bool: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    @property
+    def continuous(self) -> list[dict[str, Any] | None] | None:
+        """Each channel's continuous reading (with continuous=True), else None."""
+    def simulate(self, u: ArrayLike) -> FloatArray:
+        """The noise-free output for u of shape (N, m), from rest."""
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of `canalid identify --input a,b --json`."""
     def to_json(self) -> str: ...
 
 class SearchResult:
@@ -184,8 +253,34 @@ def identify(
     max_iterations: int = 100,
     continuous: bool = False,
     validation: tuple[ArrayLike, ArrayLike] | None = None,
+    reference: ArrayLike | None = None,
+    reference_taps: int | None = 50,
 ) -> Model:
-    """Identifies one model (`canalid identify`); keywords are its flags."""
+    """Identifies one model (`canalid identify`); keywords are its flags. With u of shape
+    (N, m), m >= 2, a MisoModel (see the overload with per-input lists)."""
+
+@overload
+def identify(
+    u: ArrayLike,
+    y: ArrayLike,
+    ts: float,
+    *,
+    structure: Literal["arx", "oe", "armax", "bj"] = "armax",
+    na: int | None = None,
+    nb: int | Sequence[int] | None = None,
+    nc: int | None = None,
+    nd: int | None = None,
+    nf: int | Sequence[int] | None = None,
+    nk: Sequence[int],
+    split: Split | None = 0.7,
+    detrend: Literal["mean", "none"] = "mean",
+    y0: float | None = None,
+    max_iterations: int = 100,
+    continuous: bool = False,
+    inputs: Sequence[str] | None = None,
+) -> MisoModel:
+    """Several inputs (`canalid identify --input a,b`): u of shape (N, m), nb, nf, nk an
+    int for all inputs or a list of one per input."""
 
 def search(
     u: ArrayLike,

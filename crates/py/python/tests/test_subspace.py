@@ -73,5 +73,6 @@ def test_order_choice_and_errors():
     bad[10, 1] = np.nan
     with pytest.raises(canalid.InputError, match="finite"):
         canalid.identify(bad, y, 60.0, structure="ss", nx=4)
+    # Two inputs make a MISO polynomial model (test_miso.py); two outputs need "ss".
     with pytest.raises(canalid.InputError, match="structure=\"ss\""):
-        canalid.identify(u, y[:, 0], 60.0, structure="arx", na=2, nb=2, nk=1)
+        canalid.identify(u, y, 60.0, structure="arx", na=2, nb=2, nk=1)

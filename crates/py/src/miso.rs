@@ -1,0 +1,451 @@
+//! Several inputs: `identify(u, y, ...)` with `u` of shape `(N, m)`, `m >= 2`, and the
+//! `MisoModel` it returns (the library's [`canalid_ident::miso`], as
+//! `canalid identify --input a,b`).
+
+use crate::conv::{ident_err, input_err, positive, to_py};
+use crate::InputError;
+use canalid_data::{prepare, Dataset, Detrend, PrepareOptions};
+use canalid_ident::miso::{identify_miso, Inputs, MisoOrders, MisoRecord, MisoReport};
+use canalid_ident::model::MAX_ORDER;
+use canalid_ident::Structure;
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike2};
+use pyo3::prelude::*;
+use pyo3::types::{PyList, PyString, PyTuple};
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<MisoModel>()
+}
+
+/// Lags of the residual tests, as the command line.
+const MAX_LAG: usize = 25;
+
+/// `nb`, `nf`, `nk`: one whole number for every input, or a list of one per input.
+fn per_input(name: &str, v: Option<&Bound<'_, PyAny>>, m: usize) -> PyResult<Option<Vec<usize>>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    let bad = || {
+        InputError::new_err(format!(
+            "{name}={v}: give a whole number >= 0 for all inputs, or a list of {m} (one per \
+             column of u)"
+        ))
+    };
+    let list: Vec<usize> = if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(bad());
+    } else if let Ok(n) = v.extract::<usize>() {
+        vec![n; m]
+    } else if v.is_instance_of::<PyString>() {
+        return Err(bad());
+    } else if let Ok(l) = v.extract::<Vec<usize>>() {
+        if l.len() != m {
+            return Err(InputError::new_err(format!(
+                "{name}={v}: {} values for {m} inputs (the columns of u); give one per input, \
+                 or one whole number for all",
+                l.len()
+            )));
+        }
+        l
+    } else {
+        return Err(bad());
+    };
+    if let Some(x) = list.iter().find(|x| **x > MAX_ORDER) {
+        return Err(InputError::new_err(format!(
+            "{name}={v}: {x} is above the supported maximum order {MAX_ORDER}"
+        )));
+    }
+    Ok(Some(list))
+}
+
+/// `na`, `nc`, `nd`: one order shared by every input.
+fn shared(name: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        return Err(InputError::new_err(format!(
+            "{name}={v}: {name} is one order for all inputs (only nb, nf and nk are per input)"
+        )));
+    }
+    let n = match v.extract::<usize>() {
+        Ok(n) if !v.is_instance_of::<pyo3::types::PyBool>() => n,
+        _ => {
+            return Err(InputError::new_err(format!(
+                "{name}={v}: orders are whole numbers >= 0"
+            )))
+        }
+    };
+    if n > MAX_ORDER {
+        return Err(InputError::new_err(format!(
+            "{name}={v}: {n} is above the supported maximum order {MAX_ORDER}"
+        )));
+    }
+    Ok(Some(n))
+}
+
+/// What `identify` passes on for several inputs.
+pub(crate) struct MisoArgs<'a, 'py> {
+    pub u: PyArrayLike2<'py, f64, AllowTypeChange>,
+    pub y: &'a Bound<'py, PyAny>,
+    pub ts: f64,
+    pub structure: &'a str,
+    pub orders: [Option<&'a Bound<'py, PyAny>>; 6],
+    pub split: &'a Bound<'py, PyAny>,
+    pub detrend: &'a str,
+    pub y0: Option<f64>,
+    pub max_iterations: usize,
+    pub continuous: bool,
+    pub inputs: Option<Vec<String>>,
+}
+
+/// `identify` with `u` of shape `(N, m)`, `m >= 2`: the data prepared input by input as
+/// `canalid identify --input a,b` does (the same split, detrending and excitation check),
+/// then [`identify_miso`].
+pub(crate) fn identify(py: Python<'_>, a: MisoArgs<'_, '_>) -> PyResult<MisoModel> {
+    let v = a.u.as_array();
+    let (n, m) = (v.nrows(), v.ncols());
+    let mut cols: Vec<Vec<f64>> = (0..m).map(|j| v.column(j).to_vec()).collect();
+    for (j, c) in cols.iter().enumerate() {
+        if let Some(t) = c.iter().position(|x| !x.is_finite()) {
+            return Err(InputError::new_err(format!(
+                "u[{t}, {j}] is {}: every sample must be a finite number; remove or \
+                 interpolate the missing samples first",
+                c[t]
+            )));
+        }
+    }
+    let y: numpy::PyArrayLike1<'_, f64, AllowTypeChange> = a.y.extract().map_err(|_| {
+        InputError::new_err(
+            "y: a 1-D array for a polynomial model; several outputs need structure=\"ss\"",
+        )
+    })?;
+    let y = crate::conv::finite_vec("y", &y)?;
+    if y.len() != n {
+        return Err(InputError::new_err(format!(
+            "u has {n} samples (rows) but y has {}: give arrays of the same length",
+            y.len()
+        )));
+    }
+    let ts = positive("ts", a.ts)?;
+    if let Some(v) = a.y0.filter(|v| !v.is_finite()) {
+        return Err(InputError::new_err(format!(
+            "y0={v}: the operating point must be a finite number"
+        )));
+    }
+    let names: Vec<String> = match a.inputs {
+        None => (1..=m).map(|i| format!("u{i}")).collect(),
+        Some(names) => {
+            if names.len() != m {
+                return Err(InputError::new_err(format!(
+                    "inputs: {} names for {m} inputs (the columns of u); give one per column",
+                    names.len()
+                )));
+            }
+            for (i, nm) in names.iter().enumerate() {
+                if nm.trim().is_empty() {
+                    return Err(InputError::new_err(format!("inputs[{i}]: an empty name")));
+                }
+                if names[..i].contains(nm) {
+                    return Err(InputError::new_err(format!(
+                        "inputs: `{nm}` is given twice"
+                    )));
+                }
+            }
+            names
+        }
+    };
+    let st: Structure = a
+        .structure
+        .parse()
+        .map_err(|e: String| input_err("structure", e))?;
+    let [na, nb, nc, nd, nf, nk] = a.orders;
+    let uses = st.uses();
+    let need = |name: &str| InputError::new_err(format!("{name} is required for {}", st.name()));
+    let na = shared("na", na)?;
+    let nc = shared("nc", nc)?;
+    let nd = shared("nd", nd)?.or(nc);
+    let nb = per_input("nb", nb, m)?.ok_or_else(|| need("nb"))?;
+    let nk = per_input("nk", nk, m)?.ok_or_else(|| need("nk"))?;
+    // As the command line: OE and BJ take nf from nf, or from na when nf is absent.
+    let nf = if uses[4] {
+        match per_input("nf", nf, m)? {
+            Some(f) => f,
+            None => per_input("na", a.orders[0], m)?.ok_or_else(|| need("nf (or na)"))?,
+        }
+    } else {
+        vec![0; m]
+    };
+    let orders = MisoOrders {
+        na: if uses[0] {
+            na.ok_or_else(|| need("na"))?
+        } else {
+            0
+        },
+        nb,
+        nc: if uses[2] {
+            nc.ok_or_else(|| need("nc"))?
+        } else {
+            0
+        },
+        nd: if uses[3] {
+            nd.ok_or_else(|| need("nd (or nc)"))?
+        } else {
+            0
+        },
+        nf,
+        nk,
+    };
+    let detrend: Detrend = match a.detrend {
+        "linear" => {
+            return Err(InputError::new_err(
+                "detrend=\"linear\" is not available with several inputs yet; give \"mean\" or \"none\"",
+            ))
+        }
+        d => d
+            .parse()
+            .map_err(|e| input_err(&format!("detrend=\"{d}\""), e))?,
+    };
+    // The columns are named by their place in u, so that a data error names it.
+    let col_names: Vec<String> = (0..m).map(|j| format!("u[:, {j}]")).collect();
+    let mut ds_names = col_names.clone();
+    ds_names.push("y".into());
+    cols.push(y);
+    let ds = Dataset::new(ts, ds_names, cols).map_err(|e| input_err("u, y", e))?;
+    let base = PrepareOptions {
+        input: String::new(),
+        output: "y".into(),
+        split: crate::ident::split_of(a.split)?,
+        detrend,
+        u0: None,
+        y0: a.y0,
+    };
+    let mut columns = Vec::with_capacity(m);
+    let mut first = None;
+    for c in &col_names {
+        let mut po = base.clone();
+        po.input = c.clone();
+        let p = prepare(&ds, &po).map_err(|e| InputError::new_err(e.to_string()))?;
+        columns.push(p.u.clone());
+        first.get_or_insert(p);
+    }
+    let p = first.expect("m >= 2 inputs");
+    let u = Inputs::from_columns(columns).map_err(ident_err)?;
+    let report = py
+        .detach(|| {
+            let rec = MisoRecord {
+                y: &p.y,
+                u: &u,
+                n_estimation: p.n_estimation,
+                sample_time_s: p.sample_time_s,
+            };
+            identify_miso(&rec, st, &orders, &names, MAX_LAG, a.max_iterations).map(|r| {
+                if a.continuous {
+                    r.with_continuous()
+                } else {
+                    r
+                }
+            })
+        })
+        .map_err(ident_err)?;
+    Ok(MisoModel { report })
+}
+
+/// A model with several inputs, `A y = sum_i B_i/F_i u_i(t - nk_i) + C/D e` (Ljung's MISO
+/// form), with its estimate's report: `identify(u, y, ...)` with `u` of shape `(N, m)`.
+#[pyclass(module = "canalid", frozen)]
+pub struct MisoModel {
+    report: MisoReport,
+}
+
+fn arr<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    v.to_vec().into_pyarray(py)
+}
+
+#[pymethods]
+#[allow(non_snake_case)]
+impl MisoModel {
+    /// "arx", "oe", "armax" or "bj".
+    #[getter]
+    fn structure(&self) -> &'static str {
+        self.report.structure.name()
+    }
+    /// Names of the inputs, in the order of the columns of `u`.
+    #[getter]
+    fn inputs(&self) -> Vec<String> {
+        self.report.inputs.clone()
+    }
+    /// Sample time, seconds.
+    #[getter]
+    fn sample_time_s(&self) -> f64 {
+        self.report.sample_time_s
+    }
+    /// `{"na", "nb", "nc", "nd", "nf", "nk"}`; `nb`, `nf`, `nk` are lists, one per input.
+    #[getter]
+    fn orders<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.orders)
+    }
+    /// `[1, a1, ..., a_na]`.
+    #[getter]
+    fn A<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.report.a)
+    }
+    /// `[b_i1, ..., b_i,nb_i]` of each input (without the delay's leading zeros).
+    #[getter]
+    fn B<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        self.report.b.iter().map(|b| arr(py, b)).collect()
+    }
+    /// `[1, c1, ...]`.
+    #[getter]
+    fn C<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.report.c)
+    }
+    /// `[1, d1, ...]`.
+    #[getter]
+    fn D<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.report.d)
+    }
+    /// `[1, f_i1, ...]` of each input.
+    #[getter]
+    fn F<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        self.report.f.iter().map(|f| arr(py, f)).collect()
+    }
+    /// Names of the free parameters (`a1`, `b1_u2`, ...), in the order of `theta`.
+    #[getter]
+    fn parameter_names(&self) -> Vec<String> {
+        self.report
+            .parameters
+            .iter()
+            .map(|p| p.name.clone())
+            .collect()
+    }
+    /// The free parameters as a vector.
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = self.report.parameters.iter().map(|p| p.value).collect();
+        v.into_pyarray(py)
+    }
+    /// Standard deviations of `theta`.
+    #[getter]
+    fn std<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let v: Vec<f64> = self.report.parameters.iter().map(|p| p.std).collect();
+        v.into_pyarray(py)
+    }
+    /// `[{"name", "value", "std"}, ...]`.
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.parameters)
+    }
+    /// Covariance of `theta` (a square numpy array).
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let d = self.report.parameters.len();
+        if d == 0 {
+            return Ok(PyArray2::zeros(py, [0, 0], false));
+        }
+        PyArray2::from_vec2(py, &self.report.covariance).map_err(|e| input_err("covariance", e))
+    }
+    /// FIT % by simulation on the validation part (`None` without one).
+    #[getter]
+    fn fit(&self) -> Option<f64> {
+        self.report.fit_percent.validation
+    }
+    /// Every FIT % (`fit_percent` of the JSON).
+    #[getter]
+    fn fit_percent<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.fit_percent)
+    }
+    /// Residual whiteness and independence from each input (`residual_tests` of the JSON).
+    #[getter]
+    fn residual_tests<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.residual_tests)
+    }
+    /// AIC, AICc, MDL, FPE.
+    #[getter]
+    fn information_criteria<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.information_criteria)
+    }
+    /// Innovation variance.
+    #[getter]
+    fn noise_variance(&self) -> f64 {
+        self.report.noise_variance
+    }
+    /// Loss on the estimation data.
+    #[getter]
+    fn loss(&self) -> f64 {
+        self.report.loss
+    }
+    /// Static gain of each input's channel, `B_i(1)/(A(1) F_i(1))`.
+    #[getter]
+    fn static_gain(&self) -> Vec<f64> {
+        self.report.static_gain.clone()
+    }
+    /// Whether every channel's `A F_i` is stable and the noise model has no root at the
+    /// unit circle.
+    #[getter]
+    fn admissible(&self) -> bool {
+        self.report.admissible
+    }
+    /// What a user should know before trusting the model.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.report.warnings.clone()
+    }
+    /// The continuous reading of each channel (`continuous` of
+    /// `canalid identify --continuous --json`), `None` unless `continuous=True`.
+    #[getter]
+    fn continuous<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.continuous)
+    }
+    /// The noise-free output for the inputs `u` (shape `(N, m)`) from rest.
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        u: PyArrayLike2<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = u.as_array();
+        let m = self.report.inputs.len();
+        if v.ncols() != m {
+            return Err(InputError::new_err(format!(
+                "u: {} columns for a model of {m} inputs; give an array of shape (N, {m})",
+                v.ncols()
+            )));
+        }
+        let cols: Vec<Vec<f64>> = (0..m).map(|j| v.column(j).to_vec()).collect();
+        if let Some((j, t)) = cols
+            .iter()
+            .enumerate()
+            .find_map(|(j, c)| c.iter().position(|x| !x.is_finite()).map(|t| (j, t)))
+        {
+            return Err(InputError::new_err(format!(
+                "u[{t}, {j}] is {}: every sample must be a finite number",
+                cols[j][t]
+            )));
+        }
+        let inputs = Inputs::from_columns(cols).map_err(ident_err)?;
+        Ok(self.report.model().simulate(&inputs).into_pyarray(py))
+    }
+    /// The JSON of `canalid identify --input a,b --json` as Python objects (the same
+    /// serialisation).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report)
+    }
+    /// The same as JSON text.
+    fn to_json(&self) -> PyResult<String> {
+        serde_json::to_string_pretty(&self.report)
+            .map_err(|e| crate::conv::analysis_err("to_json", e))
+    }
+    fn __repr__(&self) -> String {
+        let r = &self.report;
+        let fit = r
+            .fit_percent
+            .validation
+            .map(|f| format!(", validation FIT {f:.2} %"))
+            .unwrap_or_default();
+        format!(
+            "MisoModel({} {}, inputs {}, Ts = {} s{fit})",
+            r.structure.name().to_uppercase(),
+            r.model().orders.label(r.structure),
+            r.inputs.join(", "),
+            r.sample_time_s
+        )
+    }
+}
