@@ -151,13 +151,43 @@ fn unrepresentable_canal_geometry_is_refused() {
 
 #[test]
 fn slowly_rolling_off_loops_with_long_delays_are_bounded() {
-    for (plant, controller) in [("exp(-2.05*s)", "1/s^0.5"), ("1/(s+1)", "exp(-1e9*s)")] {
-        expect_failure(
-            &mut run(&["loop", "--plant", plant, "--controller", controller]),
-            2,
-            &["roll off"],
-        );
-    }
+    // e^{-2.05 s}/s^0.5 rolls off as w^-0.5: the margin grid now ends one delay period past
+    // the tail where |L| < 1e-2 (issue 11), so the loop is answered, in bounded time, with
+    // the closed form: |L| = 1 at w = 1, PM = 180 - 45 - 2.05 rad; the phase crossover at
+    // w = (3 pi/4)/2.05, GM = sqrt(w) there (1e-6: the bisections' tolerance).
+    let out = run(&[
+        "loop",
+        "--plant",
+        "exp(-2.05*s)",
+        "--controller",
+        "1/s^0.5",
+        "--json",
+        "-",
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let m = if v["phase_margin_deg"].is_number() {
+        &v
+    } else {
+        &v["margins"]
+    };
+    let pm = m["phase_margin_deg"].as_f64().unwrap();
+    assert!((pm - (135.0 - 2.05f64.to_degrees())).abs() < 1e-6, "{pm}");
+    let w_pc = 0.75 * std::f64::consts::PI / 2.05;
+    let gm = m["gain_margin"].as_f64().unwrap();
+    assert!((gm - w_pc.sqrt()).abs() < 1e-6, "{gm}");
+    // A delay of 1e9 s cannot be followed: refused.
+    expect_failure(
+        &mut run(&["loop", "--plant", "1/(s+1)", "--controller", "exp(-1e9*s)"]),
+        2,
+        &["roll off"],
+    );
 }
 
 #[test]
