@@ -903,6 +903,12 @@ fn controller_section(r: &StudyReport) -> Section {
     for f in &c.figures {
         let caption = if f.ends_with("closed-loop.svg") {
             "Closed-loop unit steps over the model set and the operating points"
+        } else if f.ends_with("control.svg") {
+            "Control signal u(t) (the gate's move) after a unit reference step, on each experiment's identified model"
+        } else if f.ends_with("loop-bode.svg") {
+            "Bode diagram of the loop on the nominal identified model: |L|, |S|, |T| and the phase of L"
+        } else if f.ends_with("loop-nyquist.svg") {
+            "Nyquist diagram of the loop on the nominal identified model, with the circle 1/Ms about -1"
         } else {
             "Settling time of the nominal loop against the design crossover (paper 001, Fig. 10)"
         };

@@ -1125,6 +1125,41 @@ fn controller(
             verdict.summary
         ));
     }
+    // The loop of the recommended PI (else of the first PI, named as such): its control
+    // signal on every identified model, its Bode and Nyquist diagrams on the nominal one.
+    let shown = pis
+        .iter()
+        .find(|p| Some(&p.0) == verdict.recommended.as_ref())
+        .or(pis.first());
+    let shown = shown
+        .and_then(|(_, name, kp, ki)| Some((name, canalid_design::tune::pi_tf(*kp, *ki).ok()?)));
+    if let (Some((name, c)), false) = (shown, operating.is_empty()) {
+        let t_end = evaluations
+            .iter()
+            .find(|e| &e.controller_name == name)
+            .map_or(0.0, |e| e.t_end_s);
+        let label = if verdict.recommended.is_some() {
+            format!("recommended {name}")
+        } else {
+            format!("{name} (not recommended)")
+        };
+        match crate::figures::controller_figures(&label, &c, &operating, t_end.max(1.0)) {
+            Ok((control, bode, nyquist)) => {
+                let mut draw = |file: &str, fig: &Figure| match acc.figure(file.into(), fig) {
+                    Ok(path) => figs.push(path),
+                    Err(err) => acc.warnings.push(format!("no figure {file}: {err}")),
+                };
+                draw("figures/control.svg", &control);
+                if let Some(b) = &bode {
+                    draw("figures/loop-bode.svg", b);
+                }
+                draw("figures/loop-nyquist.svg", &nyquist);
+            }
+            Err(err) => acc
+                .warnings
+                .push(format!("no loop figures of the {label}: {err}")),
+        }
+    }
     Outcome::Ok(ControllerResult {
         phase_margin_deg: spec.phase_margin_deg,
         band,

@@ -131,6 +131,16 @@ fn a_small_study_runs_in_memory_and_writes_on_request() {
         }
     }
     assert_eq!(report.steps_figure.as_deref(), Some("figures/steps.svg"));
+    // The loop of the PI shown: u(t) on every identified model, Bode and Nyquist diagrams.
+    for (f, caption) in [
+        ("figures/control.svg", "Control signal u(t)"),
+        ("figures/loop-bode.svg", "Bode diagram of the loop"),
+        ("figures/loop-nyquist.svg", "Nyquist diagram of the loop"),
+    ] {
+        let svg = report.figure_svg(f).unwrap_or_else(|| panic!("{f} drawn"));
+        assert!(svg.contains("<svg"), "{f}");
+        assert!(html.contains(caption), "{caption}");
+    }
     let data_at = html
         .find("the raw data, input")
         .expect("data figure caption");
