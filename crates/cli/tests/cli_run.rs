@@ -193,8 +193,9 @@ fn a_study_runs_end_to_end_and_agrees_with_its_subcommands() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let figures = r["files"]["figures"].as_array().unwrap();
     // Per experiment: data, compare, residuals, step band, Bode band; then the steps
-    // overlaid, the closed loops and the tuning sweep.
-    assert_eq!(figures.len(), 3 * 5 + 3, "{figures:?}");
+    // overlaid, the closed loops, the tuning sweep, and the recommended PI's control
+    // signal, loop Bode and Nyquist diagrams.
+    assert_eq!(figures.len(), 3 * 5 + 6, "{figures:?}");
     for f in figures {
         let svg = std::fs::read_to_string(out.join(f.as_str().unwrap())).unwrap();
         assert!(svg.contains("<svg"), "{f}");
