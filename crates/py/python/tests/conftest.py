@@ -35,9 +35,9 @@ def cli():
     if exe is None:
         pytest.fail("no canalid binary: run `cargo build -p canalid` or set CANALID_BIN")
 
-    def run(*args, json_out=True):
+    def run(*args, json_out=True, exit_codes=(0,)):
         r = subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True)
-        if r.returncode != 0:
+        if r.returncode not in exit_codes:
             raise AssertionError(f"canalid {' '.join(map(str, args))} failed: {r.stderr}")
         return json.loads(r.stdout) if json_out else r
 

@@ -48,9 +48,23 @@ def test_study_run_equals_cli(cli, study_dir):
     study = canalid.Study.from_toml(study_dir / "study.toml")
     lines = []
     report = study.run(out_dir=out, progress=lines.append)
-    assert report.failures == []
+    # The only failure is the verdict's: a nominal PI tuned to exactly PM 45° on the
+    # nominal model keeps less on some ellipsoid samples, so it is not recommended
+    # (no robust PI is asked for here).
+    assert len(report.failures) == 1, report.failures
+    assert report.failures[0].startswith("controller: no recommendation"), report.failures
+    assert report.to_dict()["controller"]["recommended"] is None
     assert lines[0].endswith("2 experiment(s) read and checked")
-    cli("run", study_dir / "study.toml", "--out", study_dir / "cli-report", json_out=False)
+    # `canalid run` exits 1 on a report with failures, as here.
+    r = cli(
+        "run",
+        study_dir / "study.toml",
+        "--out",
+        study_dir / "cli-report",
+        json_out=False,
+        exit_codes=(1,),
+    )
+    assert "no recommendation" in r.stderr + r.stdout
     ref = json.loads((study_dir / "cli-report" / "report.json").read_text())
     mine = report.to_dict()
     # The report names its folder (and the commands that redo each step name files in it);
