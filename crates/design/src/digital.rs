@@ -220,33 +220,14 @@ pub fn digital_margins(g: &DiscretePlant, c: [f64; 2]) -> Margins {
         .map(|c| c.1.to_radians() / c.0)
         .min_by(f64::total_cmp);
     let sens = |t: f64| 1.0 / (1.0 + rat(t) * Complex64::from_polar(1.0, -nk * t)).norm();
-    let (mut kb, mut best) = (0, 0.0);
-    for (k, &t) in th.iter().enumerate() {
-        let v = sens(t);
-        if v > best {
-            best = v;
-            kb = k;
-        }
-    }
-    let (mut a, mut b) = (th[kb.saturating_sub(1)], th[(kb + 1).min(th.len() - 1)]);
-    let gr = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..100 {
-        let c1 = b - gr * (b - a);
-        let d1 = a + gr * (b - a);
-        if sens(c1) > sens(d1) {
-            b = d1;
-        } else {
-            a = c1;
-        }
-    }
-    let t_ms = 0.5 * (a + b);
+    let (t_ms, ms) = canalid_lti::numerics::refine_grid_max(&th, &sens, 1e-12);
     Margins {
         gain_margin: pick_gm.map(|c| c.1),
         w_pc: pick_gm.map(|c| c.0),
         phase_margin_deg: pick_pm.map(|c| c.1),
         w_gc: pick_pm.map(|c| c.0),
         delay_margin_s,
-        ms: sens(t_ms).max(best),
+        ms,
         w_ms: t_ms / ts,
         gain_crossovers,
         phase_crossovers,

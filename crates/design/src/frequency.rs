@@ -600,31 +600,8 @@ pub fn peak_t(l: &Tf, w_lo: f64, w_hi: f64) -> Result<(f64, f64), DesignError> {
         });
     }
     let grid = scan_grid(l, w_lo, w_hi)?;
-    let (mut kb, mut best) = (0, f64::NEG_INFINITY);
-    for (k, &x) in grid.iter().enumerate() {
-        let v = t_mag(l, x);
-        if v > best {
-            best = v;
-            kb = k;
-        }
-    }
-    let (mut a, mut b) = (
-        grid[kb.saturating_sub(1)],
-        grid[(kb + 1).min(grid.len() - 1)],
-    );
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..100 {
-        let c = b - g * (b - a);
-        let d = a + g * (b - a);
-        if t_mag(l, c) > t_mag(l, d) {
-            b = d;
-        } else {
-            a = c;
-        }
-    }
-    let wm = 0.5 * (a + b);
-    let v = t_mag(l, wm);
-    Ok(if v >= best { (v, wm) } else { (best, grid[kb]) })
+    let (w, m_t) = canalid_lti::numerics::refine_grid_max(&grid, &|x| t_mag(l, x), 1e-12);
+    Ok((m_t, w))
 }
 
 /// The default frequency range `(w_min, w_max)` of the loop `l` (module docs).

@@ -209,10 +209,20 @@ pub(crate) fn evaluate<P: LoopPlant + ?Sized>(
     pi: &Pi,
     band: f64,
 ) -> (PointStatus, Option<StepMetrics>) {
-    let c = pi.tf();
-    if g.loop_stable(&c).is_err() {
+    if g.loop_stable(&pi.tf()).is_err() {
         return (PointStatus::Unstable, None);
     }
+    evaluate_checked(g, pi, band)
+}
+
+/// [`evaluate`] for a loop whose stability the caller has counted (the robust search counts
+/// it with the margins of every member).
+pub(crate) fn evaluate_checked<P: LoopPlant + ?Sized>(
+    g: &P,
+    pi: &Pi,
+    band: f64,
+) -> (PointStatus, Option<StepMetrics>) {
+    let c = pi.tf();
     let mut t_end = horizon(g, pi.wc);
     for _ in 0..4 {
         let dt = t_end / 1000.0;
@@ -501,31 +511,11 @@ where
         .fold(seen[0], |best, p| if p.1 < best.1 { p } else { best });
     let at_jump = jumps.iter().any(|&(a, _)| a == best_so_far.0);
     if golden && !at_jump && right - left > tol {
-        // Golden section for an interior minimum of the smooth piece.
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut a, mut b) = (left, right);
-        let mut c = b - g * (b - a);
-        let mut d = a + g * (b - a);
-        let mut fc = probe(f, c, &mut seen)?.value;
-        let mut fd = probe(f, d, &mut seen)?.value;
-        for _ in 0..200 {
-            if b - a <= tol {
-                break;
-            }
-            if fc <= fd {
-                b = d;
-                d = c;
-                fd = fc;
-                c = b - g * (b - a);
-                fc = probe(f, c, &mut seen)?.value;
-            } else {
-                a = c;
-                c = d;
-                fc = fd;
-                d = a + g * (b - a);
-                fd = probe(f, d, &mut seen)?.value;
-            }
-        }
+        // Golden section for an interior minimum of the smooth piece; every point is kept
+        // in `seen`, from which the best is read below.
+        canalid_lti::numerics::golden_section_min(left, right, tol, 200, |x| {
+            probe(f, x, &mut seen).map(|p| p.value)
+        })?;
     }
     let (x, value) = seen
         .iter()

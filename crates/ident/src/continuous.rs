@@ -466,7 +466,7 @@ fn fit_sopdt(r: &Residues, delay_s: f64, ts: f64) -> Option<Sopdt> {
     // Time constants are kept above Ts/1000 (a lower bound that a first-order optimum
     // reaches); the delay is kept >= 0.
     let floor = (1e-3 * ts).ln();
-    let fit = crate::lm::levenberg_marquardt(
+    let fit = canalid_lti::numerics::levenberg_marquardt(
         &resid,
         &[gain, t1.ln(), t2.ln(), delay_s + 0.5 * ts],
         &[f64::NEG_INFINITY, floor, floor, 0.0],

@@ -48,8 +48,8 @@
 //! paper's own figures check: 24.1 % for `E` = 0.087 against 0.066, 50.5 % for 0.1332
 //! against 0.066.)
 
-use crate::lm::levenberg_marquardt;
 use canalid_lti::continuous::{simulate, Excitation, Method, ModelError, SimOptions, Tf};
+use canalid_lti::numerics::levenberg_marquardt;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -573,7 +573,7 @@ fn fit_structure(
             Err(_) => vec![penalty; n],
         }
     };
-    let mut best: Option<(crate::lm::LmResult, usize)> = None;
+    let mut best: Option<(canalid_lti::numerics::LmResult, usize)> = None;
     let mut last_err = String::new();
     let nstarts = starts.len();
     for x0 in &starts {
@@ -649,7 +649,7 @@ fn fit_structure(
 /// weighted residuals is `-diag(w) dy_m/dp`, so `dy_m/dp = -J/w` row by row, and
 /// `cov = sigma^2 (J_y^T J_y)^{-1}` with `sigma^2 = SSE/(N - p)`.
 fn output_error_std(
-    r: &crate::lm::LmResult,
+    r: &canalid_lti::numerics::LmResult,
     weights: &[f64],
     y: &[f64],
     ym: &[f64],
@@ -818,7 +818,7 @@ pub fn fit_custom(
         structure: "custom",
         reason: format!("the model cannot be simulated at the starting values: {reason}"),
     })?;
-    let mut best: Option<crate::lm::LmResult> = None;
+    let mut best: Option<canalid_lti::numerics::LmResult> = None;
     let starts: Vec<Vec<f64>> = [1.0, 0.8, 1.25]
         .iter()
         .map(|f| {

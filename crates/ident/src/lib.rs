@@ -96,7 +96,6 @@ pub mod feedback;
 pub mod fit;
 pub mod grid;
 pub mod identify;
-pub mod lm;
 pub mod lsq;
 pub mod miso;
 pub mod model;

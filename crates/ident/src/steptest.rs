@@ -22,7 +22,7 @@
 //! minus one sample.
 
 use crate::error::IdentError;
-use crate::lm::levenberg_marquardt;
+use canalid_lti::numerics::levenberg_marquardt;
 use serde::{Deserialize, Serialize};
 
 /// A continuous step-response model.

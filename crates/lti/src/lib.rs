@@ -26,6 +26,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod continuous;
+pub mod numerics;
 pub mod poly;
 
 pub use num_complex::Complex64;
