@@ -428,6 +428,26 @@ pub(crate) fn run_once(
     })
 }
 
+/// The settling metrics of the closed-loop step as [`closed_loop_metrics`] computes them
+/// (the same run at `dt/2`, so the same `y` and the same settling time), for a loop whose
+/// stability the caller has checked: no Nyquist count, no coarse run for the error estimate
+/// and no control signal (the metrics' control fields are `None`). The robust search
+/// re-simulates dozens of members per candidate and reads only their settling times.
+pub(crate) fn settling_metrics_checked(
+    plant: &Tf,
+    controller: &Tf,
+    t_end: f64,
+    dt: f64,
+    band: f64,
+) -> Result<StepMetrics, DesignError> {
+    let n = steps(t_end, dt)?;
+    let l = controller.mul(plant);
+    let h = dt / 2.0;
+    let (y, _) = run(controller, &l, h, 2 * n, false, Method::Exact)?;
+    let t: Vec<f64> = (0..=2 * n).map(|k| k as f64 * h).collect();
+    step_metrics(&t, &y, 0.0, final_value(&l), band, None)
+}
+
 /// The closed-loop step of [`closed_loop_step`] and its metrics for the settling `band`.
 pub fn closed_loop_metrics(
     plant: &Tf,

@@ -65,6 +65,17 @@ pub struct Margins {
 
 const W_LO: f64 = 1e-7;
 
+/// `|z|` as `sqrt(re^2 + im^2)` (within an ulp of `hypot`, which is several times slower and
+/// whose care against overflow is needed only when the square is not a normal number).
+fn fast_norm(z: Complex64) -> f64 {
+    let s = z.norm_sqr();
+    if s.is_normal() {
+        s.sqrt()
+    } else {
+        z.norm()
+    }
+}
+
 /// Phase of the rational part (no delay) near `prev`, in radians.
 fn near(v: Complex64, prev: f64) -> f64 {
     let a = v.arg();
@@ -157,22 +168,10 @@ struct LoopResponse<'a> {
 }
 
 /// The point in `[a, b]` where `f` changes sign, by bisection to a relative width of 1e-12
-/// (at most 200 halvings); `f(a)` and `f(b)` have opposite signs. Shared by the continuous
-/// and the sampled margin searches.
-pub(crate) fn bisect(mut a: f64, mut b: f64, f: &dyn Fn(f64) -> f64) -> f64 {
-    let fa0 = f(a);
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if (b - a) <= 1e-12 * m {
-            break;
-        }
-        if (f(m) > 0.0) == (fa0 > 0.0) {
-            a = m;
-        } else {
-            b = m;
-        }
-    }
-    0.5 * (a + b)
+/// ([`canalid_lti::numerics::bisect`]); shared by the continuous and the sampled margin
+/// searches.
+pub(crate) fn bisect(a: f64, b: f64, f: &dyn Fn(f64) -> f64) -> f64 {
+    canalid_lti::numerics::bisect(a, b, 1e-12, f)
 }
 
 /// The most frequencies of the margin grid (memory about 32 bytes each): enough to follow a
@@ -225,9 +224,13 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
         w_hi = w_hi.min(w_tail + 2.0 * PI / lr.grid_delay * 1.05);
     }
     // The grid and the unwrapped phase (radians, delay included).
+    // The rational part is evaluated once per grid frequency (`vals`): the unwrapped phase,
+    // the magnitude and the sensitivity below all read it (the delay only adds `-w tau`).
     let ratio = 10f64.powf(1.0 / 200.0);
     let mut ws = vec![W_LO];
-    let mut ph_rat = vec![near(rational(W_LO), lr.low_phase)];
+    let v0 = rational(W_LO);
+    let mut vals = vec![v0];
+    let mut ph_rat = vec![near(v0, lr.low_phase)];
     let mut w = W_LO;
     while w < w_hi {
         let mut next = w * ratio;
@@ -247,11 +250,13 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
         }
         ws.push(w);
         let prev = *ph_rat.last().expect("grid is not empty");
-        ph_rat.push(near(rational(w), prev));
+        let v = rational(w);
+        vals.push(v);
+        ph_rat.push(near(v, prev));
     }
     let phase = |w: f64, guess: f64| near(rational(w), guess) - w * tau;
     let ph: Vec<f64> = ws.iter().zip(&ph_rat).map(|(w, p)| p - w * tau).collect();
-    let mag: Vec<f64> = ws.iter().map(|&w| rational(w).norm()).collect();
+    let mag: Vec<f64> = vals.iter().map(|&v| fast_norm(v)).collect();
     let mut gain_crossovers = Vec::new();
     let mut phase_crossovers = Vec::new();
     let l0 = lr.static_gain;
@@ -261,7 +266,7 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
     for k in 1..ws.len() {
         let (a, b) = (ws[k - 1], ws[k]);
         if (mag[k - 1] - 1.0) * (mag[k] - 1.0) < 0.0 || (mag[k] == 1.0) {
-            let wc = bisect(a, b, &|w| rational(w).norm().ln());
+            let wc = bisect(a, b, &|w| fast_norm(rational(w)) - 1.0);
             let guess = ph_rat[k - 1] + (ph_rat[k] - ph_rat[k - 1]) * (wc - a) / (b - a);
             let p = phase(wc, guess).to_degrees() + 180.0;
             let pm = p - 360.0 * ((p - 180.0) / 360.0).ceil();
@@ -307,26 +312,15 @@ fn margins_of(lr: &LoopResponse<'_>) -> Result<Margins, DesignError> {
     // Sensitivity peak: the grid maximum refined by golden section.
     let sens = |w: f64| 1.0 / (Complex64::new(1.0, 0.0) + eval(w)).norm();
     let (mut kb, mut best) = (0, 0.0);
-    for (k, &w) in ws.iter().enumerate() {
-        let v = sens(w);
+    for (k, (&w, &r)) in ws.iter().zip(&vals).enumerate() {
+        let v =
+            1.0 / fast_norm(Complex64::new(1.0, 0.0) + r * Complex64::from_polar(1.0, -w * tau));
         if v > best {
             best = v;
             kb = k;
         }
     }
-    let (mut a, mut b) = (ws[kb.saturating_sub(1)], ws[(kb + 1).min(ws.len() - 1)]);
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..100 {
-        let c = b - g * (b - a);
-        let d = a + g * (b - a);
-        if sens(c) > sens(d) {
-            b = d;
-        } else {
-            a = c;
-        }
-    }
-    let w_ms = 0.5 * (a + b);
-    let ms = sens(w_ms).max(best);
+    let (w_ms, ms) = canalid_lti::numerics::refine_max_at(&ws, kb, best, &sens, 1e-12);
     Ok(Margins {
         gain_margin: pick_gm.map(|c| c.1),
         w_pc: pick_gm.map(|c| c.0),

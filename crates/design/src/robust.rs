@@ -396,7 +396,7 @@ pub fn robust_tune_pi(
     plants: &[(String, Tf)],
     opts: &RobustTuneOptions,
 ) -> Result<RobustTuning, DesignError> {
-    use crate::tune::{evaluate as settle, horizon, pi_at_crossover, PointStatus, REFINED};
+    use crate::tune::{evaluate_checked as settle, horizon, pi_at_crossover, PointStatus, REFINED};
     if plants.is_empty() {
         return Err(DesignError::InvalidArgument {
             name: "plants",
@@ -490,6 +490,7 @@ pub fn robust_tune_pi(
                     cand.status = CandidateStatus::Ok;
                     let settled: Vec<_> = plants
                         .par_iter()
+                        // Every loop is stable: counted by the check above.
                         .map(|(_, g)| settle(g, &pi, opts.band))
                         .collect();
                     for r in settled {
@@ -566,11 +567,18 @@ pub fn robust_tune_pi(
                 .par_iter()
                 .map(|&j| {
                     let g = &plants[j].1;
-                    closed_loop_metrics(g, &c, t_ends[j], t_ends[j] / 2000.0, opts.band)
+                    // Stable on every member: checked by the screening above.
+                    crate::closed_loop::settling_metrics_checked(
+                        g,
+                        &c,
+                        t_ends[j],
+                        t_ends[j] / 2000.0,
+                        opts.band,
+                    )
                 })
                 .collect();
             for (&j, run) in chunk.iter().zip(runs) {
-                let (_, m) = run?;
+                let m = run?;
                 let Some(ts) = m.settling_time_s else {
                     continue 'cand;
                 };

@@ -55,23 +55,31 @@ fn wrap(x: f64) -> f64 {
     x - 2.0 * PI * ((x + PI) / (2.0 * PI)).floor()
 }
 
-/// The unwrapped increase of `arg f(jw)` from `w_lo` to `w_hi`; `small(w)` says that no
+/// The unwrapped increase of `arg f(jw)` from `w_lo` to `w_hi`; `small(f(w))` says that no
 /// refinement is needed near `w`. `None` when a bisection cannot resolve the phase.
 pub(crate) fn arg_increase(
     f: &dyn Fn(f64) -> Complex64,
-    small: &dyn Fn(f64) -> bool,
+    small: &dyn Fn(Complex64) -> bool,
     w_lo: f64,
     w_hi: f64,
 ) -> Option<f64> {
     let decades = (w_hi / w_lo).log10();
     let n = (decades * PER_DECADE as f64).ceil() as usize;
-    let grid: Vec<f64> = (0..=n)
-        .map(|k| w_lo * (w_hi / w_lo).powf(k as f64 / n as f64))
+    // Each grid value once (a segment's ends are its neighbours' ends too), the grid by a
+    // constant ratio (one `powf`, not one per point) ending exactly at `w_hi`.
+    let ratio = (w_hi / w_lo).powf(1.0 / n as f64);
+    let mut w = w_lo;
+    let vals: Vec<(f64, Complex64)> = (0..=n)
+        .map(|k| {
+            let wk = if k == n { w_hi } else { w };
+            w *= ratio;
+            (wk, f(wk))
+        })
         .collect();
     let mut total = 0.0;
     let mut budget = MAX_BISECTIONS;
-    for p in grid.windows(2) {
-        total += segment(f, small, p[0], p[1], f(p[0]), f(p[1]), 0, &mut budget)?;
+    for p in vals.windows(2) {
+        total += segment(f, small, p[0].0, p[1].0, p[0].1, p[1].1, 0, &mut budget)?;
     }
     Some(total)
 }
@@ -84,7 +92,7 @@ const MAX_BISECTIONS: usize = 2_000_000;
 #[allow(clippy::too_many_arguments)]
 fn segment(
     f: &dyn Fn(f64) -> Complex64,
-    small: &dyn Fn(f64) -> bool,
+    small: &dyn Fn(Complex64) -> bool,
     a: f64,
     b: f64,
     fa: Complex64,
@@ -92,11 +100,18 @@ fn segment(
     depth: u32,
     budget: &mut usize,
 ) -> Option<f64> {
-    let d = wrap(fb.arg() - fa.arg());
-    if d.abs() <= MAX_STEP || (small(a) && small(b)) {
+    // arg(fb/fa) in (-pi, pi]: the wrapped difference of the two phases with one atan2
+    // (both phases where the product under- or overflows).
+    let p = fb * fa.conj();
+    let d = if p.norm_sqr().is_normal() {
+        p.arg()
+    } else {
+        wrap(fb.arg() - fa.arg())
+    };
+    if d.abs() <= MAX_STEP || (small(fa) && small(fb)) {
         return Some(d);
     }
-    if depth >= MAX_DEPTH || fa.norm() == 0.0 || fb.norm() == 0.0 || *budget == 0 {
+    if depth >= MAX_DEPTH || fa.norm_sqr() == 0.0 || fb.norm_sqr() == 0.0 || *budget == 0 {
         return None;
     }
     *budget -= 1;
@@ -322,7 +337,8 @@ pub fn closed_loop_rhp_poles(l: &Tf) -> Result<i64, DesignError> {
     }
     let one = Complex64::new(1.0, 0.0);
     let f = |w: f64| one + at(w);
-    let small = |w: f64| at(w).norm() < 0.5;
+    // |L| < 0.5, read from the value f = 1 + L already computed.
+    let small = |v: Complex64| (v - one).norm_sqr() < 0.25;
     let w_lo = if eps > 0.0 {
         W_LO.min(1e-3 * eps)
     } else {

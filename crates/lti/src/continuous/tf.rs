@@ -185,27 +185,42 @@ impl FracPoly {
     /// power `k` (|k| <= 64) is `w^k j^k` with `j^k` one of `1, j, -1, -j` (no sine, cosine
     /// or logarithm: the loop tools evaluate rational loops at millions of frequencies).
     pub fn eval_jw(&self, w: f64) -> Complex64 {
-        let lw = w.ln();
-        self.terms
-            .iter()
-            .map(|t| {
+        let mut sum = Complex64::new(0.0, 0.0);
+        let mut fractional = false;
+        for t in &self.terms {
+            let q = t.power;
+            // `as` saturates and truncates (one instruction, where `round` is a libm call on
+            // the baseline x86-64 target): `k as f64 == q` exactly for whole powers.
+            let k = q as i32;
+            if k as f64 == q && k.abs() <= 64 {
+                let m = t.coef * w.powi(k);
+                sum += match k.rem_euclid(4) {
+                    0 => Complex64::new(m, 0.0),
+                    1 => Complex64::new(0.0, m),
+                    2 => Complex64::new(-m, 0.0),
+                    _ => Complex64::new(0.0, -m),
+                };
+            } else {
+                fractional = true;
+            }
+        }
+        // The fractional powers in a second pass, so that `ln w` is computed only for them
+        // (inside the loop the compiler hoisted the call out of the branch, and evaluated it
+        // for every rational loop too).
+        if fractional {
+            let lw = w.ln();
+            for t in &self.terms {
                 let q = t.power;
-                // `as` saturates and truncates (one instruction, where `round` is a libm call
-                // on the baseline x86-64 target): `k as f64 == q` exactly for whole powers.
                 let k = q as i32;
-                if k as f64 == q && k.abs() <= 64 {
-                    let m = t.coef * w.powi(k);
-                    match k.rem_euclid(4) {
-                        0 => Complex64::new(m, 0.0),
-                        1 => Complex64::new(0.0, m),
-                        2 => Complex64::new(-m, 0.0),
-                        _ => Complex64::new(0.0, -m),
-                    }
-                } else {
-                    Complex64::from_polar(t.coef * (q * lw).exp(), q * std::f64::consts::FRAC_PI_2)
+                if !(k as f64 == q && k.abs() <= 64) {
+                    sum += Complex64::from_polar(
+                        t.coef * (q * lw).exp(),
+                        q * std::f64::consts::FRAC_PI_2,
+                    );
                 }
-            })
-            .sum()
+            }
+        }
+        sum
     }
 
     /// The derivative `sum_i c_i q_i s^{q_i - 1}`.
@@ -464,7 +479,13 @@ impl Tf {
 
     /// `G(jw)` for `w > 0`, delay included.
     pub fn eval_jw(&self, w: f64) -> Complex64 {
-        self.num.eval_jw(w) / self.den.eval_jw(w) * Complex64::from_polar(1.0, -w * self.delay)
+        let g = self.num.eval_jw(w) / self.den.eval_jw(w);
+        if self.delay == 0.0 {
+            // No sine and cosine of 0 for the rational parts the loop tools evaluate.
+            g
+        } else {
+            g * Complex64::from_polar(1.0, -w * self.delay)
+        }
     }
 
     /// The highest exponent of the numerator minus that of the denominator: `G(s)` behaves
