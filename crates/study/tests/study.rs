@@ -518,6 +518,40 @@ fn the_recommended_pi_holds_on_the_true_plants_at_three_flows() {
         worst <= 1.3 * best,
         "worst settling {worst} s against the best candidate's {best} s"
     );
+    // The same against PIs the search never saw: a grid over (Kp, Ki) itself, from a quarter
+    // to four times the recommended gains in steps of 2^(1/3), judged directly on the truths
+    // (margins first, then the settling of the loops that keep them).
+    let scale = |k: i32| 2f64.powf(f64::from(k) / 3.0);
+    let mut dense_best = (f64::INFINITY, 0.0, 0.0);
+    for i in -6..=6 {
+        for j in -6..=6 {
+            let (p, q) = (kp * scale(i), ki * scale(j));
+            let keeps = truths.iter().all(|(_, g)| {
+                let l = pi(p, q).mul(g);
+                matches!(canalid_design::stability::closed_loop_rhp_poles(&l), Ok(0))
+                    && canalid_design::margins::margins(&l).is_ok_and(|m| {
+                        m.phase_margin_deg.is_some_and(|v| v >= pm_min)
+                            && m.gain_margin.is_none_or(|v| v >= gm_min)
+                    })
+            });
+            if let Some(ts) = keeps.then(|| holds(p, q)).flatten() {
+                if ts < dense_best.0 {
+                    dense_best = (ts, p, q);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "best PI of the (Kp, Ki) grid on the truths: Kp {:.4} Ki {:.5}, worst settling {:.0} s",
+        dense_best.1, dense_best.2, dense_best.0
+    );
+    assert!(
+        worst <= 1.3 * dense_best.0,
+        "worst settling {worst} s against {} s for Kp {} Ki {} of the (Kp, Ki) grid",
+        dense_best.0,
+        dense_best.1,
+        dense_best.2
+    );
     // The verdict at the top of the page, its tone that of the recommendation.
     let html = report.to_html();
     let verdict_at = html.find("Verdict").expect("a verdict section");
