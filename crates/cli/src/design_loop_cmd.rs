@@ -592,27 +592,20 @@ pub(crate) fn identified_plant(path: &Path) -> Result<IdentifiedPlant> {
 
 /// The "model" object of the JSON: the file, the sample time, the exact continuous plant
 /// used, and the closest SOPDT as a reading with its degeneracy flag.
+pub(crate) fn identified_report(
+    p: &IdentifiedPlant,
+) -> canalid_ident::continuous::IdentifiedPlantReport {
+    canalid_ident::continuous::identified_plant_report(
+        &p.file,
+        p.model.sample_time_s,
+        &p.tf,
+        &p.report,
+    )
+}
+
+/// [`identified_report`] as a JSON value.
 pub(crate) fn identified_json(p: &IdentifiedPlant) -> serde_json::Value {
-    let ts = p.model.sample_time_s;
-    json!({
-        "file": p.file,
-        "sample_time_s": ts,
-        "plant": p.tf.to_expression(),
-        "plant_kind": "exact zero-order-hold continuous equivalent (zeros and delay kept)",
-        "gain": p.report.gain,
-        "pole_time_constants_s": p.report.pole_time_constants_s,
-        "zero_time_constants_s": p.report.zero_time_constants_s,
-        "delay_s": p.report.delay_s,
-        "closest_sopdt": p.report.sopdt.as_ref().map(|s| json!({
-            "gain": s.gain,
-            "time_constants_s": s.time_constants_s,
-            "delay_s": s.delay_s,
-            "fit_error": s.fit_error,
-            "degenerate": sopdt_degenerate(&p.report, ts).is_some(),
-            "why_degenerate": sopdt_degenerate(&p.report, ts),
-            "use": "a reading only; the loop is computed on `plant`",
-        })),
-    })
+    serde_json::to_value(identified_report(p)).expect("a report serialises")
 }
 
 /// The text lines about `--model`.
@@ -788,7 +781,10 @@ pub fn run_step(a: StepArgs) -> Result<()> {
         obj.insert("pade".into(), v.clone());
     }
     if !compared.is_empty() {
-        obj.insert("compare".into(), crate::loop_cmd::compare_json(&compare));
+        obj.insert(
+            "compare".into(),
+            serde_json::to_value(crate::loop_cmd::compare_reports(&compare))?,
+        );
     }
     obj.insert("stable".into(), json!(true));
     obj.insert("dt".into(), json!(r.dt));

@@ -3,21 +3,17 @@
 //! controller comparisons of `canalid step --compare` (paper 001, Fig. 11).
 
 use crate::bad_input;
-use crate::design_loop_cmd::{design_error, margins_json, metrics_json, model};
+use crate::design_loop_cmd::{design_error, model};
 use crate::output::{check_writable, emit_json};
 use anyhow::{Context, Result};
-use canalid_design::closed_loop::{closed_loop_metrics, ClosedLoopStep};
-use canalid_design::frequency::{
-    default_range, loop_frequency, nyquist_encirclements, open_loop_response, pole_order_at_origin,
-    Channel, OpenLoop,
+use canalid_design::closed_loop::ClosedLoopStep;
+use canalid_design::frequency::{default_range, OpenLoop};
+use canalid_design::margins::Margins;
+use canalid_design::reports::{
+    analyse_loop, compare_step, ComparedStepReport, LoopNote, WithModel,
 };
-use canalid_design::margins::{margins, Margins};
-use canalid_design::metrics::StepMetrics;
-use canalid_design::stability::{closed_loop_rhp_poles, rhp_zeros};
-use canalid_design::DesignError;
 use canalid_lti::continuous::{log_grid, Tf};
 use canalid_report::{stacked_line_plots, LinePlot, Series};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 
 const LOOP_HELP: &str = "Definitions: L = C G (delays exact, fractional powers on the \
@@ -91,31 +87,6 @@ pub(crate) fn check_figure(path: &Path, flag: &str) -> Result<()> {
             path.display()
         ))),
     }
-}
-
-fn channel_json(c: &Channel) -> serde_json::Value {
-    json!({"magnitude": c.magnitude, "magnitude_db": c.magnitude_db, "phase_deg": c.phase_deg})
-}
-
-fn open_loop_json(o: &OpenLoop) -> serde_json::Value {
-    json!({
-        "magnitude": o.magnitude,
-        "magnitude_db": o.magnitude_db,
-        "phase_deg": o.phase_deg,
-        "re": o.re,
-        "im": o.im,
-    })
-}
-
-fn crossovers_json(m: &Margins) -> serde_json::Value {
-    json!({
-        "gain": m.gain_crossovers.iter()
-            .map(|c| json!({"w_rad_s": c.0, "phase_margin_deg": c.1}))
-            .collect::<Vec<_>>(),
-        "phase": m.phase_crossovers.iter()
-            .map(|c| json!({"w_rad_s": c.0, "gain_margin": c.1}))
-            .collect::<Vec<_>>(),
-    })
 }
 
 /// The frequency grid of `canalid loop`: the flags, or the default range of the loop.
@@ -194,82 +165,38 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
         ));
     }
     let (w, default) = grid(&a, &l)?;
-    let z = closed_loop_rhp_poles(&l).map_err(|e| design_error("--plant/--controller", e))?;
-    let p = rhp_zeros(&l.den).map_err(|e| design_error("--plant/--controller", e))?;
-    let ol = open_loop_response(&l, &w).map_err(|e| design_error("--w-min/--w-max", e))?;
-    let n_samples = nyquist_encirclements(&ol.re, &ol.im, pole_order_at_origin(&l));
-    let stable = z == 0;
-    // The margins of L whether or not the closed loop is stable (python-control's
-    // stability_margins, MATLAB's margin): for an unstable loop, its distance to the boundary.
-    let mg = margins(&l).ok();
-    let freq = if stable {
-        Some(loop_frequency(&g, &c, &w).map_err(|e| design_error("--w-min/--w-max", e))?)
-    } else {
-        None
+    let an =
+        analyse_loop(&g, &c, w, default).map_err(|e| design_error("--plant/--controller", e))?;
+    let notes: Vec<String> = an.notes().iter().map(note_text).collect();
+    let report = WithModel {
+        report: an.report(
+            notes.clone(),
+            LOOP_HELP.split("\n\n").next().unwrap_or_default(),
+        ),
+        model: ident
+            .as_ref()
+            .map(crate::design_loop_cmd::identified_report),
     };
-    let mut notes = Vec::new();
-    match &n_samples {
-        Ok(n) if p + n != z => notes.push(format!(
-            "the sampled curve gives {} closed-loop RHP pole(s) (P = {p}, N = {n}) where the \
-             exact count gives {z}: the grid does not resolve the Nyquist curve; widen the range \
-             or raise --points",
-            p + n
-        )),
-        Ok(_) => {}
-        Err(e) => notes.push(format!("{e}")),
-    }
-    if let Some(f) = &freq {
-        if f.max_delay_step_rad > 0.5 {
-            notes.push(format!(
-                "where |L| >= 0.5 the grid steps by up to {:.2} rad of delay phase: the Nyquist \
-                 figure cuts corners (the phases are exact); raise --points",
-                f.max_delay_step_rad
-            ));
-        }
-    }
-    let mut out = json!({
-        "plant": g.to_expression(),
-        "controller": c.to_expression(),
-        "loop": l.to_expression(),
-        "stable": stable,
-        "closed_loop_rhp_poles": z,
-        "open_loop_rhp_poles": p,
-        "nyquist_encirclements": n_samples.as_ref().ok(),
-        "margins": mg.as_ref().map(margins_json),
-        "crossovers": mg.as_ref().map(crossovers_json),
-        "bandwidth_rad_s": freq.as_ref().and_then(|f| f.bandwidth_rad_s),
-        "mt": freq.as_ref().map(|f| f.mt),
-        "w_mt": freq.as_ref().map(|f| f.w_mt),
-        "range": {
-            "w_min": w[0],
-            "w_max": w[w.len() - 1],
-            "points": w.len(),
-            "default": default,
-        },
-        "w": w,
-        "open_loop": open_loop_json(&ol),
-        "sensitivity": freq.as_ref().map(|f| channel_json(&f.sensitivity)),
-        "complementary_sensitivity":
-            freq.as_ref().map(|f| channel_json(&f.complementary_sensitivity)),
-        "control_sensitivity": freq.as_ref().map(|f| channel_json(&f.control_sensitivity)),
-        "notes": notes,
-        "definitions": LOOP_HELP.split("\n\n").next().unwrap_or_default(),
-    });
-    if let Some(f) = &freq {
-        out["range"]["max_delay_step_rad"] = json!(f.max_delay_step_rad);
-    }
-    if let Some(p) = &ident {
-        out["model"] = crate::design_loop_cmd::identified_json(p);
-    }
+    let (z, p, stable) = (
+        an.closed_loop_rhp_poles,
+        an.open_loop_rhp_poles,
+        an.stable(),
+    );
+    let (w, ol, mg, freq) = (
+        &an.w,
+        &an.open_loop,
+        an.margins.as_ref(),
+        an.frequency.as_ref(),
+    );
     for n in &notes {
         eprintln!("note: {n}");
     }
     match a.json.as_deref() {
-        Some(target) => emit_json(target, &out)?,
-        None => print_summary(&l, z, p, mg.as_ref(), freq.as_ref(), &w),
+        Some(target) => emit_json(target, &report)?,
+        None => print_summary(&l, z, p, mg, freq, w),
     }
     if let Some(path) = &a.nyquist {
-        nyquist_figure(path, &a.controller, &ol, mg.as_ref().map(|m| m.ms))?;
+        nyquist_figure(path, &a.controller, ol, mg.map(|m| m.ms))?;
     }
     if !stable {
         let skipped = if a.bode.is_some() {
@@ -290,10 +217,31 @@ pub fn run_loop(a: LoopArgs) -> Result<()> {
             }
         ));
     }
-    if let (Some(path), Some(f)) = (&a.bode, &freq) {
-        bode_figure(path, &a.controller, f, mg.as_ref())?;
+    if let (Some(path), Some(f)) = (&a.bode, freq) {
+        bode_figure(path, &a.controller, f, mg)?;
     }
     Ok(())
+}
+
+/// The words of a caveat of `canalid loop`.
+fn note_text(n: &LoopNote) -> String {
+    match n {
+        LoopNote::NyquistMismatch {
+            sampled,
+            open_loop_rhp_poles: p,
+            encirclements: n,
+            exact: z,
+        } => format!(
+            "the sampled curve gives {sampled} closed-loop RHP pole(s) (P = {p}, N = {n}) where \
+             the exact count gives {z}: the grid does not resolve the Nyquist curve; widen the \
+             range or raise --points"
+        ),
+        LoopNote::NyquistUncounted(e) => e.clone(),
+        LoopNote::CoarseDelayGrid { max_delay_step_rad } => format!(
+            "where |L| >= 0.5 the grid steps by up to {max_delay_step_rad:.2} rad of delay \
+             phase: the Nyquist figure cuts corners (the phases are exact); raise --points"
+        ),
+    }
 }
 
 fn opt(v: Option<f64>, unit: &str) -> String {
@@ -388,17 +336,12 @@ pub(crate) fn parse_controllers(flag: &str, texts: &[String]) -> Result<Vec<Comp
         .collect()
 }
 
-/// One compared controller's closed-loop step: `None` when the loop is unstable (with its
-/// right-half-plane pole count).
+/// One compared controller's closed-loop step, with the controller's text.
 pub(crate) struct ComparedStep {
     /// The controller's text.
     pub text: String,
-    /// The step and its metrics, for a stable loop.
-    pub step: Option<(ClosedLoopStep, StepMetrics)>,
-    /// Closed-loop poles in the right half-plane.
-    pub rhp_poles: i64,
-    /// The margins of the loop (stable loops only).
-    pub margins: Option<Margins>,
+    /// The step (`None` for an unstable loop), its pole count and margins.
+    pub step: canalid_design::reports::ComparedStep,
 }
 
 /// The closed-loop steps of `controllers` on `plant` (Fig. 11). An unstable loop is a result
@@ -412,70 +355,43 @@ pub(crate) fn compare_steps(
 ) -> Result<Vec<ComparedStep>> {
     let mut out = Vec::new();
     for c in controllers {
-        match closed_loop_metrics(plant, &c.tf, t_end, dt, band) {
-            Ok((r, m)) => {
-                if m.settling_time_s.is_none() {
-                    return Err(anyhow::anyhow!(
-                        "--compare {}: the response is still outside the {} % band at --t-end \
-                         {t_end} s; give a longer --t-end",
-                        c.text,
-                        100.0 * band
-                    ));
-                }
-                out.push(ComparedStep {
-                    text: c.text.clone(),
-                    margins: margins(&c.tf.mul(plant)).ok(),
-                    step: Some((r, m)),
-                    rhp_poles: 0,
-                });
+        let s = compare_step(plant, &c.tf, t_end, dt, band)
+            .map_err(|e| design_error(&format!("--compare {}", c.text), e))?;
+        match &s.step {
+            Some((_, m)) if m.settling_time_s.is_none() => {
+                return Err(anyhow::anyhow!(
+                    "--compare {}: the response is still outside the {} % band at --t-end \
+                     {t_end} s; give a longer --t-end",
+                    c.text,
+                    100.0 * band
+                ));
             }
-            Err(DesignError::Unstable { rhp_poles }) => {
-                eprintln!(
-                    "note: --compare {}: the closed loop is unstable ({rhp_poles} RHP pole(s)); \
-                     listed without numbers",
-                    c.text
-                );
-                out.push(ComparedStep {
-                    text: c.text.clone(),
-                    step: None,
-                    rhp_poles,
-                    margins: None,
-                });
-            }
-            Err(e) => return Err(design_error(&format!("--compare {}", c.text), e)),
+            Some(_) => {}
+            None => eprintln!(
+                "note: --compare {}: the closed loop is unstable ({} RHP pole(s)); listed \
+                 without numbers",
+                c.text, s.rhp_poles
+            ),
         }
+        out.push(ComparedStep {
+            text: c.text.clone(),
+            step: s,
+        });
     }
     Ok(out)
 }
 
 /// The `"compare"` array of `canalid step --json`.
-pub(crate) fn compare_json(cs: &[ComparedStep]) -> serde_json::Value {
+pub(crate) fn compare_reports(cs: &[ComparedStep]) -> Vec<ComparedStepReport> {
     cs.iter()
-        .map(|c| match &c.step {
-            Some((r, m)) => {
-                let mut v = metrics_json(m);
-                v["controller"] = json!(c.text);
-                v["stable"] = json!(true);
-                v["closed_loop_rhp_poles"] = json!(0);
-                v["dt"] = json!(r.dt);
-                v["error_estimate"] = json!(r.error_estimate);
-                v["margins"] = c.margins.as_ref().map(margins_json).into();
-                v
-            }
-            None => json!({
-                "controller": c.text,
-                "stable": false,
-                "closed_loop_rhp_poles": c.rhp_poles,
-            }),
-        })
-        .collect::<Vec<_>>()
-        .into()
+        .map(|c| ComparedStepReport::new(&c.text, &c.step))
+        .collect()
 }
 
 /// Text lines of the compared controllers.
 pub(crate) fn print_compare(cs: &[ComparedStep]) {
     for c in cs {
-        match &c.step {
+        match &c.step.step {
             Some((_, m)) => say!(
                 "compare {}: settling {:.4} s, peak {:.6}, overshoot {:.3} %, control peak {}, \
                  PM {}, Ms {}",
@@ -486,12 +402,14 @@ pub(crate) fn print_compare(cs: &[ComparedStep]) {
                 m.control_peak
                     .map(|u| format!("{u:.5}"))
                     .unwrap_or_else(|| "-".into()),
-                c.margins
+                c.step
+                    .margins
                     .as_ref()
                     .and_then(|g| g.phase_margin_deg)
                     .map(|p| format!("{p:.3} deg"))
                     .unwrap_or_else(|| "-".into()),
-                c.margins
+                c.step
+                    .margins
                     .as_ref()
                     .map(|g| format!("{:.4}", g.ms))
                     .unwrap_or_else(|| "-".into()),
@@ -499,7 +417,7 @@ pub(crate) fn print_compare(cs: &[ComparedStep]) {
             None => say!(
                 "compare {}: unstable ({} closed-loop RHP pole(s)), no numbers",
                 c.text,
-                c.rhp_poles
+                c.step.rhp_poles
             ),
         }
     }
@@ -518,7 +436,7 @@ pub(crate) fn compare_figure(
     let runs: Vec<(&str, &ClosedLoopStep)> = std::iter::once(main)
         .chain(
             cs.iter()
-                .filter_map(|c| c.step.as_ref().map(|(r, _)| (c.text.as_str(), r))),
+                .filter_map(|c| c.step.step.as_ref().map(|(r, _)| (c.text.as_str(), r))),
         )
         .collect();
     let panel =

@@ -30,6 +30,7 @@
 //!   time with phase and gain margins on every member), refined inside the grid cell.
 //! * [`digital`]: the PI as it runs in a PLC: sampled, velocity form, gate and rate limits
 //!   with anti-windup, the margins and step of the sampled loop, tuning on it.
+//! * [`reports`]: the results as serialisable reports (what the command line prints).
 //! * [`pade`]: the `(m, n)` Padé approximation of `e^{-T s}`, an explicit option only.
 //!
 //! ```
@@ -51,6 +52,7 @@ pub mod margins;
 pub mod metrics;
 pub mod pade;
 pub mod pid;
+pub mod reports;
 pub mod robust;
 pub mod stability;
 pub mod tito;

@@ -506,6 +506,83 @@ pub struct Oscillation {
     pub damping: f64,
 }
 
+/// An identified model as the loop tools report the plant they were given: the file, the
+/// sample time, the exact continuous equivalent used as the plant, and the closest SOPDT as
+/// a reading with its degeneracy.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IdentifiedPlantReport {
+    /// The model's file, as given.
+    pub file: String,
+    /// The model's sample time (s).
+    pub sample_time_s: f64,
+    /// The plant the loop is computed on, as an expression.
+    pub plant: String,
+    /// What `plant` is.
+    pub plant_kind: &'static str,
+    /// Static gain (output units per input unit).
+    pub gain: f64,
+    /// Pole time constants (s), largest first.
+    pub pole_time_constants_s: Vec<f64>,
+    /// Zero time constants (s).
+    pub zero_time_constants_s: Vec<f64>,
+    /// Input delay (s).
+    pub delay_s: f64,
+    /// The closest SOPDT, when there is one.
+    pub closest_sopdt: Option<ClosestSopdtReport>,
+}
+
+/// The closest SOPDT of an [`IdentifiedPlantReport`]: a reading only.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ClosestSopdtReport {
+    /// K.
+    pub gain: f64,
+    /// `[T1, T2]` (s).
+    pub time_constants_s: [f64; 2],
+    /// tau (s).
+    pub delay_s: f64,
+    /// RMS step-response difference over the fit horizon, relative to `|K_exact|`.
+    pub fit_error: f64,
+    /// Whether it is degenerate ([`sopdt_degenerate`]).
+    pub degenerate: bool,
+    /// Why it is degenerate.
+    pub why_degenerate: Option<String>,
+    /// What it is for.
+    #[serde(rename = "use")]
+    pub use_: &'static str,
+}
+
+/// The report of the model read from `file`, sampled at `sample_time_s` (s), with the
+/// continuous reading `r` and its exact equivalent `plant` (the loop's plant).
+pub fn identified_plant_report(
+    file: &str,
+    sample_time_s: f64,
+    plant: &canalid_lti::continuous::Tf,
+    r: &ContinuousReport,
+) -> IdentifiedPlantReport {
+    IdentifiedPlantReport {
+        file: file.to_string(),
+        sample_time_s,
+        plant: plant.to_expression(),
+        plant_kind: "exact zero-order-hold continuous equivalent (zeros and delay kept)",
+        gain: r.gain,
+        pole_time_constants_s: r.pole_time_constants_s.clone(),
+        zero_time_constants_s: r.zero_time_constants_s.clone(),
+        delay_s: r.delay_s,
+        closest_sopdt: r.sopdt.as_ref().map(|s| {
+            let why = sopdt_degenerate(r, sample_time_s);
+            ClosestSopdtReport {
+                gain: s.gain,
+                time_constants_s: s.time_constants_s,
+                delay_s: s.delay_s,
+                fit_error: s.fit_error,
+                degenerate: why.is_some(),
+                why_degenerate: why,
+                use_: "a reading only; the loop is computed on `plant`",
+            }
+        }),
+    }
+}
+
 /// The continuous reading of a discrete model (the `continuous` JSON object).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContinuousReport {
@@ -788,6 +865,21 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn identified_plant_report_of_paper000_eq17() {
+        let m = paper000_eq17();
+        let r = continuous_report(&m, None).unwrap();
+        let tf = r.transfer_function.to_tf().unwrap();
+        let p = identified_plant_report("m.json", m.sample_time_s, &tf, &r);
+        // The static gain is ZOH-invariant: B(1)/A(1) of the discrete model.
+        let (b1, a1): (f64, f64) = (m.b.iter().sum(), m.a.iter().sum());
+        assert!(rel(p.gain, b1 / a1) < 1e-9, "{} vs {}", p.gain, b1 / a1);
+        assert_eq!(p.sample_time_s, 60.0);
+        assert!(rel(tf.static_gain(), p.gain) < 1e-9);
+        let s = p.closest_sopdt.unwrap();
+        assert_eq!(s.degenerate, sopdt_degenerate(&r, 60.0).is_some());
     }
 
     #[test]

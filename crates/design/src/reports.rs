@@ -1,0 +1,537 @@
+//! Reports: the results of the loop tools as serialisable types (issue 13, "one output
+//! layer"). A front end computes nothing itself: it calls a builder here, serialises the
+//! report (`serde`, field names as the JSON keys) and prints it.
+//!
+//! Units are in the field names (`_s`, `_rad_s`, `_deg`) or stated in the docs; ratios
+//! (gain margin, `M_s`, `M_t`) carry none. Every top-level report has a `schema_version`
+//! ([`SCHEMA_VERSION`]), incremented when a key is renamed or removed (added keys keep it).
+
+use crate::closed_loop::{closed_loop_metrics, ClosedLoopStep};
+use crate::frequency::{
+    loop_frequency, nyquist_encirclements, open_loop_response, pole_order_at_origin, Channel,
+    LoopFrequency, OpenLoop,
+};
+use crate::margins::{margins, Margins};
+use crate::metrics::StepMetrics;
+use crate::stability::{closed_loop_rhp_poles, rhp_zeros};
+use crate::DesignError;
+use canalid_lti::continuous::Tf;
+use serde::Serialize;
+
+/// The `schema_version` of the loop tools' reports.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// A report `R` with the identified model `M` it was computed on (a `"model"` key next to
+/// the report's own, absent without a model).
+#[derive(Clone, Debug, Serialize)]
+pub struct WithModel<R, M> {
+    /// The report.
+    #[serde(flatten)]
+    pub report: R,
+    /// The identified model, when the plant came from one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<M>,
+}
+
+/// The margins of a loop as reported: [`Margins`] without the crossover lists.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MarginsSummary {
+    /// Gain margin (ratio); `None` (infinite) without a phase crossover.
+    pub gain_margin: Option<f64>,
+    /// Phase crossover of the gain margin (rad/s).
+    pub w_pc: Option<f64>,
+    /// Phase margin (degrees); `None` (infinite) without a gain crossover.
+    pub phase_margin_deg: Option<f64>,
+    /// Gain crossover of the phase margin (rad/s).
+    pub w_gc: Option<f64>,
+    /// Delay margin (s).
+    pub delay_margin_s: Option<f64>,
+    /// Sensitivity peak `M_s` (ratio).
+    pub ms: f64,
+    /// Frequency of `M_s` (rad/s).
+    pub w_ms: f64,
+}
+
+impl From<&Margins> for MarginsSummary {
+    fn from(m: &Margins) -> Self {
+        MarginsSummary {
+            gain_margin: m.gain_margin,
+            w_pc: m.w_pc,
+            phase_margin_deg: m.phase_margin_deg,
+            w_gc: m.w_gc,
+            delay_margin_s: m.delay_margin_s,
+            ms: m.ms,
+            w_ms: m.w_ms,
+        }
+    }
+}
+
+/// One gain crossover `|L(j w)| = 1`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GainCrossover {
+    /// Its frequency (rad/s).
+    pub w_rad_s: f64,
+    /// The phase margin there (degrees).
+    pub phase_margin_deg: f64,
+}
+
+/// One phase crossover `arg L(j w) = -180° + 360° k`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PhaseCrossover {
+    /// Its frequency (rad/s).
+    pub w_rad_s: f64,
+    /// The gain margin there (ratio).
+    pub gain_margin: f64,
+}
+
+/// Every crossover of a loop.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Crossovers {
+    /// The gain crossovers.
+    pub gain: Vec<GainCrossover>,
+    /// The phase crossovers searched.
+    pub phase: Vec<PhaseCrossover>,
+}
+
+impl From<&Margins> for Crossovers {
+    fn from(m: &Margins) -> Self {
+        Crossovers {
+            gain: m
+                .gain_crossovers
+                .iter()
+                .map(|&(w_rad_s, phase_margin_deg)| GainCrossover {
+                    w_rad_s,
+                    phase_margin_deg,
+                })
+                .collect(),
+            phase: m
+                .phase_crossovers
+                .iter()
+                .map(|&(w_rad_s, gain_margin)| PhaseCrossover {
+                    w_rad_s,
+                    gain_margin,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The step metrics as reported: [`StepMetrics`] without the initial value (0 for a step
+/// from rest).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepMetricsSummary {
+    /// The analytic final value.
+    pub final_value: f64,
+    /// The peak value.
+    pub peak: f64,
+    /// Time of the peak (s).
+    pub peak_time_s: f64,
+    /// Overshoot (percent of the step).
+    pub overshoot_percent: f64,
+    /// Undershoot (percent of the step).
+    pub undershoot_percent: f64,
+    /// 10–90 % rise time (s).
+    pub rise_time_s: Option<f64>,
+    /// Settling time in the band (s).
+    pub settling_time_s: Option<f64>,
+    /// The settling band (fraction of the step).
+    pub band: f64,
+    /// Integral of the absolute error (s).
+    pub iae: f64,
+    /// Integral of the squared error (s).
+    pub ise: f64,
+    /// `max |u|` of the control signal.
+    pub control_peak: Option<f64>,
+}
+
+impl From<&StepMetrics> for StepMetricsSummary {
+    fn from(m: &StepMetrics) -> Self {
+        StepMetricsSummary {
+            final_value: m.final_value,
+            peak: m.peak,
+            peak_time_s: m.peak_time_s,
+            overshoot_percent: m.overshoot_percent,
+            undershoot_percent: m.undershoot_percent,
+            rise_time_s: m.rise_time_s,
+            settling_time_s: m.settling_time_s,
+            band: m.band,
+            iae: m.iae,
+            ise: m.ise,
+            control_peak: m.control_peak,
+        }
+    }
+}
+
+/// The frequency-domain analysis of a unity-feedback loop `L = C G` on a grid.
+#[derive(Clone, Debug)]
+pub struct LoopAnalysis {
+    /// The plant `G`.
+    pub plant: Tf,
+    /// The controller `C`.
+    pub controller: Tf,
+    /// `L = C G`.
+    pub loop_tf: Tf,
+    /// The grid (rad/s), increasing.
+    pub w: Vec<f64>,
+    /// Whether the grid's range is the default one of the loop
+    /// ([`crate::frequency::default_range`]), at either end.
+    pub default_range: bool,
+    /// Closed-loop poles in the right half-plane (exact count).
+    pub closed_loop_rhp_poles: i64,
+    /// Open-loop poles in the right half-plane.
+    pub open_loop_rhp_poles: i64,
+    /// The Nyquist count from the sampled curve, or why there is none.
+    pub nyquist_encirclements: Result<i64, DesignError>,
+    /// The margins of `L` (stable or not), when they exist.
+    pub margins: Option<Margins>,
+    /// `L(j w)` on the grid.
+    pub open_loop: OpenLoop,
+    /// `S`, `T`, `CS`, bandwidth and `M_t`, for a stable closed loop only.
+    pub frequency: Option<LoopFrequency>,
+}
+
+/// A caveat of a [`LoopAnalysis`] (the front end words it for its own options).
+#[derive(Clone, Debug, PartialEq)]
+pub enum LoopNote {
+    /// The sampled Nyquist curve gives another closed-loop pole count than the exact one:
+    /// the grid does not resolve the curve.
+    NyquistMismatch {
+        /// `P + N` from the samples.
+        sampled: i64,
+        /// Open-loop right-half-plane poles `P`.
+        open_loop_rhp_poles: i64,
+        /// Encirclements `N` from the samples.
+        encirclements: i64,
+        /// The exact closed-loop count.
+        exact: i64,
+    },
+    /// The sampled curve gives no count (the library's reason).
+    NyquistUncounted(String),
+    /// Where `|L| >= 0.5` the grid steps by more than 0.5 rad of delay phase: the sampled
+    /// Nyquist curve cuts corners (the phases are exact).
+    CoarseDelayGrid {
+        /// The largest step (rad).
+        max_delay_step_rad: f64,
+    },
+}
+
+/// Analyses the loop of `controller` on `plant` on the grid `w` (positive, increasing):
+/// stability by the exact count, the margins of `L` whatever the stability (as
+/// python-control's `stability_margins` and MATLAB's `margin`), `L(j w)`, and for a stable
+/// loop `S`, `T`, `CS`, the bandwidth and `M_t`.
+pub fn analyse_loop(
+    plant: &Tf,
+    controller: &Tf,
+    w: Vec<f64>,
+    default_range: bool,
+) -> Result<LoopAnalysis, DesignError> {
+    let l = controller.mul(plant);
+    let z = closed_loop_rhp_poles(&l)?;
+    let p = rhp_zeros(&l.den)?;
+    let ol = open_loop_response(&l, &w)?;
+    let n = nyquist_encirclements(&ol.re, &ol.im, pole_order_at_origin(&l));
+    let frequency = if z == 0 {
+        Some(loop_frequency(plant, controller, &w)?)
+    } else {
+        None
+    };
+    Ok(LoopAnalysis {
+        plant: plant.clone(),
+        controller: controller.clone(),
+        margins: margins(&l).ok(),
+        loop_tf: l,
+        w,
+        default_range,
+        closed_loop_rhp_poles: z,
+        open_loop_rhp_poles: p,
+        nyquist_encirclements: n,
+        open_loop: ol,
+        frequency,
+    })
+}
+
+impl LoopAnalysis {
+    /// Whether the closed loop is stable.
+    pub fn stable(&self) -> bool {
+        self.closed_loop_rhp_poles == 0
+    }
+
+    /// The caveats of the analysis, in the order they are reported.
+    pub fn notes(&self) -> Vec<LoopNote> {
+        let (z, p) = (self.closed_loop_rhp_poles, self.open_loop_rhp_poles);
+        let mut notes = Vec::new();
+        match &self.nyquist_encirclements {
+            Ok(n) if p + n != z => notes.push(LoopNote::NyquistMismatch {
+                sampled: p + n,
+                open_loop_rhp_poles: p,
+                encirclements: *n,
+                exact: z,
+            }),
+            Ok(_) => {}
+            Err(e) => notes.push(LoopNote::NyquistUncounted(format!("{e}"))),
+        }
+        if let Some(f) = &self.frequency {
+            if f.max_delay_step_rad > 0.5 {
+                notes.push(LoopNote::CoarseDelayGrid {
+                    max_delay_step_rad: f.max_delay_step_rad,
+                });
+            }
+        }
+        notes
+    }
+
+    /// The report, with the caller's wording of [`Self::notes`] and of the definitions.
+    pub fn report(&self, notes: Vec<String>, definitions: &str) -> LoopReport {
+        let f = self.frequency.as_ref();
+        let w = &self.w;
+        LoopReport {
+            schema_version: SCHEMA_VERSION,
+            plant: self.plant.to_expression(),
+            controller: self.controller.to_expression(),
+            loop_tf: self.loop_tf.to_expression(),
+            stable: self.stable(),
+            closed_loop_rhp_poles: self.closed_loop_rhp_poles,
+            open_loop_rhp_poles: self.open_loop_rhp_poles,
+            nyquist_encirclements: self.nyquist_encirclements.as_ref().ok().copied(),
+            margins: self.margins.as_ref().map(MarginsSummary::from),
+            crossovers: self.margins.as_ref().map(Crossovers::from),
+            bandwidth_rad_s: f.and_then(|f| f.bandwidth_rad_s),
+            mt: f.map(|f| f.mt),
+            w_mt: f.map(|f| f.w_mt),
+            range: FrequencyRange {
+                w_min: w[0],
+                w_max: w[w.len() - 1],
+                points: w.len(),
+                default: self.default_range,
+                max_delay_step_rad: f.map(|f| f.max_delay_step_rad),
+            },
+            w: w.clone(),
+            open_loop: self.open_loop.clone(),
+            sensitivity: f.map(|f| f.sensitivity.clone()),
+            complementary_sensitivity: f.map(|f| f.complementary_sensitivity.clone()),
+            control_sensitivity: f.map(|f| f.control_sensitivity.clone()),
+            notes,
+            definitions: definitions.to_string(),
+        }
+    }
+}
+
+/// The frequency grid of a [`LoopReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrequencyRange {
+    /// Lowest frequency (rad/s).
+    pub w_min: f64,
+    /// Highest frequency (rad/s).
+    pub w_max: f64,
+    /// Number of frequencies.
+    pub points: usize,
+    /// Whether an end is the loop's default.
+    pub default: bool,
+    /// The largest delay phase step where `|L| >= 0.5` (rad); stable loops only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_delay_step_rad: Option<f64>,
+}
+
+/// The report of a loop analysis ([`LoopAnalysis::report`]); `None` is `null`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LoopReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// `G` as an expression.
+    pub plant: String,
+    /// `C` as an expression.
+    pub controller: String,
+    /// `L = C G` as an expression.
+    #[serde(rename = "loop")]
+    pub loop_tf: String,
+    /// Whether the closed loop is stable.
+    pub stable: bool,
+    /// Closed-loop right-half-plane poles (exact count).
+    pub closed_loop_rhp_poles: i64,
+    /// Open-loop right-half-plane poles.
+    pub open_loop_rhp_poles: i64,
+    /// The Nyquist count of the sampled curve.
+    pub nyquist_encirclements: Option<i64>,
+    /// The margins of `L`.
+    pub margins: Option<MarginsSummary>,
+    /// Every crossover of `L`.
+    pub crossovers: Option<Crossovers>,
+    /// The closed-loop bandwidth (rad/s).
+    pub bandwidth_rad_s: Option<f64>,
+    /// `M_t = max |T|` (ratio).
+    pub mt: Option<f64>,
+    /// Frequency of `M_t` (rad/s).
+    pub w_mt: Option<f64>,
+    /// The grid.
+    pub range: FrequencyRange,
+    /// The frequencies (rad/s).
+    pub w: Vec<f64>,
+    /// `L(j w)`.
+    pub open_loop: OpenLoop,
+    /// `S(j w)`, stable loops only.
+    pub sensitivity: Option<Channel>,
+    /// `T(j w)`, stable loops only.
+    pub complementary_sensitivity: Option<Channel>,
+    /// `C S (j w)`, stable loops only.
+    pub control_sensitivity: Option<Channel>,
+    /// Caveats, worded by the front end.
+    pub notes: Vec<String>,
+    /// The definitions of the quantities.
+    pub definitions: String,
+}
+
+/// One compared controller's closed-loop unit step on a plant.
+#[derive(Clone, Debug)]
+pub struct ComparedStep {
+    /// The step and its metrics, for a stable loop.
+    pub step: Option<(ClosedLoopStep, StepMetrics)>,
+    /// Closed-loop poles in the right half-plane (0 for a stable loop).
+    pub rhp_poles: i64,
+    /// The margins of the loop (stable loops only).
+    pub margins: Option<Margins>,
+}
+
+/// The closed-loop unit step of `controller` on `plant` to `t_end` (s) with the step `dt`
+/// (s) and the settling `band`: an unstable loop is a result without numbers, other errors
+/// are errors.
+pub fn compare_step(
+    plant: &Tf,
+    controller: &Tf,
+    t_end: f64,
+    dt: f64,
+    band: f64,
+) -> Result<ComparedStep, DesignError> {
+    match closed_loop_metrics(plant, controller, t_end, dt, band) {
+        Ok((r, m)) => Ok(ComparedStep {
+            margins: margins(&controller.mul(plant)).ok(),
+            step: Some((r, m)),
+            rhp_poles: 0,
+        }),
+        Err(DesignError::Unstable { rhp_poles }) => Ok(ComparedStep {
+            step: None,
+            rhp_poles,
+            margins: None,
+        }),
+        Err(e) => Err(e),
+    }
+}
+
+/// A compared controller as reported: the step metrics, the time step and error estimate
+/// and the margins for a stable loop; the pole count only for an unstable one.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ComparedStepReport {
+    /// The controller as given.
+    pub controller: String,
+    /// Whether the closed loop is stable.
+    pub stable: bool,
+    /// Closed-loop right-half-plane poles.
+    pub closed_loop_rhp_poles: i64,
+    /// The step metrics (stable loops).
+    #[serde(flatten)]
+    pub metrics: Option<StepMetricsSummary>,
+    /// The simulation step (s; stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// The step-halving error estimate of `y` (stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_estimate: Option<f64>,
+    /// The margins (stable loops: present, `null` when there are none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub margins: Option<Option<MarginsSummary>>,
+}
+
+impl ComparedStepReport {
+    /// The report of `c`, the controller given as `text`.
+    pub fn new(text: &str, c: &ComparedStep) -> Self {
+        match &c.step {
+            Some((r, m)) => ComparedStepReport {
+                controller: text.to_string(),
+                stable: true,
+                closed_loop_rhp_poles: 0,
+                metrics: Some(m.into()),
+                dt: Some(r.dt),
+                error_estimate: Some(r.error_estimate),
+                margins: Some(c.margins.as_ref().map(MarginsSummary::from)),
+            },
+            None => ComparedStepReport {
+                controller: text.to_string(),
+                stable: false,
+                closed_loop_rhp_poles: c.rhp_poles,
+                metrics: None,
+                dt: None,
+                error_estimate: None,
+                margins: None,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use canalid_lti::continuous::parse;
+    use num_complex::Complex64;
+
+    fn grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64))
+            .collect()
+    }
+
+    #[test]
+    fn loop_report_first_order_with_integrator() {
+        // L = 1/s: |T| = 1/|1 + j w|, bandwidth 1 rad/s, one gain crossover at 1 rad/s with
+        // PM = 90°, no phase crossover, M_s = 1 (|1 + L| >= 1).
+        let g = parse("1/s").unwrap();
+        let c = parse("1").unwrap();
+        let a = analyse_loop(&g, &c, grid(1e-3, 1e3, 601), false).unwrap();
+        assert!(a.stable() && a.notes().is_empty());
+        let r = a.report(vec![], "defs");
+        assert!((r.bandwidth_rad_s.unwrap() - 1.0).abs() < 1e-6, "{r:?}");
+        let m = r.margins.as_ref().unwrap();
+        assert!((m.phase_margin_deg.unwrap() - 90.0).abs() < 1e-6);
+        assert!(m.gain_margin.is_none());
+        let x = r.crossovers.as_ref().unwrap();
+        assert_eq!(x.gain.len(), 1);
+        assert!((x.gain[0].w_rad_s - 1.0).abs() < 1e-9);
+        // S(j w) = j w/(1 + j w) at the grid's 300th point, against the closed form.
+        let k = 300;
+        let w = r.w[k];
+        let s = Complex64::new(0.0, w) / Complex64::new(1.0, w);
+        let got = r.sensitivity.as_ref().unwrap().magnitude[k];
+        assert!((got - s.norm()).abs() < 1e-12, "{got} vs {}", s.norm());
+        assert_eq!(r.range.points, 601);
+        assert_eq!(r.range.w_min, 1e-3);
+        assert_eq!(r.schema_version, SCHEMA_VERSION);
+    }
+
+    #[test]
+    fn loop_report_unstable_has_no_closed_loop_channels() {
+        // L = 2/(s - 1) e^{-s}... keep it rational: L = 0.5/(s - 1) has a closed-loop pole at
+        // s = 0.5 (1 + L = 0 at s = 1 - 0.5).
+        let g = parse("0.5/(s-1)").unwrap();
+        let c = parse("1").unwrap();
+        let a = analyse_loop(&g, &c, grid(1e-2, 1e2, 200), false).unwrap();
+        assert_eq!(a.closed_loop_rhp_poles, 1);
+        assert_eq!(a.open_loop_rhp_poles, 1);
+        let r = a.report(vec![], "");
+        assert!(!r.stable && r.sensitivity.is_none() && r.mt.is_none());
+        assert!(r.range.max_delay_step_rad.is_none());
+    }
+
+    #[test]
+    fn compared_step_reports_the_metrics_of_the_step() {
+        // y = 1 - e^{-t} for L = 1/s: the final value 1, IAE = 1 s (the integral of e^{-t}).
+        let g = parse("1/s").unwrap();
+        let c = parse("1").unwrap();
+        let s = compare_step(&g, &c, 20.0, 0.005, 0.02).unwrap();
+        let r = ComparedStepReport::new("1", &s);
+        let m = r.metrics.as_ref().unwrap();
+        assert!((m.iae - 1.0).abs() < 1e-3, "{}", m.iae);
+        assert!((m.settling_time_s.unwrap() - 50f64.ln()).abs() < 1e-2);
+        assert!(r.stable && r.margins.is_some());
+        let u = compare_step(&parse("0.5/(s-1)").unwrap(), &c, 20.0, 0.01, 0.02).unwrap();
+        let r = ComparedStepReport::new("1", &u);
+        assert!(!r.stable && r.closed_loop_rhp_poles == 1 && r.metrics.is_none());
+    }
+}
