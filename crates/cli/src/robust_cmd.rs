@@ -5,10 +5,12 @@
 use crate::bad_input;
 use crate::output::{check_plot_path, check_writable, emit_json};
 use anyhow::{Context, Result};
+use canalid_design::reports::{robust_evaluation_report, robust_tune_report};
 use canalid_design::robust::{box_members, evaluate, Member, RobustReport, SopdtBox};
+use canalid_ident::modelset::{IdentifiedSetSummary, SetSources};
+use canalid_ident::uncertainty::EllipsoidSetReport;
 use canalid_lti::continuous::{parse, Tf};
 use canalid_report::{line_plot, LinePlot, Series};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 
 /// The model set: exactly one of `--plants`, `--plants-file`, `--box`, `--modelset`,
@@ -79,28 +81,14 @@ impl SetArgs {
     }
 }
 
-/// A model set: its members (the first is the nominal) and, for an ellipsoid, the
-/// description of every sample (`ellipsoid` in the JSON).
+/// A model set: its members (the first is the nominal) and, for an ellipsoid or an
+/// identified set, its description (`ellipsoid` or `modelset` in the JSON).
 pub struct ModelSet {
     /// The members evaluated.
     pub members: Vec<(String, Tf)>,
-    /// For --ellipsoid: the sampling, every sample with its status, the excluded ones.
-    pub ellipsoid: Option<serde_json::Value>,
-    /// For --modelset (identified set): its definition, the counts, the excluded members.
-    pub identified: Option<serde_json::Value>,
-}
-
-/// `N(s)/D(s) e^{-tau s}` from descending coefficients, as a design-crate model.
-fn tf_of(c: &canalid_ident::continuous::ContinuousTf) -> Result<Tf> {
-    let pairs = |p: &[f64]| -> Vec<(f64, f64)> {
-        let n = p.len();
-        p.iter()
-            .enumerate()
-            .map(|(k, v)| (*v, (n - 1 - k) as f64))
-            .collect()
-    };
-    Tf::from_pairs(&pairs(&c.num), &pairs(&c.den), c.delay_s)
-        .map_err(|e| anyhow::anyhow!("the continuous model is not a valid transfer function: {e}"))
+    /// For --ellipsoid: the sampling, every sample with its status, the excluded ones; for
+    /// --modelset (identified set): its definition, the counts, the excluded members.
+    pub sources: SetSources,
 }
 
 /// The members of the uncertainty ellipsoid of the identified model in `path`: the model
@@ -111,8 +99,7 @@ fn ellipsoid_set(
     samples: usize,
     seed: u64,
     confidence: f64,
-) -> Result<(Vec<(String, Tf)>, serde_json::Value)> {
-    use canalid_ident::continuous::d2c_plant;
+) -> Result<(Vec<(String, Tf)>, EllipsoidSetReport)> {
     let flag = "--ellipsoid";
     let file = path.display().to_string();
     let (m, cov) =
@@ -122,86 +109,27 @@ fn ellipsoid_set(
             "{flag} {file}: the model has no finite covariance (missing, or some parameters not identifiable), so no uncertainty ellipsoid; give the JSON written by `canalid identify --json`, which carries the covariance"
         )));
     };
-    let names = m.parameter_names();
-    let b = canalid_ident::uncertainty::ellipsoid_boundary(&m, &cov, confidence, samples, seed, &file)
+    let set = canalid_ident::uncertainty::ellipsoid_set(&m, &cov, confidence, samples, seed, &file)
         .map_err(|e| {
             bad_input(format!(
                 "{flag} {file}: {e}; the model set is degenerate (re-identify with more informative data)"
             ))
         })?;
-    let full = cov.clone().cholesky();
-    let theta0 = m.theta();
-    let mut members = Vec::with_capacity(samples + 1);
-    let mut described = Vec::with_capacity(samples + 1);
-    let mut excluded = Vec::new();
-    let centre = canalid_ident::uncertainty::BoundarySample {
-        theta: theta0.clone(),
-        quadratic_form: full.as_ref().map(|_| 0.0),
-        model: m.clone(),
-    };
-    for (k, s) in std::iter::once(&centre).chain(&b.samples).enumerate() {
-        let name = if k == 0 {
-            "centre".to_string()
-        } else {
-            format!("sample {k}")
-        };
-        let model = &s.model;
-        let d2c = d2c_plant(model);
-        let (status, reason, tf) = match &d2c {
-            Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
-            Ok(_) if !model.is_stable() => (
-                "open-loop-unstable",
-                Some("A F has a root outside the unit circle: the plant is unstable".to_string()),
-                None,
-            ),
-            Ok(c) => match tf_of(c) {
-                Ok(tf) => ("ok", None, Some(tf)),
-                Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
-            },
-        };
-        described.push(json!({
-            "name": name,
-            "status": status,
-            "reason": reason,
-            "theta": s.theta,
-            "quadratic_form": s.quadratic_form,
-            "continuous": d2c.ok(),
-            "plant": tf.as_ref().map(|t| t.to_expression()),
-        }));
-        match tf {
-            Some(tf) => members.push((name, tf)),
-            None if k == 0 => {
-                return Err(bad_input(format!(
-                    "{flag} {file}: the identified model itself cannot be evaluated: {} ({status})",
-                    reason.unwrap_or_default()
-                )))
-            }
-            None => excluded.push(name),
-        }
+    let centre = &set.report.members[0];
+    if centre.status != "ok" {
+        return Err(bad_input(format!(
+            "{flag} {file}: the identified model itself cannot be evaluated: {} ({})",
+            centre.reason.clone().unwrap_or_default(),
+            centre.status
+        )));
     }
-    let info = json!({
-        "source": file,
-        "structure": m.structure,
-        "parameters": names,
-        "plant_parameters": b.plant_parameters.iter().map(|&i| names[i].clone()).collect::<Vec<_>>(),
-        "confidence": confidence,
-        "dof": b.dof,
-        "rho": b.rho,
-        "samples": samples,
-        "seed": seed,
-        "sampling": "centre, then samples on the boundary of eq. (2)'s ellipsoid: plant parameters theta0 + sqrt(rho) L z/|z| (L the Cholesky factor of their covariance, z standard normal), noise parameters at their conditional mean, so that the quadratic form is rho; each converted by the exact ZOH inverse (d2c) with its delay",
-        "evaluated": members.len(),
-        "excluded": excluded.len(),
-        "excluded_members": excluded,
-        "members": described,
-    });
-    Ok((members, info))
+    Ok((set.members, set.report))
 }
 
 /// The identified set of a `canalid modelset --json` file (its `identified`): every
 /// operating point's identified model and the samples of its ellipsoid, in continuous time,
 /// and a description for the JSON (`modelset`).
-fn identified_members(path: &Path) -> Result<(Vec<(String, Tf)>, serde_json::Value)> {
+fn identified_members(path: &Path) -> Result<(Vec<(String, Tf)>, IdentifiedSetSummary)> {
     let flag = "--modelset";
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path)
@@ -222,30 +150,13 @@ fn identified_members(path: &Path) -> Result<(Vec<(String, Tf)>, serde_json::Val
                 "{flag} {file}: `identified` is not the set `canalid modelset --json` writes ({e}); rebuild the file"
             ))
         })?;
-    let mut members = Vec::new();
-    let mut excluded = set.excluded.clone();
-    for (name, c) in set.members() {
-        match tf_of(c) {
-            Ok(tf) => members.push((name.to_string(), tf)),
-            Err(e) => excluded.push(format!("{name} (no continuous equivalent): {e}")),
-        }
-    }
+    let (members, info) = set.plants(&file);
     if members.is_empty() {
         return Err(bad_input(format!(
             "{flag} {file}: no member of the identified set can be evaluated ({}); re-identify the operating points",
-            excluded.join("; ")
+            info.excluded_members.join("; ")
         )));
     }
-    let info = json!({
-        "source": file,
-        "definition": set.definition,
-        "sampling": set.sampling,
-        "models": set.models.len(),
-        "evaluated": members.len(),
-        "excluded": excluded.len(),
-        "excluded_members": excluded,
-        "warnings": set.warnings,
-    });
     Ok((members, info))
 }
 
@@ -404,8 +315,10 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         let (members, info) = ellipsoid_set(path, samples, a.seed.unwrap_or(1), confidence)?;
         return Ok(Some(ModelSet {
             members,
-            ellipsoid: Some(info),
-            identified: None,
+            sources: SetSources {
+                ellipsoid: Some(info),
+                modelset: None,
+            },
         }));
     }
     if let Some(path) = &a.model {
@@ -415,8 +328,7 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         let p = crate::design_loop_cmd::identified_plant(path)?;
         return Ok(Some(ModelSet {
             members: vec![(format!("identified model {}", p.file), p.tf)],
-            ellipsoid: None,
-            identified: None,
+            sources: SetSources::default(),
         }));
     }
     if a.grid.is_some() && a.param_box.is_none() && !a.modelset_box {
@@ -426,8 +338,10 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
         let (members, info) = identified_members(m)?;
         return Ok(Some(ModelSet {
             members,
-            ellipsoid: None,
-            identified: Some(info),
+            sources: SetSources {
+                ellipsoid: None,
+                modelset: Some(info),
+            },
         }));
     }
     let from_exprs = |flag: &str, items: Vec<&str>| -> Result<Vec<(String, Tf)>> {
@@ -475,70 +389,56 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
     };
     Ok(Some(ModelSet {
         members,
-        ellipsoid: None,
-        identified: None,
+        sources: SetSources::default(),
     }))
 }
 
 /// Tells on stderr which members of an identified set were left out, and why.
-fn note_identified(info: &Option<serde_json::Value>) {
+fn note_identified(info: &Option<IdentifiedSetSummary>) {
     let Some(info) = info else { return };
-    for w in info["warnings"].as_array().into_iter().flatten() {
-        eprintln!("note: {}", w.as_str().unwrap_or(""));
+    for w in &info.warnings {
+        eprintln!("note: {w}");
     }
-    let n = info["excluded"].as_u64().unwrap_or(0);
-    if n == 0 {
+    if info.excluded == 0 {
         return;
     }
-    let list: Vec<&str> = info["excluded_members"]
-        .as_array()
-        .map(|a| a.iter().filter_map(|m| m.as_str()).collect())
-        .unwrap_or_default();
     eprintln!(
-        "note: {n} of {} models of the identified set excluded from the evaluation (`modelset.excluded_members` in the JSON): {}",
-        info["models"].as_u64().unwrap_or(0),
-        list.join("; ")
+        "note: {} of {} models of the identified set excluded from the evaluation (`modelset.excluded_members` in the JSON): {}",
+        info.excluded,
+        info.models,
+        info.excluded_members.join("; ")
     );
 }
 
-fn print_identified(info: &Option<serde_json::Value>) {
+fn print_identified(info: &Option<IdentifiedSetSummary>) {
     if let Some(e) = info {
         say!(
             "identified set of {}: {} models, {} evaluated, {} excluded ({})",
-            e["source"].as_str().unwrap_or("?"),
-            e["models"],
-            e["evaluated"],
-            e["excluded"],
-            e["definition"].as_str().unwrap_or("")
+            e.source,
+            e.models,
+            e.evaluated,
+            e.excluded,
+            e.definition
         );
     }
 }
 
 /// Tells on stderr which ellipsoid samples were left out of the set, and why.
-fn note_excluded(info: &Option<serde_json::Value>) {
+fn note_excluded(info: &Option<EllipsoidSetReport>) {
     let Some(info) = info else { return };
-    let n = info["excluded"].as_u64().unwrap_or(0);
-    if n == 0 {
+    if info.excluded == 0 {
         return;
     }
-    let list: Vec<String> = info["members"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter(|m| m["status"] != "ok")
-                .map(|m| {
-                    format!(
-                        "{} ({})",
-                        m["name"].as_str().unwrap_or("?"),
-                        m["status"].as_str().unwrap_or("?")
-                    )
-                })
-                .collect()
-        })
-        .unwrap_or_default();
+    let list: Vec<String> = info
+        .members
+        .iter()
+        .filter(|m| m.status != "ok")
+        .map(|m| format!("{} ({})", m.name, m.status))
+        .collect();
     eprintln!(
-        "note: {n} of {} ellipsoid members excluded from the evaluation (no continuous equivalent, or unstable open-loop; `ellipsoid.members` in the JSON): {}",
-        info["samples"].as_u64().unwrap_or(0) + 1,
+        "note: {} of {} ellipsoid members excluded from the evaluation (no continuous equivalent, or unstable open-loop; `ellipsoid.members` in the JSON): {}",
+        info.excluded,
+        info.samples + 1,
         list.join(", ")
     );
 }
@@ -649,18 +549,6 @@ fn member_row(m: &Member) -> String {
     )
 }
 
-/// The JSON of a report.
-pub fn report_json(r: &RobustReport) -> serde_json::Value {
-    json!({
-        "members": r.members.iter().map(|m| {
-            let mut v = serde_json::to_value(m).unwrap_or_default();
-            v["stable"] = json!(m.rhp_poles == 0);
-            v
-        }).collect::<Vec<_>>(),
-        "worst": r.worst,
-    })
-}
-
 /// Settling time per member: a short horizontal segment at member `i` (0 = nominal);
 /// unstable or unsettled members have none (NaN breaks the line), unstable ones a marker.
 pub fn member_plot(p: &Path, r: &RobustReport, title: String) -> Result<()> {
@@ -699,19 +587,22 @@ pub fn member_plot(p: &Path, r: &RobustReport, title: String) -> Result<()> {
     Ok(())
 }
 
-fn print_ellipsoid(info: &Option<serde_json::Value>) {
+fn print_ellipsoid(info: &Option<EllipsoidSetReport>) {
     if let Some(e) = info {
         say!(
             "ellipsoid of {} ({}, confidence {}, rho = {:.4} with {} parameters): centre and {} boundary samples (seed {}); {} evaluated, {} excluded",
-            e["source"].as_str().unwrap_or("?"),
-            e["structure"].as_str().unwrap_or("?"),
-            e["confidence"],
-            e["rho"].as_f64().unwrap_or(f64::NAN),
-            e["dof"],
-            e["samples"],
-            e["seed"],
-            e["evaluated"],
-            e["excluded"]
+            e.source,
+            serde_json::to_value(e.structure)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_else(|| "?".into()),
+            e.confidence,
+            e.rho,
+            e.dof,
+            e.samples,
+            e.seed,
+            e.evaluated,
+            e.excluded
         );
     }
 }
@@ -742,31 +633,17 @@ pub fn run(a: RobustArgs) -> Result<()> {
     })?;
     let set = ms.members;
     let r = evaluate(&c, &set, a.t_end, a.band).map_err(anyhow::Error::new)?;
-    let mut out = report_json(&r);
-    out["controller"] = json!(c.to_expression());
-    out["t_end_s"] = json!(a.t_end);
-    out["dt_s"] = json!(a.t_end / 4000.0);
-    out["band"] = json!(a.band);
-    out["plants"] = json!(set
-        .iter()
-        .map(|(_, g)| g.to_expression())
-        .collect::<Vec<_>>());
-    if let Some(e) = &ms.ellipsoid {
-        out["ellipsoid"] = e.clone();
-    }
-    if let Some(e) = &ms.identified {
-        out["modelset"] = e.clone();
-    }
+    let out = robust_evaluation_report(&c, &set, a.t_end, a.band, &r, &ms.sources);
     match a.json.as_deref() {
         Some(t) => emit_json(t, &out)?,
         None => {
             print_report(&r);
-            print_ellipsoid(&ms.ellipsoid);
-            print_identified(&ms.identified);
+            print_ellipsoid(&ms.sources.ellipsoid);
+            print_identified(&ms.sources.modelset);
         }
     }
-    note_excluded(&ms.ellipsoid);
-    note_identified(&ms.identified);
+    note_excluded(&ms.sources.ellipsoid);
+    note_identified(&ms.sources.modelset);
     if !r.worst.all_stable {
         eprintln!("note: the controller does not stabilise every member of the set");
     } else if !r.worst.all_settled {
@@ -872,69 +749,25 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
         None => None,
     };
     // The top-level keys describe the answer: the refined optimum with --refine.
-    let (best, design_pm_deg, worst_ts, report) = match &refined {
-        Some(r) => (r.best, r.design_pm_deg, r.worst_settling_time_s, &r.report),
-        None => (t.best, t.design_pm_deg, t.worst_settling_time_s, &t.report),
+    let out = robust_tune_report(
+        &nominal,
+        &opts,
+        &t,
+        refined
+            .as_ref()
+            .zip(ropts.as_ref().map(|o| o.relative_tolerance)),
+        &ms.sources,
+    );
+    let (best, worst_ts, report) = match &refined {
+        Some(r) => (r.best, r.worst_settling_time_s, &r.report),
+        None => (t.best, t.worst_settling_time_s, &t.report),
     };
-    let mut out = json!({
-        "method": "PI of the phase-margin condition on the nominal plant at each (w_c, design PM) of the grid; feasible if every member is stable with PM >= phase_margin_deg (and GM >= gain_margin); least worst-case settling time, the 8 best re-simulated accurately",
-        "kp": best.kp,
-        "ki": best.ki,
-        "wc": best.wc,
-        "design_pm_deg": design_pm_deg,
-        "settling_time_s": worst_ts,
-        "worst_settling_time_s": worst_ts,
-        "peak": report.worst.peak,
-        "phase_margin_deg": pm,
-        "gain_margin": a.gain_margin,
-        "band": band,
-        "controller": best.tf().to_expression(),
-        "nominal": nominal.to_expression(),
-        "candidates": t.candidates,
-    });
-    let rep = report_json(report);
-    out["members"] = rep["members"].clone();
-    out["worst"] = rep["worst"].clone();
-    if let Some(e) = &ms.ellipsoid {
-        out["ellipsoid"] = e.clone();
-    }
-    if let Some(e) = &ms.identified {
-        out["modelset"] = e.clone();
-    }
-    if let Some(r) = &refined {
-        out["grid_optimum"] = json!({
-            "kp": t.best.kp,
-            "ki": t.best.ki,
-            "wc": t.best.wc,
-            "design_pm_deg": t.design_pm_deg,
-            "settling_time_s": t.worst_settling_time_s,
-            "worst_settling_time_s": t.worst_settling_time_s,
-            "peak": t.report.worst.peak,
-            "controller": t.best.tf().to_expression(),
-        });
-        out["refinement"] = json!({
-            "method": "coordinate search in (w_c, design PM) between the grid points next to the grid optimum: line searches along w_c then the design PM (a scan of 10 steps, bisection on the location of each change of piece - worst member, its band-edge crossings, feasibility - next to the best scan point, golden section on the smooth piece), repeated until no move; ridge steps along a boundary that runs obliquely; margins checked on every member at every point, each member simulated with the step-halving check at its horizon and step of the grid optimum",
-            "interval": r.wc_interval,
-            "wc_interval": r.wc_interval,
-            "design_pm_interval": r.design_pm_interval,
-            "evaluations": r.evaluations,
-            "wc_tolerance": r.wc_tolerance,
-            "design_pm_tolerance": r.design_pm_tolerance,
-            "relative_tolerance": ropts.map(|o| o.relative_tolerance),
-            "passes": r.passes,
-            "ridge_steps": r.ridge_steps,
-            "improved": r.improved,
-            "horizons_s": t.horizons_s,
-            "boundary": r.boundary,
-            "points": r.points,
-        });
-    }
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
             print_report(report);
-            print_ellipsoid(&ms.ellipsoid);
-            print_identified(&ms.identified);
+            print_ellipsoid(&ms.sources.ellipsoid);
+            print_identified(&ms.sources.modelset);
             let feasible = t
                 .candidates
                 .iter()
@@ -970,8 +803,8 @@ pub fn run_tune_robust(a: crate::design_loop_cmd::TunePiArgs) -> Result<()> {
             }
         }
     }
-    note_excluded(&ms.ellipsoid);
-    note_identified(&ms.identified);
+    note_excluded(&ms.sources.ellipsoid);
+    note_identified(&ms.sources.modelset);
     if let Some(p) = &a.plot {
         // The unit steps of every member under the chosen PI; the nominal and the slowest
         // member are named in the legend.

@@ -13,6 +13,10 @@ use crate::frequency::{
 };
 use crate::margins::{margins, Margins};
 use crate::metrics::StepMetrics;
+use crate::robust::{
+    Candidate, Member, RefinedCandidate, RobustBoundary, RobustRefinement, RobustReport,
+    RobustTuneOptions, RobustTuning, Worst,
+};
 use crate::stability::{closed_loop_rhp_poles, rhp_zeros};
 use crate::DesignError;
 use canalid_lti::continuous::Tf;
@@ -466,6 +470,241 @@ impl ComparedStepReport {
     }
 }
 
+/// A member of a [`RobustEvaluationReport`]: its [`Member`] numbers and whether its closed
+/// loop is stable.
+#[derive(Clone, Debug, Serialize)]
+pub struct MemberReport {
+    /// The member's numbers.
+    #[serde(flatten)]
+    pub member: Member,
+    /// Whether its closed loop is stable (no right-half-plane pole).
+    pub stable: bool,
+}
+
+fn member_reports(r: &RobustReport) -> Vec<MemberReport> {
+    r.members
+        .iter()
+        .map(|m| MemberReport {
+            member: m.clone(),
+            stable: m.rhp_poles == 0,
+        })
+        .collect()
+}
+
+/// A controller evaluated over a model set ([`crate::robust::evaluate`]); `S` describes
+/// where the set came from (flattened: its keys sit next to these).
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustEvaluationReport<S> {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The controller as an expression.
+    pub controller: String,
+    /// The horizon of the steps (s).
+    pub t_end_s: f64,
+    /// The finest simulation step (s): `t_end/2000` halved for the error check.
+    pub dt_s: f64,
+    /// The settling band (fraction of the step).
+    pub band: f64,
+    /// Every member's plant as an expression, in order.
+    pub plants: Vec<String>,
+    /// Every member.
+    pub members: Vec<MemberReport>,
+    /// The worst case.
+    pub worst: Worst,
+    /// The origin of the set.
+    #[serde(flatten)]
+    pub set: S,
+}
+
+/// The report of `r`, the evaluation of `controller` over `plants` to `t_end` (s) with the
+/// settling `band`, from the set described by `set`.
+pub fn robust_evaluation_report<S>(
+    controller: &Tf,
+    plants: &[(String, Tf)],
+    t_end: f64,
+    band: f64,
+    r: &RobustReport,
+    set: S,
+) -> RobustEvaluationReport<S> {
+    RobustEvaluationReport {
+        schema_version: SCHEMA_VERSION,
+        controller: controller.to_expression(),
+        t_end_s: t_end,
+        dt_s: t_end / 4000.0,
+        band,
+        plants: plants.iter().map(|(_, g)| g.to_expression()).collect(),
+        members: member_reports(r),
+        worst: r.worst.clone(),
+        set,
+    }
+}
+
+/// The robust PI's grid optimum, when the refined one is the answer.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustGridOptimum {
+    /// Proportional gain.
+    pub kp: f64,
+    /// Integral gain (1/s).
+    pub ki: f64,
+    /// The crossover designed for on the nominal (rad/s).
+    pub wc: f64,
+    /// The nominal phase margin designed for (degrees).
+    pub design_pm_deg: f64,
+    /// Worst-case settling time (s).
+    pub settling_time_s: f64,
+    /// The same, by its full name (s).
+    pub worst_settling_time_s: f64,
+    /// Worst-case peak.
+    pub peak: Option<f64>,
+    /// The controller as an expression.
+    pub controller: String,
+}
+
+/// How the robust PI's grid optimum was refined.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustRefinementReport {
+    /// The method.
+    pub method: &'static str,
+    /// The `w_c` interval searched (rad/s; `wc_interval` under its older name).
+    pub interval: [f64; 2],
+    /// The `w_c` interval searched (rad/s).
+    pub wc_interval: [f64; 2],
+    /// The design phase-margin interval searched (degrees).
+    pub design_pm_interval: [f64; 2],
+    /// Points evaluated.
+    pub evaluations: usize,
+    /// The tolerance on `w_c` reached (rad/s).
+    pub wc_tolerance: f64,
+    /// The tolerance on the design phase margin reached (degrees).
+    pub design_pm_tolerance: f64,
+    /// The relative tolerance asked for.
+    pub relative_tolerance: Option<f64>,
+    /// Coordinate-search passes.
+    pub passes: usize,
+    /// Steps along an oblique boundary.
+    pub ridge_steps: usize,
+    /// Whether the refinement beat the grid optimum.
+    pub improved: bool,
+    /// The horizons of the members (s).
+    pub horizons_s: Vec<f64>,
+    /// The feasibility boundary met, if any.
+    pub boundary: Option<RobustBoundary>,
+    /// Every point evaluated.
+    pub points: Vec<RefinedCandidate>,
+}
+
+/// A robust PI tuning ([`crate::robust::robust_tune_pi`], refined with
+/// [`crate::robust::refine_robust_pi`]): the answer at the top, the set's members and worst
+/// case with it; `S` describes where the set came from (flattened).
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustTuneReport<S> {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The method.
+    pub method: &'static str,
+    /// Proportional gain of the answer.
+    pub kp: f64,
+    /// Integral gain of the answer (1/s).
+    pub ki: f64,
+    /// Its design crossover on the nominal (rad/s).
+    pub wc: f64,
+    /// Its design phase margin on the nominal (degrees).
+    pub design_pm_deg: f64,
+    /// Its worst-case settling time (s).
+    pub settling_time_s: f64,
+    /// The same, by its full name (s).
+    pub worst_settling_time_s: f64,
+    /// Its worst-case peak.
+    pub peak: Option<f64>,
+    /// The phase margin required on every member (degrees).
+    pub phase_margin_deg: f64,
+    /// The gain margin required on every member (ratio), if any.
+    pub gain_margin: Option<f64>,
+    /// The settling band.
+    pub band: f64,
+    /// The answer as an expression.
+    pub controller: String,
+    /// The nominal plant as an expression.
+    pub nominal: String,
+    /// Every grid candidate.
+    pub candidates: Vec<Candidate>,
+    /// Every member under the answer.
+    pub members: Vec<MemberReport>,
+    /// The worst case under the answer.
+    pub worst: Worst,
+    /// The origin of the set.
+    #[serde(flatten)]
+    pub set: S,
+    /// The grid optimum, with a refinement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grid_optimum: Option<RobustGridOptimum>,
+    /// The refinement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refinement: Option<RobustRefinementReport>,
+}
+
+/// The report of the robust tuning `t` (with its refinement `refined` at the relative
+/// tolerance `relative_tolerance`) of a PI on `nominal` under `opts`, over the set described
+/// by `set`. The answer is the refined optimum when there is one.
+pub fn robust_tune_report<S>(
+    nominal: &Tf,
+    opts: &RobustTuneOptions,
+    t: &RobustTuning,
+    refined: Option<(&RobustRefinement, f64)>,
+    set: S,
+) -> RobustTuneReport<S> {
+    let (best, design_pm_deg, worst_ts, report) = match refined {
+        Some((r, _)) => (r.best, r.design_pm_deg, r.worst_settling_time_s, &r.report),
+        None => (t.best, t.design_pm_deg, t.worst_settling_time_s, &t.report),
+    };
+    RobustTuneReport {
+        schema_version: SCHEMA_VERSION,
+        method: "PI of the phase-margin condition on the nominal plant at each (w_c, design PM) of the grid; feasible if every member is stable with PM >= phase_margin_deg (and GM >= gain_margin); least worst-case settling time, the 8 best re-simulated accurately",
+        kp: best.kp,
+        ki: best.ki,
+        wc: best.wc,
+        design_pm_deg,
+        settling_time_s: worst_ts,
+        worst_settling_time_s: worst_ts,
+        peak: report.worst.peak,
+        phase_margin_deg: opts.phase_margin_deg,
+        gain_margin: opts.gain_margin,
+        band: opts.band,
+        controller: best.tf().to_expression(),
+        nominal: nominal.to_expression(),
+        candidates: t.candidates.clone(),
+        members: member_reports(report),
+        worst: report.worst.clone(),
+        set,
+        grid_optimum: refined.map(|_| RobustGridOptimum {
+            kp: t.best.kp,
+            ki: t.best.ki,
+            wc: t.best.wc,
+            design_pm_deg: t.design_pm_deg,
+            settling_time_s: t.worst_settling_time_s,
+            worst_settling_time_s: t.worst_settling_time_s,
+            peak: t.report.worst.peak,
+            controller: t.best.tf().to_expression(),
+        }),
+        refinement: refined.map(|(r, tol)| RobustRefinementReport {
+            method: "coordinate search in (w_c, design PM) between the grid points next to the grid optimum: line searches along w_c then the design PM (a scan of 10 steps, bisection on the location of each change of piece - worst member, its band-edge crossings, feasibility - next to the best scan point, golden section on the smooth piece), repeated until no move; ridge steps along a boundary that runs obliquely; margins checked on every member at every point, each member simulated with the step-halving check at its horizon and step of the grid optimum",
+            interval: r.wc_interval,
+            wc_interval: r.wc_interval,
+            design_pm_interval: r.design_pm_interval,
+            evaluations: r.evaluations,
+            wc_tolerance: r.wc_tolerance,
+            design_pm_tolerance: r.design_pm_tolerance,
+            relative_tolerance: Some(tol),
+            passes: r.passes,
+            ridge_steps: r.ridge_steps,
+            improved: r.improved,
+            horizons_s: t.horizons_s.clone(),
+            boundary: r.boundary.clone(),
+            points: r.points.clone(),
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -517,6 +756,24 @@ mod tests {
         let r = a.report(vec![], "");
         assert!(!r.stable && r.sensitivity.is_none() && r.mt.is_none());
         assert!(r.range.max_delay_step_rad.is_none());
+    }
+
+    #[test]
+    fn robust_evaluation_report_of_two_integrators() {
+        // C = 1 on 1/s and 2/s: PMs 90°, steps 1 - e^{-t} and 1 - e^{-2t}; the worst settling
+        // time is the slower member's ln(1/band) s.
+        let c = parse("1").unwrap();
+        let set = vec![
+            ("a".to_string(), parse("1/s").unwrap()),
+            ("b".to_string(), parse("2/s").unwrap()),
+        ];
+        let r = crate::robust::evaluate(&c, &set, 20.0, 0.02).unwrap();
+        let rep = robust_evaluation_report(&c, &set, 20.0, 0.02, &r, ());
+        assert_eq!(rep.plants.len(), 2);
+        assert!(rep.members.iter().all(|m| m.stable));
+        assert_eq!(rep.dt_s, 20.0 / 4000.0);
+        let ts = rep.worst.settling_time_s.unwrap();
+        assert!((ts - 50f64.ln()).abs() < 1e-2, "{ts}");
     }
 
     #[test]

@@ -331,6 +331,74 @@ impl IdentifiedSet {
     }
 }
 
+/// The description of an [`IdentifiedSet`] as a model set for the loop tools.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IdentifiedSetSummary {
+    /// The file it was read from.
+    pub source: String,
+    /// Its definition.
+    pub definition: String,
+    /// How its samples were drawn.
+    pub sampling: Sampling,
+    /// Models in the set.
+    pub models: usize,
+    /// Members evaluated.
+    pub evaluated: usize,
+    /// Members excluded.
+    pub excluded: usize,
+    /// The excluded members, with why.
+    pub excluded_members: Vec<String>,
+    /// The set's warnings.
+    pub warnings: Vec<String>,
+}
+
+impl IdentifiedSet {
+    /// The members as plants `(name, plant)` and the description of the set read from
+    /// `source`; members whose continuous model is not a valid transfer function are
+    /// excluded with why.
+    pub fn plants(
+        &self,
+        source: &str,
+    ) -> (
+        Vec<(String, canalid_lti::continuous::Tf)>,
+        IdentifiedSetSummary,
+    ) {
+        let mut members = Vec::new();
+        let mut excluded = self.excluded.clone();
+        for (name, c) in self.members() {
+            match c.to_tf() {
+                Ok(tf) => members.push((name.to_string(), tf)),
+                Err(e) => excluded.push(format!(
+                    "{name} (no continuous equivalent): the continuous model is not a valid transfer function: {e}"
+                )),
+            }
+        }
+        let summary = IdentifiedSetSummary {
+            source: source.to_string(),
+            definition: self.definition.clone(),
+            sampling: self.sampling,
+            models: self.models.len(),
+            evaluated: members.len(),
+            excluded: excluded.len(),
+            excluded_members: excluded,
+            warnings: self.warnings.clone(),
+        };
+        (members, summary)
+    }
+}
+
+/// Where an identified model set came from, for a loop tool's report: an uncertainty
+/// ellipsoid or an identified set (each key absent when not its origin).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SetSources {
+    /// The ellipsoid's description.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ellipsoid: Option<crate::uncertainty::EllipsoidSetReport>,
+    /// The identified set's description.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub modelset: Option<IdentifiedSetSummary>,
+}
+
 fn set_model(
     name: String,
     point: &str,
@@ -629,6 +697,13 @@ mod tests {
                 }
             }
         }
+        // As plants: every evaluated member, the nominal's plant with its ZOH-invariant gain.
+        let (plants, summary) = set.plants("set.json");
+        assert_eq!(plants.len(), set.n_evaluated);
+        assert_eq!(summary.evaluated + summary.excluded, set.models.len());
+        let m0 = pts[0].model.model();
+        let k = m0.b.iter().sum::<f64>() / m0.a.iter().sum::<f64>();
+        assert!((plants[0].1.static_gain() / k - 1.0).abs() < 1e-9);
         let again = identified_set(&pts, &sampling).unwrap();
         assert_eq!(again, set, "the same seed gives the same set");
         let other = identified_set(

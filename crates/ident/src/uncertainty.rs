@@ -339,12 +339,192 @@ pub fn ellipsoid_boundary(
     })
 }
 
+/// One member of an [`EllipsoidSet`]: the centre or a boundary sample, with whether it
+/// could be evaluated.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EllipsoidMemberReport {
+    /// `centre` or `sample k`.
+    pub name: String,
+    /// `ok`, `no-continuous-equivalent` or `open-loop-unstable`.
+    pub status: &'static str,
+    /// Why it is not `ok`.
+    pub reason: Option<String>,
+    /// The parameter vector, in [`PolyModel::theta`] order.
+    pub theta: Vec<f64>,
+    /// Its quadratic form (`rho` on the boundary, 0 at the centre).
+    pub quadratic_form: Option<f64>,
+    /// Its exact ZOH continuous equivalent, when there is one.
+    pub continuous: Option<crate::continuous::ContinuousTf>,
+    /// The member's plant as an expression (`ok` members).
+    pub plant: Option<String>,
+}
+
+/// The description of an [`EllipsoidSet`]: the sampling and every member with its status.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EllipsoidSetReport {
+    /// The model's file, as given.
+    pub source: String,
+    /// The model structure.
+    pub structure: crate::model::Structure,
+    /// The parameter names, in `theta` order.
+    pub parameters: Vec<String>,
+    /// The names of the plant parameters.
+    pub plant_parameters: Vec<String>,
+    /// The probability of the ellipsoid.
+    pub confidence: f64,
+    /// Its degrees of freedom.
+    pub dof: usize,
+    /// `rho` of eq. (2).
+    pub rho: f64,
+    /// Boundary samples drawn.
+    pub samples: usize,
+    /// The seed of the sampling.
+    pub seed: u64,
+    /// How the members were drawn.
+    pub sampling: &'static str,
+    /// Members evaluated.
+    pub evaluated: usize,
+    /// Samples excluded.
+    pub excluded: usize,
+    /// The names of the excluded samples.
+    pub excluded_members: Vec<String>,
+    /// Every member, the centre first.
+    pub members: Vec<EllipsoidMemberReport>,
+}
+
+/// The model set of an uncertainty ellipsoid: the identified model (`centre`) and samples
+/// of its boundary ([`ellipsoid_boundary`]), each as its exact ZOH continuous equivalent.
+#[derive(Clone, Debug)]
+pub struct EllipsoidSet {
+    /// The members that can be evaluated, `(name, plant)`, the centre first when it can.
+    pub members: Vec<(String, canalid_lti::continuous::Tf)>,
+    /// The description of the set.
+    pub report: EllipsoidSetReport,
+}
+
+/// The ellipsoid set of `model` with `covariance` at `confidence` with `samples` boundary
+/// samples from `seed` (see [`ellipsoid_boundary`], `source` names the model). Samples
+/// without a continuous equivalent or with an unstable plant are described as excluded,
+/// never dropped silently; the centre's own status is `report.members[0].status`.
+pub fn ellipsoid_set(
+    model: &PolyModel,
+    covariance: &DMatrix<f64>,
+    confidence: f64,
+    samples: usize,
+    seed: u64,
+    source: &str,
+) -> Result<EllipsoidSet, crate::IdentError> {
+    use crate::continuous::d2c_plant;
+    let names = model.parameter_names();
+    let b = ellipsoid_boundary(model, covariance, confidence, samples, seed, source)?;
+    let full = covariance.clone().cholesky();
+    let centre = BoundarySample {
+        theta: model.theta(),
+        quadratic_form: full.as_ref().map(|_| 0.0),
+        model: model.clone(),
+    };
+    let mut members = Vec::with_capacity(samples + 1);
+    let mut described = Vec::with_capacity(samples + 1);
+    let mut excluded = Vec::new();
+    for (k, s) in std::iter::once(&centre).chain(&b.samples).enumerate() {
+        let name = if k == 0 {
+            "centre".to_string()
+        } else {
+            format!("sample {k}")
+        };
+        let d2c = d2c_plant(&s.model);
+        let (status, reason, tf) = match &d2c {
+            Err(e) => ("no-continuous-equivalent", Some(e.to_string()), None),
+            Ok(_) if !s.model.is_stable() => (
+                "open-loop-unstable",
+                Some("A F has a root outside the unit circle: the plant is unstable".to_string()),
+                None,
+            ),
+            Ok(c) => match c.to_tf() {
+                Ok(tf) => ("ok", None, Some(tf)),
+                Err(e) => (
+                    "no-continuous-equivalent",
+                    Some(format!(
+                        "the continuous model is not a valid transfer function: {e}"
+                    )),
+                    None,
+                ),
+            },
+        };
+        described.push(EllipsoidMemberReport {
+            name: name.clone(),
+            status,
+            reason,
+            theta: s.theta.clone(),
+            quadratic_form: s.quadratic_form,
+            continuous: d2c.ok(),
+            plant: tf.as_ref().map(|t| t.to_expression()),
+        });
+        match tf {
+            Some(tf) => members.push((name, tf)),
+            None if k == 0 => {}
+            None => excluded.push(name),
+        }
+    }
+    let report = EllipsoidSetReport {
+        source: source.to_string(),
+        structure: model.structure,
+        plant_parameters: b.plant_parameters.iter().map(|&i| names[i].clone()).collect(),
+        parameters: names,
+        confidence,
+        dof: b.dof,
+        rho: b.rho,
+        samples,
+        seed,
+        sampling: "centre, then samples on the boundary of eq. (2)'s ellipsoid: plant parameters theta0 + sqrt(rho) L z/|z| (L the Cholesky factor of their covariance, z standard normal), noise parameters at their conditional mean, so that the quadratic form is rho; each converted by the exact ZOH inverse (d2c) with its delay",
+        evaluated: members.len(),
+        excluded: excluded.len(),
+        excluded_members: excluded,
+        members: described,
+    };
+    Ok(EllipsoidSet { members, report })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::estimate::{estimate, PemOptions};
     use crate::model::{Orders, Structure};
     use crate::synthetic::bocal_experiment;
+
+    #[test]
+    fn ellipsoid_set_describes_every_member() {
+        let e = bocal_experiment(1).unwrap();
+        let o = Orders {
+            na: 2,
+            nb: 2,
+            nc: 2,
+            nk: 6,
+            ..Default::default()
+        };
+        let est = estimate(
+            Structure::Armax,
+            o,
+            60.0,
+            &e.y,
+            &e.u,
+            &PemOptions::default(),
+        )
+        .unwrap();
+        let s = ellipsoid_set(&est.model, &est.covariance, 0.95, 12, 3, "m.json").unwrap();
+        let r = &s.report;
+        assert_eq!(r.members.len(), 13);
+        assert_eq!(r.evaluated + r.excluded, 13);
+        assert_eq!(r.evaluated, s.members.len());
+        // rho is the chi-square quantile with dof degrees of freedom.
+        assert!((r.rho - rho(0.95, r.dof)).abs() < 1e-12);
+        assert_eq!(r.members[0].quadratic_form, Some(0.0));
+        // The centre's plant has the discrete model's static gain B(1)/A(1) (ZOH-invariant).
+        let (b1, a1): (f64, f64) = (est.model.b.iter().sum(), est.model.a.iter().sum());
+        let (name, g) = &s.members[0];
+        assert_eq!(name, "centre");
+        assert!((g.static_gain() / (b1 / a1) - 1.0).abs() < 1e-9);
+    }
 
     #[test]
     fn rho_is_the_chi_square_quantile() {
