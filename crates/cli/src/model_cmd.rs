@@ -7,6 +7,11 @@ use crate::output::{check_plot_path, check_writable, emit_json, sibling};
 use anyhow::{Context, Result};
 use canalid_data::{read_csv, CsvOptions};
 use canalid_design::interconnect::System;
+use canalid_design::reports::{
+    interconnection_step, tito_channels, ElementResponse, FrequencyResponseReport,
+    FrequencyResponsesReport, ResponseReport, TitoResponseReport, INTERCONNECTION_METHOD,
+    SCHEMA_VERSION,
+};
 use canalid_ident::fit::{fit, Criterion, FitError, FitOptions, FitReport, FitStructure};
 use canalid_lti::continuous::oustaloup::OustaloupSpec;
 use canalid_lti::continuous::{
@@ -15,7 +20,6 @@ use canalid_lti::continuous::{
 };
 use canalid_lti::continuous::{parse_quasi, quasi_freq_response, QuasiTf};
 use canalid_report::{line_plot, LinePlot, Series};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 
 const MODEL_HELP: &str = "Models: a transfer function as in a paper, e.g. \
@@ -368,10 +372,17 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
                 x: r.t.clone(),
                 y: r.y.clone(),
             }];
-            let v = json!({
-                "t": r.t, "y": r.y, "model": g.to_expression(), "excitation": what,
-                "dt": dt, "method": r.method, "notes": r.notes,
-            });
+            let v = serde_json::to_value(ResponseReport {
+                schema_version: SCHEMA_VERSION,
+                model: g.to_expression(),
+                excitation: what.into(),
+                dt,
+                method: r.method.into(),
+                error_estimate: None,
+                notes: r.notes,
+                t: r.t,
+                y: r.y,
+            })?;
             (v, series)
         }
         Model::Quasi(q) => {
@@ -382,13 +393,9 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
                         "--t-end: must be positive for an interconnection",
                     ));
                 }
-                let r = sys
-                    .step(a.t_end, dt)
+                let (t, y, e) = interconnection_step(&sys, a.t_end, dt)
                     .map_err(|e| design_error("--model", e))?;
-                // Returned at dt/2 with its error estimate; reported at dt like a block.
-                let t: Vec<f64> = r.t.iter().step_by(2).copied().collect();
-                let y: Vec<f64> = r.y.iter().step_by(2).copied().collect();
-                (t, y, Some(r.error_estimate))
+                (t, y, Some(e))
             } else {
                 let y = sys
                     .input_response(&inputs[0], dt, None)
@@ -401,11 +408,17 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
                 x: t.clone(),
                 y: y.clone(),
             }];
-            let v = json!({
-                "t": t, "y": y, "model": q.to_expression(), "excitation": what,
-                "dt": dt, "method": "interconnection (blocks exact, loop signals held linearly)",
-                "error_estimate": error_estimate, "notes": [],
-            });
+            let v = serde_json::to_value(ResponseReport {
+                schema_version: SCHEMA_VERSION,
+                t,
+                y,
+                model: q.to_expression(),
+                excitation: what.into(),
+                dt,
+                method: INTERCONNECTION_METHOD.into(),
+                error_estimate: Some(error_estimate),
+                notes: vec![],
+            })?;
             (v, series)
         }
         Model::Tito(m) => {
@@ -422,34 +435,32 @@ pub fn run_simulate(a: SimulateArgs) -> Result<()> {
                         y: y.clone(),
                     });
                 }
-                json!({"t": r.t, "y1": r.y1, "y2": r.y2, "model": m.name, "excitation": what,
-                       "dt": dt, "inputs": m.inputs, "outputs": m.outputs, "notes": r.notes})
+                serde_json::to_value(TitoResponseReport {
+                    schema_version: SCHEMA_VERSION,
+                    t: r.t,
+                    y1: r.y1,
+                    y2: r.y2,
+                    model: m.name.clone(),
+                    excitation: what.into(),
+                    dt,
+                    inputs: m.inputs.clone(),
+                    outputs: m.outputs.clone(),
+                    notes: r.notes,
+                })?
             } else {
                 // The response of each output to each input alone.
-                let mut out = serde_json::Map::new();
-                let mut t = Vec::new();
-                for j in 0..2 {
-                    let mut per = serde_json::Map::new();
-                    for i in 0..2 {
-                        let r =
-                            simulate(&m.g[i][j], excitation(0), a.t_end, &opts).map_err(sim_err)?;
+                let r = tito_channels(m, what, excitation(0), a.t_end, &opts).map_err(sim_err)?;
+                debug_assert_eq!(r.t.len(), n);
+                for j in 1..=2 {
+                    for i in 1..=2 {
                         series.push(Series {
-                            label: format!("y{} ({} on u{})", i + 1, what, j + 1),
+                            label: format!("y{i} ({what} on u{j})"),
                             x: r.t.clone(),
-                            y: r.y.clone(),
+                            y: r.response(what, i, j).to_vec(),
                         });
-                        per.insert(format!("y{}", i + 1), json!(r.y));
-                        t = r.t;
                     }
-                    out.insert(format!("{what}_u{}", j + 1), serde_json::Value::Object(per));
                 }
-                debug_assert_eq!(t.len(), n);
-                out.insert("t".into(), json!(t));
-                out.insert("model".into(), json!(m.name));
-                out.insert("dt".into(), json!(dt));
-                out.insert("inputs".into(), json!(m.inputs));
-                out.insert("outputs".into(), json!(m.outputs));
-                serde_json::Value::Object(out)
+                serde_json::to_value(r)?
             };
             (v, series)
         }
@@ -526,19 +537,30 @@ fn emit_freq(
 ) -> Result<()> {
     let value = if responses.len() == 1 {
         let (_, expr, f) = &responses[0];
-        json!({"w": f.w, "magnitude": f.magnitude, "magnitude_db": f.magnitude_db,
-               "phase_deg": f.phase_deg, "model": expr})
+        serde_json::to_value(FrequencyResponseReport {
+            schema_version: SCHEMA_VERSION,
+            response: f.clone(),
+            model: expr.clone(),
+        })?
     } else {
-        let mut out = serde_json::Map::new();
-        out.insert("w".into(), json!(w));
-        for (name, expr, f) in &responses {
-            out.insert(
-                name.clone(),
-                json!({"magnitude": f.magnitude, "magnitude_db": f.magnitude_db,
-                       "phase_deg": f.phase_deg, "model": expr}),
-            );
-        }
-        serde_json::Value::Object(out)
+        serde_json::to_value(FrequencyResponsesReport {
+            schema_version: SCHEMA_VERSION,
+            w: w.to_vec(),
+            elements: responses
+                .iter()
+                .map(|(name, expr, f)| {
+                    (
+                        name.clone(),
+                        ElementResponse {
+                            magnitude: f.magnitude.clone(),
+                            magnitude_db: f.magnitude_db.clone(),
+                            phase_deg: f.phase_deg.clone(),
+                            model: expr.clone(),
+                        },
+                    )
+                })
+                .collect(),
+        })?
     };
     match &a.json {
         Some(j) => emit_json(j, &value)?,

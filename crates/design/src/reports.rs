@@ -11,6 +11,7 @@ use crate::frequency::{
     loop_frequency, nyquist_encirclements, open_loop_response, pole_order_at_origin, Channel,
     LoopFrequency, OpenLoop,
 };
+use crate::interconnect::System;
 use crate::margins::{margins, Margins};
 use crate::metrics::StepMetrics;
 use crate::robust::{
@@ -19,8 +20,9 @@ use crate::robust::{
 };
 use crate::stability::{closed_loop_rhp_poles, rhp_zeros};
 use crate::DesignError;
-use canalid_lti::continuous::Tf;
+use canalid_lti::continuous::{simulate, Excitation, FreqResponse, SimOptions, Tf, Tito};
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// The `schema_version` of the loop tools' reports.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -705,6 +707,169 @@ pub fn robust_tune_report<S>(
     }
 }
 
+/// The simulated response of one model (`canalid simulate` of a block or an
+/// interconnection).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResponseReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// The output.
+    pub y: Vec<f64>,
+    /// The model as an expression.
+    pub model: String,
+    /// `step`, `impulse` or `input`.
+    pub excitation: String,
+    /// The time step (s).
+    pub dt: f64,
+    /// How it was simulated.
+    pub method: String,
+    /// The step-halving error estimate of an interconnection's step (`null` for its input
+    /// response; absent for a block).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_estimate: Option<Option<f64>>,
+    /// The simulator's notes.
+    pub notes: Vec<String>,
+}
+
+/// How an interconnection is simulated.
+pub const INTERCONNECTION_METHOD: &str =
+    "interconnection (blocks exact, loop signals held linearly)";
+
+/// The unit step of the interconnection `sys` to `t_end` (s) at the step `dt` (s): simulated
+/// at `dt/2` with its error estimate, returned at `dt` like a block, as `(t, y, error)`.
+pub fn interconnection_step(
+    sys: &System,
+    t_end: f64,
+    dt: f64,
+) -> Result<(Vec<f64>, Vec<f64>, f64), DesignError> {
+    let r = sys.step(t_end, dt)?;
+    let t: Vec<f64> = r.t.iter().step_by(2).copied().collect();
+    let y: Vec<f64> = r.y.iter().step_by(2).copied().collect();
+    Ok((t, y, r.error_estimate))
+}
+
+/// The response of a two-input, two-output model to its two inputs together.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TitoResponseReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// Output 1.
+    pub y1: Vec<f64>,
+    /// Output 2.
+    pub y2: Vec<f64>,
+    /// The model's name.
+    pub model: String,
+    /// `input`.
+    pub excitation: String,
+    /// The time step (s).
+    pub dt: f64,
+    /// The inputs' names.
+    pub inputs: [String; 2],
+    /// The outputs' names.
+    pub outputs: [String; 2],
+    /// The simulator's notes.
+    pub notes: Vec<String>,
+}
+
+/// The response of each output of a two-input, two-output model to each input alone: the
+/// key `<excitation>_u<j>` holds `y1`, `y2` for input `j`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TitoChannelsReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Times (s).
+    pub t: Vec<f64>,
+    /// The model's name.
+    pub model: String,
+    /// The time step (s).
+    pub dt: f64,
+    /// The inputs' names.
+    pub inputs: [String; 2],
+    /// The outputs' names.
+    pub outputs: [String; 2],
+    /// `<excitation>_u<j>` -> `y<i>` -> the response of output `i` to input `j`.
+    #[serde(flatten)]
+    pub responses: BTreeMap<String, BTreeMap<String, Vec<f64>>>,
+}
+
+impl TitoChannelsReport {
+    /// The response of output `i` (1 or 2) to input `j` (1 or 2) under `excitation`.
+    pub fn response(&self, excitation: &str, i: usize, j: usize) -> &[f64] {
+        &self.responses[&format!("{excitation}_u{j}")][&format!("y{i}")]
+    }
+}
+
+/// Each element of `m` simulated alone under `excitation` (named `what`) to `t_end` (s).
+pub fn tito_channels(
+    m: &Tito,
+    what: &str,
+    excitation: Excitation<'_>,
+    t_end: f64,
+    opts: &SimOptions,
+) -> Result<TitoChannelsReport, canalid_lti::continuous::ModelError> {
+    let mut responses = BTreeMap::new();
+    let mut t = Vec::new();
+    for j in 0..2 {
+        let mut per = BTreeMap::new();
+        for i in 0..2 {
+            let r = simulate(&m.g[i][j], excitation, t_end, opts)?;
+            per.insert(format!("y{}", i + 1), r.y);
+            t = r.t;
+        }
+        responses.insert(format!("{what}_u{}", j + 1), per);
+    }
+    Ok(TitoChannelsReport {
+        schema_version: SCHEMA_VERSION,
+        t,
+        model: m.name.clone(),
+        dt: opts.dt,
+        inputs: m.inputs.clone(),
+        outputs: m.outputs.clone(),
+        responses,
+    })
+}
+
+/// The frequency response of one model.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrequencyResponseReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The response (`w` in rad/s, magnitude, dB, unwrapped phase in degrees).
+    #[serde(flatten)]
+    pub response: FreqResponse,
+    /// The model as an expression.
+    pub model: String,
+}
+
+/// One element's frequency response in a [`FrequencyResponsesReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ElementResponse {
+    /// `|G(j w)|`.
+    pub magnitude: Vec<f64>,
+    /// `20 log10 |G(j w)|`.
+    pub magnitude_db: Vec<f64>,
+    /// `arg G(j w)` (degrees, unwrapped, delay included).
+    pub phase_deg: Vec<f64>,
+    /// The element as an expression.
+    pub model: String,
+}
+
+/// The frequency responses of several elements on one grid, keyed by the element's name.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrequencyResponsesReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The grid (rad/s).
+    pub w: Vec<f64>,
+    /// Name -> response.
+    #[serde(flatten)]
+    pub elements: BTreeMap<String, ElementResponse>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -774,6 +939,40 @@ mod tests {
         assert_eq!(rep.dt_s, 20.0 / 4000.0);
         let ts = rep.worst.settling_time_s.unwrap();
         assert!((ts - 50f64.ln()).abs() < 1e-2, "{ts}");
+    }
+
+    #[test]
+    fn interconnection_step_is_returned_at_dt() {
+        // 1/(s + 1) as an interconnection: y = 1 - e^{-t} at the requested step.
+        let q = canalid_lti::continuous::parse_quasi("1/(s+1)").unwrap();
+        let sys = System::from_quasi(&q).unwrap();
+        let (t, y, err) = interconnection_step(&sys, 5.0, 0.01).unwrap();
+        assert!((t[1] - 0.01).abs() < 1e-12, "{}", t[1]);
+        let k = 100;
+        assert!((t[k] - 1.0).abs() < 1e-9);
+        assert!((y[k] - (1.0 - (-1f64).exp())).abs() < 1e-4, "{}", y[k]);
+        assert!(err < 1e-3);
+    }
+
+    #[test]
+    fn tito_channels_settle_at_the_elements_gains() {
+        let m = canalid_lti::continuous::builtin("paper001-table1").unwrap();
+        let opts = SimOptions {
+            dt: 0.05,
+            method: canalid_lti::continuous::Method::Exact,
+        };
+        let r = tito_channels(&m, "step", Excitation::Step, 200.0, &opts).unwrap();
+        assert_eq!(r.responses.len(), 2);
+        // G11 = 2.056 e^{-1.05 s}/(5.041 s + 1): its step ends at 2.056.
+        let y11 = r.response("step", 1, 1);
+        assert!(
+            (y11[y11.len() - 1] - 2.056).abs() < 1e-6,
+            "{}",
+            y11[y11.len() - 1]
+        );
+        let y12 = r.response("step", 1, 2);
+        assert!((y12[y12.len() - 1] + 0.3563).abs() < 1e-6);
+        assert_eq!(r.t.len(), y11.len());
     }
 
     #[test]
