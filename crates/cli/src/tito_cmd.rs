@@ -2,17 +2,18 @@
 //! (eqs. 7-12, delays exact).
 
 use crate::bad_input;
-use crate::design_loop_cmd::{
-    band_arg, check_outputs, design_error, horizon_step, metrics_json, model,
-};
+use crate::design_loop_cmd::{band_arg, check_outputs, design_error, horizon_step, model};
 use crate::loop_cmd::parse_controllers;
 use crate::output::emit_json;
 use anyhow::{Context, Result};
+use canalid_design::reports::{
+    self, magnitude_db, ComparedPumpFreq, ComparedTitoReport, PadeComparison,
+    ResponseMetricsReport, TitoFreqReport, TitoStepReport,
+};
 use canalid_design::tito::PumpLoopStep;
 use canalid_design::DesignError;
 use canalid_lti::continuous::{Tf, Tito};
 use canalid_report::{stacked_line_plots, LinePlot, Series};
-use serde_json::json;
 use std::path::PathBuf;
 
 /// Arguments of `canalid tito`.
@@ -154,40 +155,18 @@ fn response_metrics(
     band: f64,
     t_end: f64,
     who: &str,
-) -> Result<serde_json::Value> {
-    use canalid_design::metrics::{disturbance_metrics, step_metrics};
+) -> Result<ResponseMetricsReport> {
     if !final_value.is_finite() {
         return Err(anyhow::anyhow!(
             "{who}the response has no finite final value (an integrator); no step metrics"
         ));
     }
-    let mut out = if final_value == 0.0 {
-        let d = disturbance_metrics(t, y, 0.0, band).map_err(|e| design_error("--band", e))?;
-        json!({
-            "metric_kind": "disturbance",
-            "final_value": d.final_value,
-            "peak": d.peak,
-            "peak_time_s": d.peak_time_s,
-            "overshoot_percent": null,
-            "settling_time_s": d.settling_time_s,
-            "band": band,
-            "iae": d.iae,
-            "ise": d.ise,
-        })
-    } else {
-        let s = step_metrics(t, y, 0.0, final_value, band, u1)
-            .map_err(|e| design_error("--band", e))?;
-        let mut v = metrics_json(&s);
-        v["metric_kind"] = json!("step");
-        v
-    };
-    if out["settling_time_s"].is_null() {
+    let out = reports::response_metrics(t, y, u1, final_value, band)
+        .map_err(|e| design_error("--band", e))?;
+    if out.settling_time_s.is_none() {
         return Err(anyhow::anyhow!(
             "{who}the response is still outside the band at --t-end {t_end} s; give a longer --t-end"
         ));
-    }
-    if let Some(u) = u1 {
-        out["control_peak"] = json!(u.iter().fold(0.0f64, |m, v| m.max(v.abs())));
     }
     Ok(out)
 }
@@ -204,8 +183,8 @@ fn pick_output(s: &PumpLoopStep, out_index: usize) -> (Vec<f64>, f64) {
 /// A compared pump controller's gate step: `None` for an unstable pump loop.
 struct ComparedTito {
     text: String,
-    step: Option<(PumpLoopStep, serde_json::Value)>,
-    rhp_poles: i64,
+    step: Option<PumpLoopStep>,
+    report: ComparedTitoReport,
 }
 
 fn run_tito_step(a: TitoStepArgs) -> Result<()> {
@@ -268,60 +247,48 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             .map_err(|e| bad_input(format!("--model: {e}")))?;
         (r.t, r.y, None, g.static_gain(), dt, 0.0, None)
     };
-    let mut out = response_metrics(&t, &y, u1.as_deref(), final_value, band, a.t_end, "")?;
-    if let (Some(n), true) = (a.pade, a.close_pump_loop) {
-        use canalid_design::tito::pump_loop_pade;
-        let r = match &a.controller {
-            Some(text) => model("--controller", text)?,
-            None => paper_pid(),
-        };
-        let sys = pump_loop_pade(&m, &r, n).map_err(|e| design_error("--pade", e))?;
-        let p = sys
-            .step(a.t_end, dt)
-            .map_err(|e| design_error("--pade", e))?;
-        let mut v = response_metrics(&p.t, &p.y, None, p.final_value, band, a.t_end, "--pade: ")?;
-        let mut err = serde_json::Map::new();
-        for k in [
-            "final_value",
-            "peak",
-            "peak_time_s",
-            "overshoot_percent",
-            "rise_time_s",
-            "settling_time_s",
-            "iae",
-            "ise",
-        ] {
-            let d = match (v[k].as_f64(), out[k].as_f64()) {
-                (Some(x), Some(e)) => json!(x - e),
-                _ => serde_json::Value::Null,
+    let metrics = response_metrics(&t, &y, u1.as_deref(), final_value, band, a.t_end, "")?;
+    let pade = match (a.pade, a.close_pump_loop) {
+        (Some(n), true) => {
+            use canalid_design::tito::pump_loop_pade;
+            let r = match &a.controller {
+                Some(text) => model("--controller", text)?,
+                None => paper_pid(),
             };
-            err.insert(k.into(), d);
+            let sys = pump_loop_pade(&m, &r, n).map_err(|e| design_error("--pade", e))?;
+            let p = sys
+                .step(a.t_end, dt)
+                .map_err(|e| design_error("--pade", e))?;
+            let v = response_metrics(&p.t, &p.y, None, p.final_value, band, a.t_end, "--pade: ")?;
+            Some(PadeComparison::new(
+                n,
+                v,
+                &metrics,
+                &p.y,
+                &y,
+                p.error_estimate,
+            ))
         }
-        let max_diff =
-            p.y.iter()
-                .zip(&y)
-                .fold(0.0f64, |acc, (x, e)| acc.max((x - e).abs()));
-        v["order"] = json!(n);
-        v["error"] = serde_json::Value::Object(err);
-        v["max_abs_difference"] = json!(max_diff);
-        v["error_estimate"] = json!(p.error_estimate);
-        out["pade"] = v;
-    }
+        _ => None,
+    };
     let mut compare = Vec::new();
     for c in &compared {
         let who = format!("--compare-controller {}: ", c.text);
         match pump_loop_step(&m, &c.tf, a.t_end, dt) {
             Ok(s) => {
                 let (yc, f) = pick_output(&s, out_index);
-                let mut v = response_metrics(&s.t, &yc, Some(&s.u1), f, band, a.t_end, &who)?;
-                v["controller"] = json!(c.text);
-                v["stable"] = json!(true);
-                v["dt"] = json!(s.dt);
-                v["error_estimate"] = json!(s.error_estimate);
+                let v = response_metrics(&s.t, &yc, Some(&s.u1), f, band, a.t_end, &who)?;
                 compare.push(ComparedTito {
                     text: c.text.clone(),
-                    step: Some((s, v)),
-                    rhp_poles: 0,
+                    report: ComparedTitoReport {
+                        controller: c.text.clone(),
+                        stable: true,
+                        metrics: Some(v),
+                        dt: Some(s.dt),
+                        error_estimate: Some(s.error_estimate),
+                        closed_loop_rhp_poles: None,
+                    },
+                    step: Some(s),
                 });
             }
             Err(DesignError::Unstable { rhp_poles }) => {
@@ -332,38 +299,35 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
                 compare.push(ComparedTito {
                     text: c.text.clone(),
                     step: None,
-                    rhp_poles,
+                    report: ComparedTitoReport {
+                        controller: c.text.clone(),
+                        stable: false,
+                        metrics: None,
+                        dt: None,
+                        error_estimate: None,
+                        closed_loop_rhp_poles: Some(rhp_poles),
+                    },
                 });
             }
             Err(e) => return Err(design_error(&format!("--compare-controller {}", c.text), e)),
         }
     }
-    out["model"] = json!(m.name);
-    out["input"] = json!(a.input);
-    out["output"] = json!(a.output);
-    out["close_pump_loop"] = json!(a.close_pump_loop);
-    out["controller"] = json!(controller);
-    out["dt"] = json!(step_dt);
-    out["error_estimate"] = json!(error_estimate);
-    if a.with_response {
-        out["t"] = json!(t);
-        out["y"] = json!(y);
-        out["u1"] = json!(u1);
-    }
-    if !compared.is_empty() {
-        out["compare"] = compare
-            .iter()
-            .map(|c| match &c.step {
-                Some((_, v)) => v.clone(),
-                None => json!({
-                    "controller": c.text,
-                    "stable": false,
-                    "closed_loop_rhp_poles": c.rhp_poles,
-                }),
-            })
-            .collect::<Vec<_>>()
-            .into();
-    }
+    let report = TitoStepReport {
+        schema_version: reports::SCHEMA_VERSION,
+        metrics,
+        pade,
+        model: m.name.clone(),
+        input: a.input.clone(),
+        output: a.output.clone(),
+        close_pump_loop: a.close_pump_loop,
+        controller,
+        dt: step_dt,
+        error_estimate,
+        t: a.with_response.then(|| t.clone()),
+        y: a.with_response.then(|| y.clone()),
+        u1: a.with_response.then(|| u1.clone()),
+        compare: (!compared.is_empty()).then(|| compare.iter().map(|c| c.report.clone()).collect()),
+    };
     const KEYS: [&str; 10] = [
         "metric_kind",
         "final_value",
@@ -377,8 +341,10 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
         "error_estimate",
     ];
     match a.json.as_deref() {
-        Some(target) => emit_json(target, &out)?,
+        Some(target) => emit_json(target, &report)?,
         None => {
+            // The text shows the JSON's values.
+            let out = serde_json::to_value(&report)?;
             for key in KEYS {
                 if let Some(v) = out.get(key) {
                     say!("{key:<18} {v}");
@@ -386,7 +352,8 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             }
             for c in &compare {
                 match &c.step {
-                    Some((_, v)) => {
+                    Some(_) => {
+                        let v = serde_json::to_value(&c.report)?;
                         let cells: Vec<String> = KEYS[1..]
                             .iter()
                             .filter_map(|k| v.get(*k).map(|x| format!("{k} {x}")))
@@ -396,7 +363,7 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
                     None => say!(
                         "compare {}: unstable pump loop ({} RHP pole(s)), no numbers",
                         c.text,
-                        c.rhp_poles
+                        c.report.closed_loop_rhp_poles.unwrap_or_default()
                     ),
                 }
             }
@@ -423,7 +390,7 @@ fn run_tito_step(a: TitoStepArgs) -> Result<()> {
             });
         }
         for c in &compare {
-            if let Some((s, _)) = &c.step {
+            if let Some(s) = &c.step {
                 ys.push(Series {
                     label: c.text.clone(),
                     x: s.t.clone(),
@@ -509,7 +476,7 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
              (Nyquist count); the gate-to-y_dwe frequency response is not a response"
         ));
     };
-    let db = |m: &[f64]| -> Vec<f64> { m.iter().map(|v| 20.0 * v.log10()).collect() };
+    let db = magnitude_db;
     let mut runs = Vec::new();
     for c in &compared {
         let flag = format!("--compare-controller {}", c.text);
@@ -521,38 +488,30 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
         }
         runs.push((c.text.clone(), run, z));
     }
-    let mut out = json!({
-        "w": w,
-        "magnitude": mag,
-        "magnitude_db": db(&mag),
-        "phase_deg": ph,
-        "bandwidth_rad_s": bw,
-        "model": m.name,
-        "controller": r.to_expression(),
-    });
-    if !compared.is_empty() {
-        out["compare"] = runs
-            .iter()
-            .map(|(text, run, z)| match run {
-                Some((cm, cp, cb)) => json!({
-                    "controller": text,
-                    "stable": true,
-                    "magnitude": cm,
-                    "magnitude_db": db(cm),
-                    "phase_deg": cp,
-                    "bandwidth_rad_s": cb,
-                }),
-                None => json!({"controller": text, "stable": false, "closed_loop_rhp_poles": z}),
-            })
-            .collect::<Vec<_>>()
-            .into();
-    }
+    let report = TitoFreqReport {
+        schema_version: reports::SCHEMA_VERSION,
+        w: w.clone(),
+        magnitude: mag.clone(),
+        magnitude_db: db(&mag),
+        phase_deg: ph.clone(),
+        bandwidth_rad_s: bw,
+        model: m.name.clone(),
+        controller: r.to_expression(),
+        compare: (!compared.is_empty()).then(|| {
+            runs.iter()
+                .map(|(text, run, z)| match run {
+                    Some((cm, cp, cb)) => ComparedPumpFreq::stable(text, cm, cp, *cb),
+                    None => ComparedPumpFreq::unstable(text, *z),
+                })
+                .collect()
+        }),
+    };
     let stable_runs: Vec<ControllerFreq<'_>> = runs
         .iter()
         .filter_map(|(t, run, _)| run.as_ref().map(|(m, p, b)| (t.as_str(), m, p, *b)))
         .collect();
     match a.json.as_deref() {
-        Some(target) => emit_json(target, &out)?,
+        Some(target) => emit_json(target, &report)?,
         None => {
             let mut head = String::from("w,magnitude,magnitude_db,phase_deg");
             for k in 0..stable_runs.len() {

@@ -870,6 +870,313 @@ pub struct FrequencyResponsesReport {
     pub elements: BTreeMap<String, ElementResponse>,
 }
 
+/// The metrics of one response of a two-input, two-output model: step metrics, or
+/// disturbance metrics when the analytic final value is 0 (a disturbance that is rejected).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResponseMetricsReport {
+    /// `step` or `disturbance`.
+    pub metric_kind: &'static str,
+    /// The analytic final value.
+    pub final_value: f64,
+    /// The peak (step) or the largest deviation (disturbance).
+    pub peak: f64,
+    /// Its time (s).
+    pub peak_time_s: f64,
+    /// Overshoot (percent of the step; `null` for a disturbance).
+    pub overshoot_percent: Option<f64>,
+    /// Undershoot (percent of the step; step metrics only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub undershoot_percent: Option<f64>,
+    /// 10–90 % rise time (s; step metrics only, `null` when not reached).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rise_time_s: Option<Option<f64>>,
+    /// Settling time in the band (s).
+    pub settling_time_s: Option<f64>,
+    /// The band (fraction of the step, or of the peak deviation for a disturbance).
+    pub band: f64,
+    /// Integral of the absolute error (s).
+    pub iae: f64,
+    /// Integral of the squared error (s).
+    pub ise: f64,
+    /// `max |u1|` (step metrics always, `null` without `u1`; disturbance metrics with `u1`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub control_peak: Option<Option<f64>>,
+}
+
+/// The metrics of `y` sampled at `t` towards the analytic `final_value` (finite) in the
+/// settling `band`, with the control signal `u1` when there is one: disturbance metrics
+/// when the final value is 0, step metrics from 0 otherwise.
+pub fn response_metrics(
+    t: &[f64],
+    y: &[f64],
+    u1: Option<&[f64]>,
+    final_value: f64,
+    band: f64,
+) -> Result<ResponseMetricsReport, DesignError> {
+    use crate::metrics::{disturbance_metrics, step_metrics};
+    let peak_u = u1.map(|u| u.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+    Ok(if final_value == 0.0 {
+        let d = disturbance_metrics(t, y, 0.0, band)?;
+        ResponseMetricsReport {
+            metric_kind: "disturbance",
+            final_value: d.final_value,
+            peak: d.peak,
+            peak_time_s: d.peak_time_s,
+            overshoot_percent: None,
+            undershoot_percent: None,
+            rise_time_s: None,
+            settling_time_s: d.settling_time_s,
+            band,
+            iae: d.iae,
+            ise: d.ise,
+            control_peak: peak_u.map(Some),
+        }
+    } else {
+        let s = step_metrics(t, y, 0.0, final_value, band, u1)?;
+        ResponseMetricsReport {
+            metric_kind: "step",
+            final_value: s.final_value,
+            peak: s.peak,
+            peak_time_s: s.peak_time_s,
+            overshoot_percent: Some(s.overshoot_percent),
+            undershoot_percent: Some(s.undershoot_percent),
+            rise_time_s: Some(s.rise_time_s),
+            settling_time_s: s.settling_time_s,
+            band: s.band,
+            iae: s.iae,
+            ise: s.ise,
+            control_peak: Some(peak_u.or(s.control_peak)),
+        }
+    })
+}
+
+/// Padé minus exact for each metric (`null` where either has none).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MetricDifferences {
+    /// Final value.
+    pub final_value: Option<f64>,
+    /// Peak.
+    pub peak: Option<f64>,
+    /// Peak time (s).
+    pub peak_time_s: Option<f64>,
+    /// Overshoot (percentage points).
+    pub overshoot_percent: Option<f64>,
+    /// Rise time (s).
+    pub rise_time_s: Option<f64>,
+    /// Settling time (s).
+    pub settling_time_s: Option<f64>,
+    /// IAE (s).
+    pub iae: Option<f64>,
+    /// ISE (s).
+    pub ise: Option<f64>,
+}
+
+fn difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(x), Some(e)) if x.is_finite() && e.is_finite() => Some(x - e),
+        _ => None,
+    }
+}
+
+impl MetricDifferences {
+    /// `approx - exact`, metric by metric.
+    pub fn between(approx: &ResponseMetricsReport, exact: &ResponseMetricsReport) -> Self {
+        let (a, e) = (approx, exact);
+        MetricDifferences {
+            final_value: difference(Some(a.final_value), Some(e.final_value)),
+            peak: difference(Some(a.peak), Some(e.peak)),
+            peak_time_s: difference(Some(a.peak_time_s), Some(e.peak_time_s)),
+            overshoot_percent: difference(a.overshoot_percent, e.overshoot_percent),
+            rise_time_s: difference(a.rise_time_s.flatten(), e.rise_time_s.flatten()),
+            settling_time_s: difference(a.settling_time_s, e.settling_time_s),
+            iae: difference(Some(a.iae), Some(e.iae)),
+            ise: difference(Some(a.ise), Some(e.ise)),
+        }
+    }
+}
+
+/// A response with every delay replaced by its Padé approximation, against the exact one.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PadeComparison {
+    /// The Padé response's metrics.
+    #[serde(flatten)]
+    pub metrics: ResponseMetricsReport,
+    /// The Padé order.
+    pub order: usize,
+    /// Padé minus exact, metric by metric.
+    pub error: MetricDifferences,
+    /// `max_k |y_pade(t_k) - y(t_k)|`.
+    pub max_abs_difference: f64,
+    /// The step-halving error estimate of the Padé response.
+    pub error_estimate: f64,
+}
+
+impl PadeComparison {
+    /// The comparison of the Padé (order `order`) response `y_pade` with its `metrics` and
+    /// `error_estimate`, against the exact response `y` with `exact` metrics.
+    pub fn new(
+        order: usize,
+        metrics: ResponseMetricsReport,
+        exact: &ResponseMetricsReport,
+        y_pade: &[f64],
+        y: &[f64],
+        error_estimate: f64,
+    ) -> Self {
+        PadeComparison {
+            error: MetricDifferences::between(&metrics, exact),
+            metrics,
+            order,
+            max_abs_difference: y_pade
+                .iter()
+                .zip(y)
+                .fold(0.0f64, |acc, (x, e)| acc.max((x - e).abs())),
+            error_estimate,
+        }
+    }
+}
+
+/// A compared pump controller's gate step in a [`TitoStepReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ComparedTitoReport {
+    /// The controller as given.
+    pub controller: String,
+    /// Whether the pump loop is stable.
+    pub stable: bool,
+    /// The metrics (stable loops).
+    #[serde(flatten)]
+    pub metrics: Option<ResponseMetricsReport>,
+    /// The simulation step (s; stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// The step-halving error estimate (stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_estimate: Option<f64>,
+    /// Closed-loop right-half-plane poles (unstable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub closed_loop_rhp_poles: Option<i64>,
+}
+
+/// A step of one input of a two-input, two-output model, open or with the pump loop closed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TitoStepReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The metrics of the chosen output.
+    #[serde(flatten)]
+    pub metrics: ResponseMetricsReport,
+    /// The Padé comparison, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pade: Option<PadeComparison>,
+    /// The model's name.
+    pub model: String,
+    /// The input stepped (`u1` or `u2`).
+    pub input: String,
+    /// The output reported (`y1` or `y2`).
+    pub output: String,
+    /// Whether the pump loop is closed.
+    pub close_pump_loop: bool,
+    /// The pump controller, with the pump loop closed.
+    pub controller: Option<String>,
+    /// The simulation step (s).
+    pub dt: f64,
+    /// The step-halving error estimate (0 for the exact open-loop step).
+    pub error_estimate: f64,
+    /// Times (s), when the response is asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t: Option<Vec<f64>>,
+    /// The output, when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y: Option<Vec<f64>>,
+    /// The pump command (`null` with the pump loop open), when asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub u1: Option<Option<Vec<f64>>>,
+    /// The compared pump controllers, when any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compare: Option<Vec<ComparedTitoReport>>,
+}
+
+/// `20 log10` of each magnitude.
+pub fn magnitude_db(m: &[f64]) -> Vec<f64> {
+    m.iter().map(|v| 20.0 * v.log10()).collect()
+}
+
+/// A compared pump controller in a [`TitoFreqReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ComparedPumpFreq {
+    /// The controller as given.
+    pub controller: String,
+    /// Whether the pump loop is stable.
+    pub stable: bool,
+    /// `|H(j w)|` (stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnitude: Option<Vec<f64>>,
+    /// `20 log10 |H(j w)|` (stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnitude_db: Option<Vec<f64>>,
+    /// `arg H(j w)` in degrees (stable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase_deg: Option<Vec<f64>>,
+    /// The bandwidth (rad/s; stable loops, `null` when `|H|` stays above).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bandwidth_rad_s: Option<Option<f64>>,
+    /// Closed-loop right-half-plane poles (unstable loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub closed_loop_rhp_poles: Option<i64>,
+}
+
+impl ComparedPumpFreq {
+    /// A stable pump loop's `|H|`, phase (degrees) and bandwidth (rad/s).
+    pub fn stable(controller: &str, magnitude: &[f64], phase_deg: &[f64], bw: Option<f64>) -> Self {
+        ComparedPumpFreq {
+            controller: controller.to_string(),
+            stable: true,
+            magnitude: Some(magnitude.to_vec()),
+            magnitude_db: Some(magnitude_db(magnitude)),
+            phase_deg: Some(phase_deg.to_vec()),
+            bandwidth_rad_s: Some(bw),
+            closed_loop_rhp_poles: None,
+        }
+    }
+
+    /// An unstable pump loop with `rhp_poles` closed-loop poles in the right half-plane.
+    pub fn unstable(controller: &str, rhp_poles: i64) -> Self {
+        ComparedPumpFreq {
+            controller: controller.to_string(),
+            stable: false,
+            magnitude: None,
+            magnitude_db: None,
+            phase_deg: None,
+            bandwidth_rad_s: None,
+            closed_loop_rhp_poles: Some(rhp_poles),
+        }
+    }
+}
+
+/// The gate-to-`y_dwe` frequency response of a two-input, two-output model with its pump
+/// loop closed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TitoFreqReport {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The grid (rad/s).
+    pub w: Vec<f64>,
+    /// `|H(j w)|`.
+    pub magnitude: Vec<f64>,
+    /// `20 log10 |H(j w)|`.
+    pub magnitude_db: Vec<f64>,
+    /// `arg H(j w)` (degrees, delays included).
+    pub phase_deg: Vec<f64>,
+    /// The bandwidth (rad/s).
+    pub bandwidth_rad_s: Option<f64>,
+    /// The model's name.
+    pub model: String,
+    /// The pump controller as an expression.
+    pub controller: String,
+    /// The compared pump controllers, when any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub compare: Option<Vec<ComparedPumpFreq>>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -973,6 +1280,35 @@ mod tests {
         let y12 = r.response("step", 1, 2);
         assert!((y12[y12.len() - 1] + 0.3563).abs() < 1e-6);
         assert_eq!(r.t.len(), y11.len());
+    }
+
+    #[test]
+    fn response_metrics_step_and_disturbance() {
+        let t: Vec<f64> = (0..=20000).map(|k| k as f64 * 1e-3).collect();
+        // A step y = 1 - e^{-t}: IAE = 1 s, settling in the 2 % band at ln 50 s.
+        let y: Vec<f64> = t.iter().map(|t| 1.0 - (-t).exp()).collect();
+        let u: Vec<f64> = t.iter().map(|t| (-t).exp() * 3.0).collect();
+        let s = response_metrics(&t, &y, Some(&u), 1.0, 0.02).unwrap();
+        assert_eq!(s.metric_kind, "step");
+        assert!((s.iae - 1.0).abs() < 1e-4, "{}", s.iae);
+        assert!((s.settling_time_s.unwrap() - 50f64.ln()).abs() < 2e-3);
+        assert_eq!(s.control_peak, Some(Some(3.0)));
+        // A rejected disturbance y = t e^{-t}: its peak e^{-1} at t = 1 s, IAE = 1 s.
+        let d: Vec<f64> = t.iter().map(|t| t * (-t).exp()).collect();
+        let r = response_metrics(&t, &d, None, 0.0, 0.05).unwrap();
+        assert_eq!(r.metric_kind, "disturbance");
+        assert!((r.peak - (-1f64).exp()).abs() < 1e-6);
+        assert!((r.peak_time_s - 1.0).abs() < 2e-3);
+        assert!((r.iae - 1.0).abs() < 1e-3, "{}", r.iae);
+        assert!(r.overshoot_percent.is_none() && r.control_peak.is_none());
+        // Padé against exact: the differences and the largest gap.
+        let y2: Vec<f64> = y.iter().map(|v| v * 1.01).collect();
+        let s2 = response_metrics(&t, &y2, None, 1.01, 0.02).unwrap();
+        let p = PadeComparison::new(2, s2, &s, &y2, &y, 0.0);
+        assert!((p.error.final_value.unwrap() - 0.01).abs() < 1e-12);
+        assert!((p.max_abs_difference - 0.01 * y[20000]).abs() < 1e-12);
+        assert!(p.error.overshoot_percent.is_some());
+        assert_eq!(magnitude_db(&[10.0, 0.1]), vec![20.0, -20.0]);
     }
 
     #[test]
