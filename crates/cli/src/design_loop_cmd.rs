@@ -7,11 +7,16 @@ use anyhow::{Context, Result};
 use canalid_design::closed_loop::closed_loop_metrics;
 use canalid_design::margins::{margins, Margins};
 use canalid_design::metrics::StepMetrics;
+use canalid_design::reports::step::{DisturbanceStepReport, PadeStepReport, StepReport};
+use canalid_design::reports::tune::{
+    digital_tune_report, limited_step, tune_disturbance_report, tune_pi_report, tune_pid_report,
+    PlantRef,
+};
+use canalid_design::reports::WithModel;
 use canalid_design::tune::{refine_tune_pi, tune_pi, PointStatus};
 use canalid_design::DesignError;
 use canalid_lti::continuous::{parse, Tf};
 use canalid_report::{line_plot, LinePlot, Series};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 
 const DEFINITIONS: &str = "Definitions: unit reference step at t = 0 into the unity-feedback \
@@ -282,41 +287,15 @@ fn run_step_disturbance(a: &StepArgs, g: &Tf, ident: Option<&IdentifiedPlant>) -
             a.t_end
         ));
     };
-    let l = c.mul(g);
-    let mg = margins(&l).ok();
-    let control_peak = r.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let mut out = json!({
-        "disturbance": "input",
-        "final_value": m.final_value,
-        "peak_deviation": m.peak - m.final_value,
-        "peak_time_s": m.peak_time_s,
-        "recovery_time_s": rec,
-        "band": band,
-        "band_definition": "|y - y_final| <= band * |peak deviation|",
-        "iae": m.iae,
-        "ise": m.ise,
-        "control_peak": control_peak,
-        "final_control": r.u.last(),
-        "dt": r.dt,
-        "error_estimate": r.error_estimate,
-        "loop": l.to_expression(),
-        "margins": mg.as_ref().map(margins_json),
-    });
-    if let Some(p) = ident {
-        out["model"] = identified_json(p);
-    }
-    if a.with_response {
-        out["t"] = json!(r.t);
-        out["y"] = json!(r.y);
-        out["u"] = json!(r.u);
-    }
+    let report = WithModel {
+        report: DisturbanceStepReport::new(g, &c, &r, &m, band, a.with_response),
+        model: ident.map(identified_report),
+    };
+    let (l, control_peak) = (&report.report.loop_tf, report.report.control_peak);
     match a.json.as_deref() {
-        Some(target) => emit_json(target, &out)?,
+        Some(target) => emit_json(target, &report)?,
         None => {
-            say!(
-                "unit load disturbance at the plant input, L = {}",
-                l.to_expression()
-            );
+            say!("unit load disturbance at the plant input, L = {l}");
             say!(
                 "peak deviation     {:.6} at {:.4} s",
                 m.peak - m.final_value,
@@ -372,26 +351,10 @@ fn run_tune_disturbance(a: &TunePiArgs, g: &Tf, ident: Option<&IdentifiedPlant>)
     let wcs = wc_grid(a)?;
     let t = canalid_design::tune::tune_pi_disturbance(g, a.phase_margin, band, &wcs)
         .map_err(|e| design_error("--wc", e))?;
-    let mg = margins(&t.best.tf().mul(g)).ok();
-    let mut out = json!({
-        "kp": t.best.kp,
-        "ki": t.best.ki,
-        "wc": t.best.wc,
-        "objective": "disturbance",
-        "objective_definition": "least IAE int |y| of the response to a unit step at the plant input; settling_time_s is the time to recover within band x the peak deviation, peak the peak deviation",
-        "iae": t.point.iae,
-        "settling_time_s": t.point.recovery_time_s,
-        "peak": t.point.peak_deviation,
-        "error_estimate": t.error_estimate,
-        "phase_margin_deg": a.phase_margin,
-        "band": band,
-        "controller": t.best.tf().to_expression(),
-        "margins": mg.as_ref().map(margins_json),
-        "sweep": t.sweep,
-    });
-    if let Some(p) = ident {
-        out["model"] = identified_json(p);
-    }
+    let out = WithModel {
+        report: tune_disturbance_report(g, a.phase_margin, band, &t),
+        model: ident.map(identified_report),
+    };
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
@@ -426,8 +389,7 @@ pub enum DiscretizeArg {
 /// `tune pi --model M --discrete`: the sampled PI tuned on the discrete model itself.
 fn run_tune_discrete(a: &TunePiArgs, p: &IdentifiedPlant) -> Result<()> {
     use canalid_design::digital::{
-        digital_step, pi_coefficients, tune_digital_pi, DiscretePlant, Discretization, Limits,
-        ANTI_WINDUP,
+        pi_coefficients, tune_digital_pi, DiscretePlant, Discretization, Limits, ANTI_WINDUP,
     };
     let ts = p.model.sample_time_s;
     if let Some(t) = a.ts {
@@ -465,45 +427,17 @@ fn run_tune_discrete(a: &TunePiArgs, p: &IdentifiedPlant) -> Result<()> {
         rate_max_per_s: a.rate_max,
     };
     let limited = if a.u_min.is_some() || a.u_max.is_some() || a.rate_max.is_some() {
-        let horizon = 3.0 * t.metrics.settling_time_s.unwrap_or(0.0).max(1.0);
-        let n = (horizon / ts).ceil() as usize;
-        let r = digital_step(&g, c, n, &limits)
-            .map_err(|e| design_error("--u-min/--u-max/--rate-max", e))?;
-        let m = canalid_design::metrics::step_metrics(&r.t, &r.y, 0.0, 1.0, band, Some(&r.u))
-            .map_err(|e| design_error("--band", e))?;
-        Some(json!({
-            "u_min": a.u_min, "u_max": a.u_max, "rate_max_per_s": a.rate_max,
-            "anti_windup": ANTI_WINDUP,
-            "limited_samples": r.limited_samples,
-            "metrics": metrics_json(&m),
-        }))
+        Some(
+            limited_step(&g, c, &t, &limits, band)
+                .map_err(|e| design_error("--u-min/--u-max/--rate-max", e))?,
+        )
     } else {
         None
     };
-    let out = json!({
-        "kp": t.best.kp,
-        "ki": t.best.ki,
-        "wc": t.best.wc,
-        "settling_time_s": t.metrics.settling_time_s,
-        "peak": t.metrics.peak,
-        "overshoot_percent": t.metrics.overshoot_percent,
-        "control_peak": t.metrics.control_peak,
-        "phase_margin_deg": a.phase_margin,
-        "band": band,
-        "discrete": {
-            "ts_s": ts,
-            "discretize": method,
-            "form": "velocity: u_k = u_{k-1} + c0 e_k + c1 e_{k-1}",
-            "c0": c[0],
-            "c1": c[1],
-            "ms_max": a.ms_max,
-            "metrics_at": "the samples",
-        },
-        "limited_step": limited,
-        "margins": margins_json(&t.margins),
-        "sweep": t.sweep,
-        "model": identified_json(p),
-    });
+    let out = WithModel {
+        report: digital_tune_report(&t, ts, method, c, a.ms_max, a.phase_margin, band, limited),
+        model: Some(identified_report(p)),
+    };
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
@@ -518,8 +452,11 @@ fn run_tune_discrete(a: &TunePiArgs, p: &IdentifiedPlant) -> Result<()> {
                 t.metrics.peak,
                 margins_text(&t.margins)
             );
-            if let Some(l) = &limited {
-                say!("with limits ({ANTI_WINDUP}): {}", l["metrics"]);
+            if let Some(l) = &out.report.limited_step {
+                say!(
+                    "with limits ({ANTI_WINDUP}): {}",
+                    serde_json::to_value(&l.metrics)?
+                );
             }
         }
     }
@@ -601,11 +538,6 @@ pub(crate) fn identified_report(
         &p.tf,
         &p.report,
     )
-}
-
-/// [`identified_report`] as a JSON value.
-pub(crate) fn identified_json(p: &IdentifiedPlant) -> serde_json::Value {
-    serde_json::to_value(identified_report(p)).expect("a report serialises")
 }
 
 /// The text lines about `--model`.
@@ -701,34 +633,6 @@ pub(crate) fn design_error(flag: &str, e: DesignError) -> anyhow::Error {
     }
 }
 
-pub(crate) fn margins_json(m: &Margins) -> serde_json::Value {
-    json!({
-        "gain_margin": m.gain_margin,
-        "w_pc": m.w_pc,
-        "phase_margin_deg": m.phase_margin_deg,
-        "w_gc": m.w_gc,
-        "delay_margin_s": m.delay_margin_s,
-        "ms": m.ms,
-        "w_ms": m.w_ms,
-    })
-}
-
-pub(crate) fn metrics_json(m: &StepMetrics) -> serde_json::Value {
-    json!({
-        "final_value": m.final_value,
-        "peak": m.peak,
-        "peak_time_s": m.peak_time_s,
-        "overshoot_percent": m.overshoot_percent,
-        "undershoot_percent": m.undershoot_percent,
-        "rise_time_s": m.rise_time_s,
-        "settling_time_s": m.settling_time_s,
-        "band": m.band,
-        "iae": m.iae,
-        "ise": m.ise,
-        "control_peak": m.control_peak,
-    })
-}
-
 /// `canalid step`.
 pub fn run_step(a: StepArgs) -> Result<()> {
     check_outputs(&a.json, &a.plot)?;
@@ -775,33 +679,24 @@ pub fn run_step(a: StepArgs) -> Result<()> {
         Some(n) => Some(pade_step(&g, &c, n, a.t_end, dt, band, &m)?),
     };
     let compare = crate::loop_cmd::compare_steps(&g, &compared, a.t_end, dt, band)?;
-    let mut out = metrics_json(&m);
-    let obj = out.as_object_mut().expect("metrics are an object");
-    if let Some((v, _)) = &pade {
-        obj.insert("pade".into(), v.clone());
-    }
+    let mut report = StepReport::new(
+        &r,
+        &m,
+        l.to_expression(),
+        mg.as_ref(),
+        DEFINITIONS,
+        a.with_response,
+    );
+    report.pade = pade.as_ref().map(|(v, _)| v.clone());
     if !compared.is_empty() {
-        obj.insert(
-            "compare".into(),
-            serde_json::to_value(crate::loop_cmd::compare_reports(&compare))?,
-        );
+        report.compare = Some(crate::loop_cmd::compare_reports(&compare));
     }
-    obj.insert("stable".into(), json!(true));
-    obj.insert("dt".into(), json!(r.dt));
-    obj.insert("error_estimate".into(), json!(r.error_estimate));
-    obj.insert("loop".into(), json!(l.to_expression()));
-    obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
-    obj.insert("definitions".into(), json!(DEFINITIONS));
-    if let Some(p) = &ident {
-        obj.insert("model".into(), identified_json(p));
-    }
-    if a.with_response {
-        obj.insert("t".into(), json!(r.t));
-        obj.insert("y".into(), json!(r.y));
-        obj.insert("u".into(), json!(r.u));
-    }
+    let report = WithModel {
+        report,
+        model: ident.as_ref().map(identified_report),
+    };
     match a.json.as_deref() {
-        Some(target) => emit_json(target, &out)?,
+        Some(target) => emit_json(target, &report)?,
         None => {
             if let Some(p) = &ident {
                 say_identified(p);
@@ -826,7 +721,10 @@ pub fn run_step(a: StepArgs) -> Result<()> {
                 r.dt,
                 r.error_estimate
             );
-            if let Some((v, _)) = &pade {
+            if let Some((p, _)) = &pade {
+                // The table shows the JSON's values.
+                let out = serde_json::to_value(&report.report.metrics)?;
+                let v = serde_json::to_value(p)?;
                 say!(
                     "Pade ({0}, {0}) of every delay: metric, exact, Pade, Pade - exact",
                     v["order"]
@@ -845,7 +743,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
     }
     if let (Some(p), false) = (&a.plot, compared.is_empty()) {
         let extra = pade.as_ref().map(|(v, rp)| Series {
-            label: format!("y, Pade {} delay, {}", v["order"], a.controller),
+            label: format!("y, Pade {} delay, {}", v.order, a.controller),
             x: rp.t.clone(),
             y: rp.y.clone(),
         });
@@ -869,7 +767,7 @@ pub fn run_step(a: StepArgs) -> Result<()> {
             ]
             .into_iter()
             .chain(pade.as_ref().map(|(v, rp)| Series {
-                label: format!("y, Pade {} delay", v["order"]),
+                label: format!("y, Pade {} delay", v.order),
                 x: rp.t.clone(),
                 y: rp.y.clone(),
             }))
@@ -908,20 +806,15 @@ fn run_step_interconnection(a: &StepArgs, g: &canalid_lti::continuous::QuasiTf) 
         ));
     };
     let mg = quasi_margins(&l).ok();
-    let mut out = metrics_json(&m);
-    let obj = out.as_object_mut().expect("metrics are an object");
-    obj.insert("stable".into(), json!(true));
-    obj.insert("dt".into(), json!(r.dt));
-    obj.insert("error_estimate".into(), json!(r.error_estimate));
-    obj.insert("loop".into(), json!(l.to_expression()));
-    obj.insert("plant_kind".into(), json!("interconnection"));
-    obj.insert("margins".into(), mg.as_ref().map(margins_json).into());
-    obj.insert("definitions".into(), json!(DEFINITIONS));
-    if a.with_response {
-        obj.insert("t".into(), json!(r.t));
-        obj.insert("y".into(), json!(r.y));
-        obj.insert("u".into(), json!(r.u));
-    }
+    let mut out = StepReport::new(
+        &r,
+        &m,
+        l.to_expression(),
+        mg.as_ref(),
+        DEFINITIONS,
+        a.with_response,
+    );
+    out.plant_kind = Some("interconnection");
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
@@ -1010,10 +903,7 @@ fn pade_step(
     dt: f64,
     band: f64,
     exact: &StepMetrics,
-) -> Result<(
-    serde_json::Value,
-    canalid_design::closed_loop::ClosedLoopStep,
-)> {
+) -> Result<(PadeStepReport, canalid_design::closed_loop::ClosedLoopStep)> {
     use canalid_design::pade::with_pade;
     if !(1..=10).contains(&n) {
         return Err(bad_input(format!(
@@ -1032,22 +922,7 @@ fn pade_step(
         )),
         other => design_error("--pade", other),
     })?;
-    let ex = metrics_json(exact);
-    let mut v = metrics_json(&mp);
-    let mut err = serde_json::Map::new();
-    for k in PADE_KEYS {
-        let d = match (v[k].as_f64(), ex[k].as_f64()) {
-            (Some(p), Some(e)) => json!(p - e),
-            _ => serde_json::Value::Null,
-        };
-        err.insert(k.into(), d);
-    }
-    v["order"] = json!(n);
-    v["plant"] = json!(gp.to_expression());
-    v["controller"] = json!(cp.to_expression());
-    v["error_estimate"] = json!(rp.error_estimate);
-    v["margins"] = margins(&cp.mul(&gp)).ok().as_ref().map(margins_json).into();
-    v["error"] = serde_json::Value::Object(err);
+    let v = PadeStepReport::new(n, &gp, &cp, &rp, &mp, exact);
     Ok((v, rp))
 }
 
@@ -1108,32 +983,11 @@ fn run_tune_pid(a: TunePidArgs) -> Result<()> {
     let wcs = wc_grid_of(a.phase_margin, &a.wc, a.wc_step)?;
     let t =
         tune_pid(&g, a.phase_margin, band, &wcs, &shape).map_err(|e| design_error("--wc", e))?;
-    let c = t.best.tf().map_err(|e| design_error("--wc", e))?;
-    let mg = margins(&c.mul(&g)).ok();
-    let mut out = json!({
-        "kp": t.best.kp,
-        "ki": t.best.ki,
-        "kd": t.best.kd,
-        "tf_s": t.best.tf_s,
-        "ti_s": t.best.kp / t.best.ki,
-        "td_s": t.best.kd / t.best.kp,
-        "ti_over_td": shape.ti_over_td,
-        "filter_n": shape.filter_n,
-        "wc": t.best.wc,
-        "settling_time_s": t.metrics.settling_time_s,
-        "peak": t.metrics.peak,
-        "overshoot_percent": t.metrics.overshoot_percent,
-        "control_peak": t.metrics.control_peak,
-        "error_estimate": t.error_estimate,
-        "phase_margin_deg": a.phase_margin,
-        "band": band,
-        "controller": c.to_expression(),
-        "margins": mg.as_ref().map(margins_json),
-        "sweep": t.sweep,
-    });
-    if let Some(p) = &ident {
-        out["model"] = identified_json(p);
-    }
+    let out = WithModel {
+        report: tune_pid_report(&g, &shape, a.phase_margin, band, &t)
+            .map_err(|e| design_error("--wc", e))?,
+        model: ident.as_ref().map(identified_report),
+    };
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {
@@ -1273,61 +1127,23 @@ fn run_tune_pi(a: TunePiArgs) -> Result<()> {
     };
     // The top-level keys describe the answer: the refined optimum with --refine, the
     // grid's otherwise.
-    let (best, metrics, error_estimate) = match &refined {
-        Some(r) => (r.best, &r.metrics, r.error_estimate),
-        None => (t.best, &t.metrics, t.error_estimate),
+    let plant = match (&tf_plant, &quasi_plant) {
+        (Some(t), _) => PlantRef::Tf(t),
+        (None, Some(q)) => PlantRef::Quasi(q),
+        (None, None) => unreachable!("one of the two is set"),
     };
-    let mg = match (&tf_plant, &quasi_plant) {
-        (Some(t), _) => margins(&best.tf().mul(t)).ok(),
-        (None, Some(q)) => canalid_design::margins::quasi_margins(
-            &canalid_lti::continuous::QuasiTf::from_tf(&best.tf()).mul(q),
-        )
-        .ok(),
-        (None, None) => None,
+    let out = WithModel {
+        report: tune_pi_report(
+            plant,
+            a.phase_margin,
+            band,
+            &t,
+            refined
+                .as_ref()
+                .zip(ropts.as_ref().map(|o| o.relative_tolerance)),
+        ),
+        model: ident.as_ref().map(identified_report),
     };
-    let mut out = json!({
-        "kp": best.kp,
-        "ki": best.ki,
-        "wc": best.wc,
-        "settling_time_s": metrics.settling_time_s,
-        "peak": metrics.peak,
-        "overshoot_percent": metrics.overshoot_percent,
-        "control_peak": metrics.control_peak,
-        "error_estimate": error_estimate,
-        "phase_margin_deg": a.phase_margin,
-        "band": band,
-        "controller": best.tf().to_expression(),
-        "margins": mg.as_ref().map(margins_json),
-        "sweep": t.sweep,
-    });
-    if let Some(p) = &ident {
-        out["model"] = identified_json(p);
-    }
-    if let Some(r) = &refined {
-        out["grid_optimum"] = json!({
-            "kp": t.best.kp,
-            "ki": t.best.ki,
-            "wc": t.best.wc,
-            "settling_time_s": t.metrics.settling_time_s,
-            "peak": t.metrics.peak,
-            "overshoot_percent": t.metrics.overshoot_percent,
-            "control_peak": t.metrics.control_peak,
-            "error_estimate": t.error_estimate,
-            "controller": t.best.tf().to_expression(),
-        });
-        out["refinement"] = json!({
-            "method": "between the grid points next to the grid optimum: a scan of 20 steps, bisection on the location of each jump of the settling time (a change of the number of band-edge crossings) next to the best scan point, golden section on the smooth piece; every point simulated with the step-halving check at the grid optimum's horizon and step",
-            "interval": r.interval,
-            "evaluations": r.evaluations,
-            "wc_tolerance": r.wc_tolerance,
-            "relative_tolerance": ropts.map(|o| o.relative_tolerance),
-            "improved": r.improved,
-            "horizon_s": t.horizon_s,
-            "dt_s": t.horizon_s / 4000.0,
-            "jump": r.jump,
-            "points": r.points,
-        });
-    }
     match a.json.as_deref() {
         Some(target) => emit_json(target, &out)?,
         None => {

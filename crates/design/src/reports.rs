@@ -24,6 +24,9 @@ use canalid_lti::continuous::{simulate, Excitation, FreqResponse, SimOptions, Tf
 use serde::Serialize;
 use std::collections::BTreeMap;
 
+pub mod step;
+pub mod tune;
+
 /// The `schema_version` of the loop tools' reports.
 pub const SCHEMA_VERSION: u32 = 1;
 
