@@ -9,11 +9,10 @@ use anyhow::{Context, Result};
 use canalid_data::{read_csv, CsvOptions};
 use canalid_design::interconnect::BlockCache;
 use canalid_design::tito::{paper_pid, pump_loop_response, pump_loop_system};
-use canalid_ident::fit::{fit_custom, Criterion, FitError, FreeParameter};
+use canalid_ident::fit::{fit_custom, tito_fit_report, Criterion, FitError, FreeParameter};
 use canalid_lti::continuous::tito::{load, split_parameter, to_toml_string};
 use canalid_lti::continuous::{Tf, Tito};
 use canalid_report::{line_plot, LinePlot, Series};
-use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -234,56 +233,7 @@ pub fn run(a: TitoFitArgs) -> Result<()> {
     let check = sys
         .step(t_f.max(dt), dt)
         .map_err(|e| design_error("--model", e))?;
-    let mut fixed = BTreeMap::new();
-    for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-        if let Some(p) = &m.params[i][j] {
-            for (kind, v) in [
-                ("K", p.k),
-                ("TA", p.t_a),
-                ("TB", p.t_b),
-                ("alpha", p.alpha),
-                ("beta", p.beta),
-                ("tau", p.tau),
-            ] {
-                let name = format!("{kind}{}{}", i + 1, j + 1);
-                if !free_names.contains(&name) {
-                    fixed.insert(name, v);
-                }
-            }
-        }
-    }
-    let elements: BTreeMap<String, String> = [(0, 0), (0, 1), (1, 0), (1, 1)]
-        .iter()
-        .map(|&(i, j)| {
-            (
-                format!("G{}{}", i + 1, j + 1),
-                fitted.g[i][j].to_expression(),
-            )
-        })
-        .collect();
-    let out = json!({
-        "model": m.name,
-        "controller": r.to_expression(),
-        "free": fit.parameters,
-        "E": fit.e,
-        "e_start": fit.e_start,
-        "improvement_percent": 100.0 * (fit.e_start - fit.e) / fit.e_start,
-        "rms_output_error": fit.rms_output_error,
-        "criterion": fit.criterion,
-        "starts": fit.starts,
-        "iterations": fit.iterations,
-        "converged": fit.converged,
-        "fixed": fixed,
-        "elements": elements,
-        "steady_state": fit.steady_state,
-        "input_change": fit.input_change,
-        "operating_point": fit.operating_point,
-        "t_f": fit.t_f,
-        "sample_time_s": fit.sample_time_s,
-        "n_samples": fit.n_samples,
-        "simulation_error_estimate": check.error_estimate,
-        "notes": fit.notes,
-    });
+    let out = tito_fit_report(&m, &fitted, &r, &free_names, &fit, check.error_estimate);
     if let Some(p) = &a.write_model {
         let mut named = fitted.clone();
         named.name = format!("{} fitted to {}", m.name, a.data.display());

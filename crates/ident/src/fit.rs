@@ -892,9 +892,163 @@ pub fn fit_custom(
     })
 }
 
+/// A fit of named parameters of a two-input, two-output model with its pump loop closed
+/// ([`fit_custom`] on the downstream level): the fit, the parameters kept, the fitted
+/// elements.
+#[derive(Clone, Debug, Serialize)]
+pub struct TitoFitReport {
+    /// The starting model's name.
+    pub model: String,
+    /// The pump controller as an expression.
+    pub controller: String,
+    /// The free parameters, fitted.
+    pub free: Vec<CustomParameter>,
+    /// The criterion at the optimum.
+    #[serde(rename = "E")]
+    pub e: f64,
+    /// The criterion at the start.
+    pub e_start: f64,
+    /// `100 (e_start - E)/e_start` (percent).
+    pub improvement_percent: f64,
+    /// RMS of the output error at the optimum.
+    pub rms_output_error: f64,
+    /// The criterion minimised.
+    pub criterion: Criterion,
+    /// Starts tried.
+    pub starts: usize,
+    /// Iterations of the best start.
+    pub iterations: usize,
+    /// Whether it converged.
+    pub converged: bool,
+    /// The element parameters kept at their start (`K11`, `TA11`, ...).
+    pub fixed: BTreeMap<String, f64>,
+    /// The fitted elements (`G11`, ...) as expressions.
+    pub elements: BTreeMap<String, String>,
+    /// The output's steady state.
+    pub steady_state: f64,
+    /// The input's change.
+    pub input_change: f64,
+    /// The operating point removed (`u0`, `y0`).
+    pub operating_point: BTreeMap<&'static str, f64>,
+    /// The end of the fit's record (s).
+    pub t_f: f64,
+    /// The sample time (s).
+    pub sample_time_s: f64,
+    /// Samples used.
+    pub n_samples: usize,
+    /// The step-halving error estimate of the fitted model's simulation.
+    pub simulation_error_estimate: f64,
+    /// The fit's notes.
+    pub notes: Vec<String>,
+}
+
+/// The report of `fit` of the parameters `free` of `start` (giving `fitted`) with the pump
+/// controller `controller`; `simulation_error_estimate` checks the fitted model's
+/// simulation.
+pub fn tito_fit_report(
+    start: &canalid_lti::continuous::Tito,
+    fitted: &canalid_lti::continuous::Tito,
+    controller: &Tf,
+    free: &[String],
+    fit: &CustomFit,
+    simulation_error_estimate: f64,
+) -> TitoFitReport {
+    const ELEMENTS: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
+    let mut fixed = BTreeMap::new();
+    for (i, j) in ELEMENTS {
+        if let Some(p) = &start.params[i][j] {
+            for (kind, v) in [
+                ("K", p.k),
+                ("TA", p.t_a),
+                ("TB", p.t_b),
+                ("alpha", p.alpha),
+                ("beta", p.beta),
+                ("tau", p.tau),
+            ] {
+                let name = format!("{kind}{}{}", i + 1, j + 1);
+                if !free.contains(&name) {
+                    fixed.insert(name, v);
+                }
+            }
+        }
+    }
+    TitoFitReport {
+        model: start.name.clone(),
+        controller: controller.to_expression(),
+        free: fit.parameters.clone(),
+        e: fit.e,
+        e_start: fit.e_start,
+        improvement_percent: 100.0 * (fit.e_start - fit.e) / fit.e_start,
+        rms_output_error: fit.rms_output_error,
+        criterion: fit.criterion,
+        starts: fit.starts,
+        iterations: fit.iterations,
+        converged: fit.converged,
+        fixed,
+        elements: ELEMENTS
+            .iter()
+            .map(|&(i, j)| {
+                (
+                    format!("G{}{}", i + 1, j + 1),
+                    fitted.g[i][j].to_expression(),
+                )
+            })
+            .collect(),
+        steady_state: fit.steady_state,
+        input_change: fit.input_change,
+        operating_point: fit.operating_point.clone(),
+        t_f: fit.t_f,
+        sample_time_s: fit.sample_time_s,
+        n_samples: fit.n_samples,
+        simulation_error_estimate,
+        notes: fit.notes.clone(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tito_fit_report_lists_the_fixed_parameters() {
+        let m = canalid_lti::continuous::builtin("paper001-table1").unwrap();
+        let fitted = m.with_parameter("K22", 0.6).unwrap();
+        let fit = CustomFit {
+            parameters: vec![CustomParameter {
+                name: "K22".into(),
+                start: 0.5,
+                value: 0.6,
+                std: Some(0.01),
+                lower: 0.005,
+                upper: 50.0,
+                at_bound: false,
+            }],
+            e: 0.25,
+            e_start: 1.0,
+            rms_output_error: 0.1,
+            criterion: Criterion::IndexE,
+            starts: 1,
+            iterations: 7,
+            converged: true,
+            steady_state: 0.0,
+            input_change: 1.0,
+            operating_point: BTreeMap::from([("u0", 0.0), ("y0", 0.0)]),
+            t_f: 100.0,
+            sample_time_s: 1.0,
+            n_samples: 101,
+            notes: vec![],
+        };
+        let c = canalid_lti::continuous::parse("1").unwrap();
+        let r = tito_fit_report(&m, &fitted, &c, &["K22".to_string()], &fit, 1e-6);
+        assert_eq!(r.improvement_percent, 75.0);
+        // Four elements given by parameters, six parameters each, one free.
+        let given = m.params.iter().flatten().filter(|p| p.is_some()).count();
+        assert_eq!(r.fixed.len(), 6 * given - 1);
+        assert!(!r.fixed.contains_key("K22"));
+        assert_eq!(r.fixed["K11"], 2.056);
+        assert_eq!(r.elements["G22"], fitted.g[1][1].to_expression());
+        assert_eq!(r.elements.len(), 4);
+    }
     use canalid_data::rng::Rng;
 
     /// A step at sample 20 of size 2 through `g`, plus white noise of std `sigma`.
