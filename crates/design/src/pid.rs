@@ -19,8 +19,8 @@
 //! simulated with the exact delay; the best points are simulated again accurately.
 
 use crate::closed_loop::{loop_metrics, LoopPlant};
-use crate::metrics::{step_metrics, StepMetrics};
-use crate::tune::{PointStatus, REFINED};
+use crate::metrics::StepMetrics;
+use crate::tune::{horizon, PointStatus, REFINED};
 use crate::DesignError;
 use canalid_lti::continuous::Tf;
 use num_complex::Complex64;
@@ -233,10 +233,6 @@ pub struct PidTuning {
     pub horizon_s: f64,
 }
 
-fn horizon<P: LoopPlant + ?Sized>(g: &P, wc: f64) -> f64 {
-    3.0 * (g.max_delay() + 2.0 * std::f64::consts::PI / wc)
-}
-
 /// The stability and settling of one PID's loop, the horizon doubled up to 3 times.
 fn evaluate<P: LoopPlant + ?Sized>(
     g: &P,
@@ -247,21 +243,7 @@ fn evaluate<P: LoopPlant + ?Sized>(
     if g.loop_stable(c).is_err() {
         return (PointStatus::Unstable, None);
     }
-    let mut t_end = horizon(g, wc);
-    for _ in 0..4 {
-        let dt = t_end / 1000.0;
-        let r = match g.loop_step_once(c, t_end, dt, false) {
-            Ok(r) => r,
-            Err(_) => return (PointStatus::Unstable, None),
-        };
-        if let Ok(m) = step_metrics(&r.t, &r.y, 0.0, r.final_value, band, None) {
-            if m.settling_time_s.is_some() {
-                return (PointStatus::Ok, Some(m));
-            }
-        }
-        t_end *= 2.0;
-    }
-    (PointStatus::NotSettled, None)
+    crate::tune::settle_checked(g, c, wc, band)
 }
 
 /// The sweep of `wcs` (rad/s) with the phase margin `phase_margin_deg`, the PID shape and

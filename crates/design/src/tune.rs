@@ -222,11 +222,23 @@ pub(crate) fn evaluate_checked<P: LoopPlant + ?Sized>(
     pi: &Pi,
     band: f64,
 ) -> (PointStatus, Option<StepMetrics>) {
-    let c = pi.tf();
-    let mut t_end = horizon(g, pi.wc);
+    settle_checked(g, &pi.tf(), pi.wc, band)
+}
+
+/// The settling of the loop of any controller `c` designed for the crossover `wc` (rad/s),
+/// its stability counted by the caller: one run at `t_end/1000` from the horizon
+/// `3 (tau + 2 pi/w_c)`, doubled up to 3 times until the step settles. Shared by the PI and
+/// the PID sweeps.
+pub(crate) fn settle_checked<P: LoopPlant + ?Sized>(
+    g: &P,
+    c: &Tf,
+    wc: f64,
+    band: f64,
+) -> (PointStatus, Option<StepMetrics>) {
+    let mut t_end = horizon(g, wc);
     for _ in 0..4 {
         let dt = t_end / 1000.0;
-        let r = match g.loop_step_once(&c, t_end, dt, false) {
+        let r = match g.loop_step_once(c, t_end, dt, false) {
             Ok(r) => r,
             Err(_) => return (PointStatus::Unstable, None),
         };
