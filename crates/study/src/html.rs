@@ -859,7 +859,7 @@ fn controller_section(r: &StudyReport) -> Section {
                     Cell::new(opt(m.and_then(|m| m.gain_margin), "inf")),
                     Cell::new(opt(m.and_then(|m| m.phase_margin_deg), "inf")),
                     Cell::new(opt(m.and_then(|m| m.delay_margin_s), "inf")),
-                    Cell::new(opt(m.and_then(|m| m.ms), "-")),
+                    Cell::new(opt(m.map(|m| m.ms).filter(|v| v.is_finite()), "-")),
                 ]],
             }));
         }

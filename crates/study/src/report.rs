@@ -7,14 +7,13 @@
 
 use crate::spec::{ControllerSpec, IdentifySpec, UncertaintySpec};
 use crate::StudyError;
-use canalid_design::margins::margins;
+use canalid_design::reports::MarginsSummary;
 use canalid_design::robust::{Member, Worst};
 use canalid_design::tune::SweepPoint;
 use canalid_ident::modelset::Ranges;
 use canalid_ident::search::Candidate;
 use canalid_ident::uncertainty::UncertaintyReport;
 use canalid_ident::ModelReport;
-use canalid_lti::continuous::Tf;
 use serde::Serialize;
 use std::path::Path;
 
@@ -332,43 +331,6 @@ pub struct CheckSet {
     pub warnings: Vec<String>,
 }
 
-/// The margins of a loop, as `tune pi --json` writes them (`margins`).
-#[derive(Clone, Debug, Serialize)]
-pub struct LoopMargins {
-    /// Gain margin (null: infinite).
-    pub gain_margin: Option<f64>,
-    /// Its phase crossover, rad/s.
-    pub w_pc: Option<f64>,
-    /// Phase margin, degrees.
-    pub phase_margin_deg: Option<f64>,
-    /// Its gain crossover, rad/s.
-    pub w_gc: Option<f64>,
-    /// Delay margin, s.
-    pub delay_margin_s: Option<f64>,
-    /// Sensitivity peak.
-    pub ms: Option<f64>,
-    /// Its frequency, rad/s.
-    pub w_ms: Option<f64>,
-}
-
-impl LoopMargins {
-    /// The margins of the loop `l`, `None` when they cannot be computed; a non-finite
-    /// number is `None` (JSON null), as `tune pi --json` writes it.
-    pub fn of(l: &Tf) -> Option<LoopMargins> {
-        let m = margins(l).ok()?;
-        let f = |x: Option<f64>| x.filter(|v| v.is_finite());
-        Some(LoopMargins {
-            gain_margin: f(m.gain_margin),
-            w_pc: f(m.w_pc),
-            phase_margin_deg: f(m.phase_margin_deg),
-            w_gc: f(m.w_gc),
-            delay_margin_s: f(m.delay_margin_s),
-            ms: f(Some(m.ms)),
-            w_ms: f(Some(m.w_ms)),
-        })
-    }
-}
-
 /// The PI tuned on the nominal plant (`canalid tune pi`).
 #[derive(Debug, Serialize)]
 pub struct PiResult {
@@ -390,8 +352,9 @@ pub struct PiResult {
     pub control_peak: Option<f64>,
     /// Step-halving error estimate of the response.
     pub error_estimate: f64,
-    /// Margins of the nominal loop.
-    pub margins: Option<LoopMargins>,
+    /// The margins of the loop on the nominal plant (the same object as `tune pi --json`'s
+    /// `margins`; `None` when they cannot be computed).
+    pub margins: Option<MarginsSummary>,
     /// Every crossover of the grid.
     pub sweep: Vec<SweepPoint>,
 }

@@ -28,6 +28,7 @@ use canalid_data::{
     prepare, read_csv, split_index, CsvOptions, DataError, Dataset, PrepareOptions, Prepared,
 };
 use canalid_design::closed_loop::closed_loop_step;
+use canalid_design::reports::MarginsSummary;
 use canalid_design::robust::{
     box_members, evaluate, robust_tune_pi, CandidateStatus, RobustTuneOptions, SopdtBox,
 };
@@ -868,7 +869,10 @@ fn controller(
             overshoot_percent: t.metrics.overshoot_percent,
             control_peak: t.metrics.control_peak,
             error_estimate: t.error_estimate,
-            margins: LoopMargins::of(&t.best.tf().mul(&g0)),
+            margins: canalid_design::margins::margins(&t.best.tf().mul(&g0))
+                .ok()
+                .as_ref()
+                .map(MarginsSummary::from),
             sweep: t.sweep,
         }),
         Err(err) => {
