@@ -15,7 +15,9 @@ use pyo3::types::{PyDict, PyString};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PiTuning>()?;
+    m.add_class::<PidTuning>()?;
     m.add_function(wrap_pyfunction!(tune_pi, m)?)?;
+    m.add_function(wrap_pyfunction!(tune_pid, m)?)?;
     m.add_function(wrap_pyfunction!(robust, m)?)?;
     m.add_function(wrap_pyfunction!(margins, m)?)?;
     m.add_function(wrap_pyfunction!(loop_step, m)?)?;
@@ -316,6 +318,135 @@ impl PiTuning {
             self.settling_time_s()
                 .map(|v| v.to_string())
                 .unwrap_or_else(|| "None".into())
+        )
+    }
+}
+
+/// Tunes a PID with a filtered derivative, `Kp + Ki/s + Kd s/(Tf s + 1)`, with
+/// `Ti = ti_td Td` and `Tf = Td/filter_n` (`canalid tune pid`): the phase-margin condition at
+/// each crossover of the grid `wc=(lo, hi)`, `wc_step`, solved for the least derivative
+/// action, and the crossover of least settling time of the closed-loop unit step in `band`.
+///
+/// `plant` is a `Tf`, a model expression or a `Model` (one transfer function: a
+/// quasi-rational block diagram is refused). Returns a `PidTuning` with the numbers of
+/// `canalid tune pid --json`. The GIL is released during the sweep.
+#[pyfunction]
+#[pyo3(signature = (plant, *, phase_margin=60.0, band=0.05, wc=None, wc_step=None, ti_td=4.0, filter_n=10.0))]
+#[allow(clippy::too_many_arguments)]
+fn tune_pid(
+    py: Python<'_>,
+    plant: &Bound<'_, PyAny>,
+    phase_margin: f64,
+    band: f64,
+    wc: Option<&Bound<'_, PyAny>>,
+    wc_step: Option<f64>,
+    ti_td: f64,
+    filter_n: f64,
+) -> PyResult<PidTuning> {
+    use canalid_design::pid::{tune_pid as lib_tune_pid, PidShape};
+    let g = match plant_of("plant", plant)? {
+        Inner::Tf(t) => t,
+        Inner::Quasi(_) => {
+            return Err(InputError::new_err(
+                "plant: tune_pid takes one transfer function or Model, not a block diagram",
+            ))
+        }
+    };
+    proper("plant", &Inner::Tf(g.clone()))?;
+    if !(phase_margin > 0.0 && phase_margin < 180.0) {
+        return Err(InputError::new_err(format!(
+            "phase_margin={phase_margin}: between 0 and 180 degrees"
+        )));
+    }
+    if !(band > 0.0 && band < 1.0) {
+        return Err(InputError::new_err(format!(
+            "band={band}: a fraction of the step size in (0, 1), e.g. 0.05"
+        )));
+    }
+    for (name, v) in [("ti_td", ti_td), ("filter_n", filter_n)] {
+        if !(v.is_finite() && v > 0.0 && v <= 1e6) {
+            return Err(InputError::new_err(format!(
+                "{name}={v}: a positive ratio of at most 1e6"
+            )));
+        }
+    }
+    let wc = wc.ok_or_else(|| {
+        InputError::new_err("wc: give the crossover range (lo, hi) in rad/s, e.g. wc=(0.2, 1.2)")
+    })?;
+    let wcs = wc_grid(wc, wc_step)?;
+    let shape = PidShape {
+        ti_over_td: ti_td,
+        filter_n,
+    };
+    let report = py.detach(|| {
+        let t = lib_tune_pid(&g, phase_margin, band, &wcs, &shape)?;
+        canalid_design::reports::tune::tune_pid_report(&g, &shape, phase_margin, band, &t)
+    });
+    let report = report.map_err(|e| design_err("wc", e))?;
+    Ok(PidTuning { report })
+}
+
+/// The result of `tune_pid`.
+#[pyclass(module = "canalid", frozen)]
+pub struct PidTuning {
+    report: canalid_design::reports::tune::TunePidReport,
+}
+
+#[pymethods]
+impl PidTuning {
+    /// Proportional gain.
+    #[getter]
+    fn kp(&self) -> f64 {
+        self.report.kp
+    }
+    /// Integral gain, 1/s.
+    #[getter]
+    fn ki(&self) -> f64 {
+        self.report.ki
+    }
+    /// Derivative gain, s.
+    #[getter]
+    fn kd(&self) -> f64 {
+        self.report.kd
+    }
+    /// Time constant of the derivative filter, s.
+    #[getter]
+    fn tf_s(&self) -> f64 {
+        self.report.tf_s
+    }
+    /// The crossover of the optimum, rad/s.
+    #[getter]
+    fn wc(&self) -> f64 {
+        self.report.wc
+    }
+    /// Settling time of the closed-loop unit step in the band, s.
+    #[getter]
+    fn settling_time_s(&self) -> Option<f64> {
+        self.report.settling_time_s
+    }
+    /// The controller as a `Tf`.
+    #[getter]
+    fn controller(&self) -> PyResult<PyTf> {
+        crate::lti::PyTf::parse(&self.report.controller)
+    }
+    /// Margins of the tuned loop (`None` when they cannot be computed).
+    #[getter]
+    fn margins<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.margins)
+    }
+    /// Every grid point.
+    #[getter]
+    fn sweep<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report.sweep)
+    }
+    /// Everything as Python objects: the keys of `canalid tune pid --json`.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.report)
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "PidTuning(kp={}, ki={}, kd={}, tf_s={}, wc={})",
+            self.report.kp, self.report.ki, self.report.kd, self.report.tf_s, self.report.wc
         )
     }
 }

@@ -30,6 +30,7 @@ from ._canalid import (
     InputError,
     MisoModel,
     Model,
+    PidTuning,
     PiTuning,
     SearchResult,
     StateSpaceModel,
@@ -48,6 +49,7 @@ from ._canalid import (
     search,
     tf,
     tune_pi,
+    tune_pid,
 )
 
 __all__ = [
@@ -56,6 +58,7 @@ __all__ = [
     "InputError",
     "MisoModel",
     "Model",
+    "PidTuning",
     "PiTuning",
     "SearchResult",
     "StateSpaceModel",
@@ -75,4 +78,5 @@ __all__ = [
     "search",
     "tf",
     "tune_pi",
+    "tune_pid",
 ]

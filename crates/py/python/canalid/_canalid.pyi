@@ -392,6 +392,40 @@ def tune_pi(
 ) -> PiTuning:
     """PI by phase margin at the crossover, swept for the least settling time (`canalid tune pi`)."""
 
+class PidTuning:
+    """The PID of `tune_pid`: Kp + Ki/s + Kd s/(Tf s + 1)."""
+    @property
+    def kp(self) -> float: ...
+    @property
+    def ki(self) -> float: ...
+    @property
+    def kd(self) -> float: ...
+    @property
+    def tf_s(self) -> float: ...
+    @property
+    def wc(self) -> float: ...
+    @property
+    def settling_time_s(self) -> float | None: ...
+    @property
+    def controller(self) -> Tf: ...
+    @property
+    def margins(self) -> dict[str, Any] | None: ...
+    @property
+    def sweep(self) -> list[dict[str, Any]]: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+def tune_pid(
+    plant: Plant,
+    *,
+    phase_margin: float = 60.0,
+    band: float = 0.05,
+    wc: tuple[float, float] | str | None = None,
+    wc_step: float | None = None,
+    ti_td: float = 4.0,
+    filter_n: float = 10.0,
+) -> PidTuning:
+    """PID with a filtered derivative by phase margin at the crossover (`canalid tune pid`)."""
+
 def robust(
     controller: Tf | str,
     plants: Sequence[Plant] | Mapping[str, Plant],

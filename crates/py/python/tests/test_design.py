@@ -31,6 +31,35 @@ def test_tune_pi_equals_cli(cli):
     assert r2.to_dict() == d
 
 
+def test_tune_pid_equals_cli_and_python_control(cli):
+    r = canalid.tune_pid(PLANT, phase_margin=60, band=0.05, wc=(0.2, 1.6), wc_step=0.02)
+    ref = cli("tune", "pid", "--plant", PLANT, "--phase-margin", 60, "--band", 0.05,
+              "--wc", "0.2..1.6", "--wc-step", 0.02, "--json", "-")
+    d = r.to_dict()
+    for k in ("kp", "ki", "kd", "tf_s", "wc", "settling_time_s", "controller", "sweep",
+              "margins", "ti_over_td", "filter_n"):
+        assert d[k] == ref[k], k
+    assert (r.kp, r.ki, r.kd, r.tf_s) == (ref["kp"], ref["ki"], ref["kd"], ref["tf_s"])
+    # The shape asked for: Ti = 4 Td, Tf = Td/10.
+    assert (r.kp / r.ki) / (r.kd / r.kp) == pytest.approx(4.0, rel=1e-9)
+    assert r.tf_s == pytest.approx(r.kd / r.kp / 10.0, rel=1e-12)
+    # The phase-margin condition at the designed crossover, computed here with numpy on the
+    # exact frequency response (no Pade): C(j wc) G(j wc) has |L| = 1 and
+    # arg L = -180 + 60 degrees.
+    w = r.wc
+    s = 1j * w
+    c = r.kp + r.ki / s + r.kd * s / (r.tf_s * s + 1)
+    g = 2.056 / (1 + 5.041 * s) * np.exp(-1.05 * s)
+    loop = c * g
+    assert abs(loop) == pytest.approx(1.0, abs=1e-9)
+    assert np.degrees(np.angle(loop)) + 180 == pytest.approx(60.0, abs=1e-6)
+    # Bad shapes and a missing grid are input errors.
+    with pytest.raises(canalid.InputError, match="ti_td"):
+        canalid.tune_pid(PLANT, wc=(0.2, 1.6), ti_td=-1)
+    with pytest.raises(canalid.InputError, match="wc"):
+        canalid.tune_pid(PLANT)
+
+
 def test_refined_tuning_equals_cli(cli):
     r = canalid.tune_pi(PLANT, phase_margin=60, band=0.05, wc=(0, 1), wc_step=0.01,
                         refine=True)
