@@ -291,37 +291,42 @@ pub fn recursive(
     // Q = P S P, the sandwich, starts at P (S = P^-1: the block is unweighted).
     let sandwich = lambda < 1.0;
     let mut qm = if sandwich { p.clone() } else { Vec::new() };
-    let mut cost = sol.rss;
-    let mut n_eff = n_init as f64;
+    let cost = sol.rss;
+    let n_eff = n_init as f64;
     let names = parameter_names(&o);
     let every = opts.record_every.max(1);
     let first_sample = t0 + n_init - 1;
     // Rows kept: samples first_sample + k * every, and the last one.
     let kept = |t: usize| (t - first_sample) % every == 0 || t == n - 1;
-    let samples: Vec<usize> = (first_sample..n).filter(|&t| kept(t)).collect();
+    // Every `every`-th sample from `first_sample`, then the last one if it is not among them
+    // (built by steps, not by filtering every sample: 10^6 pushes into a growing vector
+    // were a tenth of the time of a long record).
+    let mut samples: Vec<usize> = (first_sample..n).step_by(every).collect();
+    if samples.last() != Some(&(n - 1)) {
+        samples.push(n - 1);
+    }
+    debug_assert!(samples.iter().all(|&t| kept(t)));
     let rows = samples.len();
     let mut out_theta = vec![0.0; rows * d];
     let mut out_std = vec![0.0; rows * d];
-    let mut row = 0;
     let mut pz = vec![0.0; d];
     let mut w = vec![0.0; d];
     let mut z = vec![0.0; d];
     // psi history for RPEM: psi(t-i), i = 1..nc.
     let mut psi_hist = vec![0.0; nc.max(1) * d];
-    let record = |row: usize,
-                  theta: &[f64],
-                  cov: &[f64],
-                  sigma2: f64,
-                  out_theta: &mut [f64],
-                  out_std: &mut [f64]| {
+    let record0 = |row: usize,
+                   theta: &[f64],
+                   cov: &[f64],
+                   sigma2: f64,
+                   out_theta: &mut [f64],
+                   out_std: &mut [f64]| {
         out_theta[row * d..(row + 1) * d].copy_from_slice(theta);
         for (i, sd) in out_std[row * d..(row + 1) * d].iter_mut().enumerate() {
             *sd = (sigma2 * cov[i * d + i]).max(0.0).sqrt();
         }
     };
     let sigma2_of = |cost: f64, n_eff: f64| cost / (n_eff - d as f64).max(1.0);
-    let mut rss_tracked = 0.0;
-    record(
+    record0(
         0,
         &theta,
         &p,
@@ -329,85 +334,53 @@ pub fn recursive(
         &mut out_theta,
         &mut out_std,
     );
-    let il = 1.0 / lambda;
-    for t in t0 + n_init..n {
-        fill_arx(t, &mut phi[..pa]);
-        for i in 0..nc {
-            phi[pa + i] = eps[t - 1 - i];
-        }
-        let e = y[t] - dot(&phi, &theta);
-        // Gradient direction z.
-        if opts.method == RecursiveMethod::Rpem && nc > 0 {
-            let c = &theta[pa..];
-            let stable = canalid_lti::poly::is_stable(&monic(c));
-            for k in 0..d {
-                let mut v = phi[k];
-                if stable {
-                    for i in 0..nc {
-                        v -= c[i] * psi_hist[i * d + k];
-                    }
-                }
-                z[k] = v;
-            }
-            psi_hist.copy_within(0..(nc - 1) * d, d);
-            psi_hist[..d].copy_from_slice(&z);
-        } else {
-            z.copy_from_slice(&phi);
-        }
-        for (pzi, row) in pz.iter_mut().zip(p.chunks_exact(d)) {
-            *pzi = dot(row, &z);
-        }
-        let denom = lambda + dot(&z, &pz);
-        let inv = 1.0 / denom;
-        // K = P z / denom = P(t) z.
-        for v in pz.iter_mut() {
-            *v *= inv;
-        }
-        let k = &pz;
-        for (th, ki) in theta.iter_mut().zip(k) {
-            *th += ki * e;
-        }
-        // P <- (P - K z^T P) / lambda (+ q I); P symmetric so z^T P = denom K^T.
-        for (prow, &ki) in p.chunks_exact_mut(d).zip(k) {
-            let f = ki * denom;
-            for (pij, &kj) in prow.iter_mut().zip(k) {
-                *pij = (*pij - f * kj) * il;
-            }
-        }
-        if q > 0.0 {
-            for i in 0..d {
-                p[i * d + i] += q;
-            }
-        }
-        if sandwich {
-            // Q = P S P with S(t) = lambda^2 S(t-1) + z z^T and P(t) = (I - K z^T) P / lambda:
-            // Q(t) = (I - K z^T) Q (I - z K^T) + K K^T (P(t) z = K), O(d^2) per sample.
-            for (wi, row) in w.iter_mut().zip(qm.chunks_exact(d)) {
-                *wi = dot(row, &z);
-            }
-            let zw = 1.0 + dot(&z, &w);
-            for (qrow, (&ki, &wi)) in qm.chunks_exact_mut(d).zip(k.iter().zip(&w)) {
-                for (qij, (&kj, &wj)) in qrow.iter_mut().zip(k.iter().zip(&w)) {
-                    *qij += zw * ki * kj - ki * wj - wi * kj;
-                }
-            }
-        }
-        cost = lambda * cost + lambda * e * e / denom;
-        n_eff = lambda * n_eff + 1.0;
-        eps[t] = y[t] - dot(&phi, &theta);
-        rss_tracked += e * e;
-        if kept(t) {
-            row += 1;
-            record(
-                row,
-                &theta,
-                if sandwich { &qm } else { &p },
-                sigma2_of(cost, n_eff),
-                &mut out_theta,
-                &mut out_std,
-            );
-        }
+    let mut tr = Track {
+        y,
+        u,
+        na,
+        nb,
+        nk,
+        nc,
+        d,
+        lambda,
+        q,
+        sandwich,
+        rpem: opts.method == RecursiveMethod::Rpem && nc > 0,
+        first_sample,
+        every,
+        phi: &mut phi,
+        eps: &mut eps,
+        theta: &mut theta,
+        p: &mut p,
+        qm: &mut qm,
+        pz: &mut pz,
+        w: &mut w,
+        z: &mut z,
+        psi_hist: &mut psi_hist,
+        out_theta: &mut out_theta,
+        out_std: &mut out_std,
+        cost,
+        n_eff,
+        rss_tracked: 0.0,
+        row: 0,
+    };
+    // The loop compiled for each small number of parameters (constant trip counts: the
+    // products below unrolled and vectorised), the general one beyond.
+    let from = t0 + n_init;
+    match d {
+        1 => tr.run::<1>(from),
+        2 => tr.run::<2>(from),
+        3 => tr.run::<3>(from),
+        4 => tr.run::<4>(from),
+        5 => tr.run::<5>(from),
+        6 => tr.run::<6>(from),
+        7 => tr.run::<7>(from),
+        8 => tr.run::<8>(from),
+        9 => tr.run::<9>(from),
+        10 => tr.run::<10>(from),
+        _ => tr.run::<0>(from),
     }
+    let (cost, n_eff, rss_tracked) = (tr.cost, tr.n_eff, tr.rss_tracked);
     let last_t = n - 1;
     let sigma2 = sigma2_of(cost, n_eff);
     let cov = if sandwich { &qm } else { &p };
@@ -439,6 +412,144 @@ pub fn recursive(
             },
         },
     })
+}
+
+/// The state of the recursive loop of [`recursive`] (its `for t` loop as a method, so that
+/// it can be compiled for a constant number of parameters `D`; `D = 0` reads `d`).
+struct Track<'a> {
+    y: &'a [f64],
+    u: &'a [f64],
+    na: usize,
+    nb: usize,
+    nk: usize,
+    nc: usize,
+    d: usize,
+    lambda: f64,
+    q: f64,
+    sandwich: bool,
+    rpem: bool,
+    first_sample: usize,
+    every: usize,
+    phi: &'a mut [f64],
+    eps: &'a mut [f64],
+    theta: &'a mut [f64],
+    p: &'a mut [f64],
+    qm: &'a mut [f64],
+    pz: &'a mut [f64],
+    w: &'a mut [f64],
+    z: &'a mut [f64],
+    psi_hist: &'a mut [f64],
+    out_theta: &'a mut [f64],
+    out_std: &'a mut [f64],
+    cost: f64,
+    n_eff: f64,
+    rss_tracked: f64,
+    row: usize,
+}
+
+impl Track<'_> {
+    /// Samples `from..n`: the update of the module docs, each kept sample recorded.
+    #[inline(always)]
+    fn run<const D: usize>(&mut self, from: usize) {
+        let d = if D > 0 { D } else { self.d };
+        let (y, u) = (self.y, self.u);
+        let (na, nb, nk, nc) = (self.na, self.nb, self.nk, self.nc);
+        let pa = na + nb;
+        let (lambda, q, sandwich) = (self.lambda, self.q, self.sandwich);
+        let n = y.len();
+        let il = 1.0 / lambda;
+        let phi = &mut self.phi[..d];
+        let theta = &mut self.theta[..d];
+        let p = &mut self.p[..d * d];
+        let pz = &mut self.pz[..d];
+        let w = &mut self.w[..d];
+        let z = &mut self.z[..d];
+        let qm = &mut self.qm[..if sandwich { d * d } else { 0 }];
+        let eps = &mut *self.eps;
+        let psi_hist = &mut *self.psi_hist;
+        for t in from..n {
+            for i in 0..na {
+                phi[i] = -y[t - 1 - i];
+            }
+            for j in 0..nb {
+                phi[na + j] = u[t - nk - j];
+            }
+            for i in 0..nc {
+                phi[pa + i] = eps[t - 1 - i];
+            }
+            let e = y[t] - dot(phi, theta);
+            // Gradient direction z.
+            if self.rpem {
+                let c = &theta[pa..];
+                let stable = canalid_lti::poly::is_stable(&monic(c));
+                for k in 0..d {
+                    let mut v = phi[k];
+                    if stable {
+                        for i in 0..nc {
+                            v -= c[i] * psi_hist[i * d + k];
+                        }
+                    }
+                    z[k] = v;
+                }
+                psi_hist.copy_within(0..(nc - 1) * d, d);
+                psi_hist[..d].copy_from_slice(z);
+            } else {
+                z.copy_from_slice(phi);
+            }
+            for (pzi, row) in pz.iter_mut().zip(p.chunks_exact(d)) {
+                *pzi = dot(row, z);
+            }
+            let denom = lambda + dot(z, pz);
+            let inv = 1.0 / denom;
+            // K = P z / denom = P(t) z.
+            for v in pz.iter_mut() {
+                *v *= inv;
+            }
+            let k = &*pz;
+            for (th, ki) in theta.iter_mut().zip(k) {
+                *th += ki * e;
+            }
+            // P <- (P - K z^T P) / lambda (+ q I); P symmetric so z^T P = denom K^T.
+            for (prow, &ki) in p.chunks_exact_mut(d).zip(k) {
+                let f = ki * denom;
+                for (pij, &kj) in prow.iter_mut().zip(k) {
+                    *pij = (*pij - f * kj) * il;
+                }
+            }
+            if q > 0.0 {
+                for i in 0..d {
+                    p[i * d + i] += q;
+                }
+            }
+            if sandwich {
+                // Q = P S P with S(t) = lambda^2 S(t-1) + z z^T and P(t) = (I - K z^T) P /
+                // lambda: Q(t) = (I - K z^T) Q (I - z K^T) + K K^T (P(t) z = K), O(d^2).
+                for (wi, row) in w.iter_mut().zip(qm.chunks_exact(d)) {
+                    *wi = dot(row, z);
+                }
+                let zw = 1.0 + dot(z, w);
+                for (qrow, (&ki, &wi)) in qm.chunks_exact_mut(d).zip(k.iter().zip(w.iter())) {
+                    for (qij, (&kj, &wj)) in qrow.iter_mut().zip(k.iter().zip(w.iter())) {
+                        *qij += zw * ki * kj - ki * wj - wi * kj;
+                    }
+                }
+            }
+            self.cost = lambda * self.cost + lambda * e * e / denom;
+            self.n_eff = lambda * self.n_eff + 1.0;
+            eps[t] = y[t] - dot(phi, theta);
+            self.rss_tracked += e * e;
+            if (t - self.first_sample) % self.every == 0 || t == n - 1 {
+                self.row += 1;
+                let sigma2 = self.cost / (self.n_eff - d as f64).max(1.0);
+                let cov: &[f64] = if sandwich { qm } else { p };
+                let r = self.row;
+                self.out_theta[r * d..(r + 1) * d].copy_from_slice(theta);
+                for (i, sd) in self.out_std[r * d..(r + 1) * d].iter_mut().enumerate() {
+                    *sd = (sigma2 * cov[i * d + i]).max(0.0).sqrt();
+                }
+            }
+        }
+    }
 }
 
 fn monic(c: &[f64]) -> Vec<f64> {
