@@ -387,8 +387,9 @@ pub struct RobustTuning {
 /// time of every member's closed-loop step (one run at `t_end/1000`, horizon
 /// `3 (tau_i + 2 pi/w_c)` doubled up to 3 times), the objective being `max_i T_s,i`. The
 /// best [`crate::tune::REFINED`] feasible candidates are re-simulated accurately on every
-/// member (horizon `max(3 (tau_i + 2 pi/w_c), 3 T_s,i)`, step `t_end/2000` and its half)
-/// and the least worst case is chosen. With one member and `design_pms_deg = [PM]` this is
+/// member (horizon `max(3 (tau_i + 2 pi/w_c), 3 T_s,i)`, the `t_end/4000` pass of
+/// [`crate::closed_loop::closed_loop_step`] at `dt = t_end/2000`, whose settling time it
+/// equals; the coarse pass only fed its error estimate) and the least worst case is chosen. With one member and `design_pms_deg = [PM]` this is
 /// exactly [`crate::tune::tune_pi`] (plus the margin check). The optimum is a grid point;
 /// [`refine_robust_pi`] searches between the neighbouring grid points.
 pub fn robust_tune_pi(

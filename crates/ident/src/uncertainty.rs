@@ -528,8 +528,9 @@ mod tests {
 
     #[test]
     fn rho_is_the_chi_square_quantile() {
-        // chi2_3(0.99) = 11.344866730144 and chi2_1(0.95) = 3.841458820694 (reference tables,
-        // checked in dependencies.md).
+        // chi2_3(0.99) = 11.344866730144 and chi2_1(0.95) = 3.841458820694: 11.3449 and 3.84146
+        // in Abramowitz & Stegun, Handbook of Mathematical Functions, Table 26.8; the further
+        // digits from the inverse of the regularised incomplete gamma function.
         assert!((rho(0.99, 3) - 11.344866730144).abs() < 1e-8);
         assert!((rho(0.95, 1) - 3.841458820694).abs() < 1e-8);
     }
