@@ -257,20 +257,7 @@ pub fn tune_pid<P: LoopPlant + ?Sized>(
     wcs: &[f64],
     shape: &PidShape,
 ) -> Result<PidTuning, DesignError> {
-    if wcs.is_empty() {
-        return Err(DesignError::InvalidArgument {
-            name: "wc grid",
-            value: 0.0,
-            reason: "no crossover frequencies to sweep".into(),
-        });
-    }
-    if !(band > 0.0 && band < 1.0) {
-        return Err(DesignError::InvalidArgument {
-            name: "band",
-            value: band,
-            reason: "a fraction of the step size in (0, 1), e.g. 0.05".into(),
-        });
-    }
+    crate::tune::check_sweep(wcs, band)?;
     let mut sweep = Vec::with_capacity(wcs.len());
     for &wc in wcs {
         let pid = match pid_at_crossover(g, wc, phase_margin_deg, shape) {

@@ -252,14 +252,9 @@ pub(crate) fn settle_checked<P: LoopPlant + ?Sized>(
     (PointStatus::NotSettled, None)
 }
 
-/// The sweep of `wcs` (rad/s) with the phase margin `phase_margin_deg` and the settling
-/// `band`, and its optimum (least settling time).
-pub fn tune_pi<P: LoopPlant + ?Sized>(
-    g: &P,
-    phase_margin_deg: f64,
-    band: f64,
-    wcs: &[f64],
-) -> Result<Tuning, DesignError> {
+/// The arguments every crossover sweep checks: a non-empty grid `wcs` and a settling `band`
+/// in `(0, 1)`.
+pub(crate) fn check_sweep(wcs: &[f64], band: f64) -> Result<(), DesignError> {
     if wcs.is_empty() {
         return Err(DesignError::InvalidArgument {
             name: "wc grid",
@@ -274,6 +269,18 @@ pub fn tune_pi<P: LoopPlant + ?Sized>(
             reason: "a fraction of the step size in (0, 1), e.g. 0.05".into(),
         });
     }
+    Ok(())
+}
+
+/// The sweep of `wcs` (rad/s) with the phase margin `phase_margin_deg` and the settling
+/// `band`, and its optimum (least settling time).
+pub fn tune_pi<P: LoopPlant + ?Sized>(
+    g: &P,
+    phase_margin_deg: f64,
+    band: f64,
+    wcs: &[f64],
+) -> Result<Tuning, DesignError> {
+    check_sweep(wcs, band)?;
     let mut sweep = Vec::with_capacity(wcs.len());
     for &wc in wcs {
         let pi = match pi_at_crossover(g, wc, phase_margin_deg) {
