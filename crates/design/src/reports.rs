@@ -974,7 +974,8 @@ pub struct MetricDifferences {
     pub ise: Option<f64>,
 }
 
-fn difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+/// `a - b` when both are finite numbers (a metric difference; `None` otherwise).
+pub(crate) fn difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     match (a, b) {
         (Some(x), Some(e)) if x.is_finite() && e.is_finite() => Some(x - e),
         _ => None,

@@ -1,7 +1,7 @@
 //! The reports of a closed-loop step: the set-point step with its metrics (and the Padé and
 //! compared controllers next to it), and the input-disturbance step.
 
-use super::{ComparedStepReport, MarginsSummary, StepMetricsSummary, SCHEMA_VERSION};
+use super::{difference, ComparedStepReport, MarginsSummary, StepMetricsSummary, SCHEMA_VERSION};
 use crate::closed_loop::{ClosedLoopStep, DisturbanceStep};
 use crate::margins::{margins, Margins};
 use crate::metrics::{DisturbanceMetrics, StepMetrics};
@@ -100,13 +100,6 @@ pub struct StepMetricErrors {
     pub ise: Option<f64>,
     /// Control peak.
     pub control_peak: Option<f64>,
-}
-
-fn difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
-    match (a, b) {
-        (Some(x), Some(e)) if x.is_finite() && e.is_finite() => Some(x - e),
-        _ => None,
-    }
 }
 
 impl StepMetricErrors {
