@@ -859,6 +859,9 @@ pub fn render_model(r: &ModelReport) -> String {
         r.estimation.stop_description,
         r.estimation.iterations
     ));
+    if r.estimation.covariance_ar_order > 0 {
+        s.push_str(&format!("  covariance: {}\n", r.estimation.covariance));
+    }
     s.push_str(&format!(
         "  admissible: {}\n",
         match &r.inadmissible_reason {

@@ -267,6 +267,9 @@ pub fn render_model(r: &MisoReport) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     ));
+    if r.estimation.covariance_ar_order > 0 {
+        s.push_str(&format!("  covariance: {}\n", r.estimation.covariance));
+    }
     for w in &r.warnings {
         s.push_str(&format!("  warning: {w}\n"));
     }

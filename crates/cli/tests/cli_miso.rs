@@ -211,10 +211,10 @@ fn loop_with_offtake_csv(dir: &std::path::Path, sigma: f64, seed: u64) -> PathBu
 #[test]
 fn two_stage_with_a_measured_offtake_removes_the_feedback_bias() {
     let dir = tempfile::tempdir().unwrap();
-    // Innovations of sd 0.1 (the level moves by about 1): OE's reported sd assumes a white
-    // output error, and this noise is AR(0.9), so stronger noise would test that
-    // approximation rather than the projection.
-    let data = loop_with_offtake_csv(dir.path(), 0.1, 17);
+    // Innovations of sd 0.3 (the level moves by about 1), AR(0.9): strongly coloured. OE's
+    // sd accounts for the colour (canalid_ident::coloured); with the white-noise sd the
+    // two-stage OE was 3.5 of its sd from the truth here, and the test used sd 0.1.
+    let data = loop_with_offtake_csv(dir.path(), 0.3, 17);
     // Truth in the JSON's order: b1_u1 b2_u1 b1_u2 b2_u2 f1_u1 f2_u1 f1_u2 f2_u2.
     let truth = [0.5, 0.3, -0.4, -0.2, -1.5, 0.7, -1.5, 0.7];
     let worst_z = |v: &Value| {
@@ -250,9 +250,11 @@ fn two_stage_with_a_measured_offtake_removes_the_feedback_bias() {
     };
     let direct = run(&[]);
     // The loop's slowest closed-loop pole is 0.957 (of (1 - q^-1) F + C B1): 150 taps
-    // cover its sensitivity to 0.957^150 = 1.4e-3; 60 taps (0.07) left a bias of 5 sd.
+    // cover its sensitivity to 0.957^150 = 1.4e-3; 60 taps (0.07) left a bias of 5 sd
+    // (measured at innovation sd 0.1).
     let two = run(&["--reference", "r", "--reference-taps", "150"]);
     let (zd, zt) = (worst_z(&direct), worst_z(&two));
+    // Measured: direct OE 8.40 sd, two-stage OE 1.90 sd.
     eprintln!("worst |z|: direct OE {zd:.2}, two-stage OE {zt:.2}");
     // Under feedback with this noise OE is biased by many sd; the projection of the gate
     // on the reference and the offtake removes the noise the loop fed back: every

@@ -52,6 +52,11 @@
 //!
 //! **Covariance**: `P = lambda_hat (J^T J)^-1` at the optimum with
 //! `lambda_hat = N V / (N - d)` (Ljung 1999, eq. 9.18 with the unbiased noise variance).
+//! OE does not model the disturbance, which in a canal pool is rarely white (wind, seiches,
+//! offtakes): its covariance is the sandwich `(J^T J)^-1 Q (J^T J)^-1` with the colour of
+//! the residuals estimated by an AR model ([`crate::coloured`]), which reduces to the
+//! formula above when the residuals are white. [`Estimate::covariance_ar_order`] says
+//! which was used.
 
 use crate::error::IdentError;
 use crate::lsq::QrLsq;
@@ -165,6 +170,11 @@ pub struct Estimate {
     /// Initial-state coefficients estimated jointly with the parameters (profiled out of
     /// the loss by variable projection); 0 for ARX and with zero initial conditions.
     pub n_initial_state: usize,
+    /// Order of the AR model of the residuals the covariance accounts for
+    /// ([`crate::coloured`]): 0 when the covariance is the white-noise `lambda (J^T J)^-1`
+    /// (always for ARX, ARMAX and BJ, which model the noise; for OE when the residuals are
+    /// white).
+    pub covariance_ar_order: usize,
     /// The search record.
     pub convergence: Convergence,
 }
@@ -287,6 +297,7 @@ fn arx(orders: Orders, ts: f64, y: &[f64], u: &[f64]) -> Result<Estimate, IdentE
         loss,
         n_samples: n,
         n_initial_state: 0,
+        covariance_ar_order: 0,
         convergence: Convergence {
             iterations: 0,
             cost_evaluations: 1,
@@ -664,6 +675,50 @@ impl<'a> Pem<'a> {
     /// is the exact gradient of the profiled cost (envelope theorem) and `J^T J` its
     /// Gauss–Newton Hessian.
     fn normal_equations(&mut self, m: &PolyModel) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.y.len();
+        let p = self.o.n_params();
+        let j = self.jacobian(m);
+        let mut h = DMatrix::<f64>::zeros(p, p);
+        let mut g = DVector::<f64>::zeros(p);
+        for a in 0..p {
+            let ja = &j[a * n..(a + 1) * n];
+            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
+            for b in 0..=a {
+                let jb = &j[b * n..(b + 1) * n];
+                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
+                h[(a, b)] = s;
+                h[(b, a)] = s;
+            }
+        }
+        // Projected Gauss-Newton matrix J^T (I - P) J = J^T J - B^T G^-1 B, B = Gamma^T J;
+        // J^T eps needs no projection since eps is already orthogonal to Gamma.
+        if let Some(proj) = &self.projector {
+            let mut bm = DMatrix::<f64>::zeros(proj.m, p);
+            for a in 0..p {
+                bm.set_column(a, &proj.correlate(&j[a * n..(a + 1) * n]));
+            }
+            let gib = proj.chol.solve(&bm);
+            h -= bm.transpose() * gib;
+        }
+        (h, g)
+    }
+
+    /// `(I - P) J`, column-major: the Jacobian of the profiled residuals (see
+    /// [`Pem::normal_equations`]), for the covariance under coloured noise.
+    fn projected_jacobian(&mut self, m: &PolyModel) -> Vec<f64> {
+        let n = self.y.len();
+        let mut j = self.jacobian(m);
+        if let Some(proj) = &self.projector {
+            for col in j.chunks_mut(n) {
+                proj.remove(col);
+            }
+        }
+        j
+    }
+
+    /// `d eps / d theta` at the point whose cost was evaluated last, column-major `N x d`,
+    /// at fixed initial values.
+    fn jacobian(&mut self, m: &PolyModel) -> Vec<f64> {
         let o = self.o;
         let n = self.y.len();
         let p = o.n_params();
@@ -719,29 +774,7 @@ impl<'a> Pem<'a> {
                 }
             }
         }
-        let mut h = DMatrix::<f64>::zeros(p, p);
-        let mut g = DVector::<f64>::zeros(p);
-        for a in 0..p {
-            let ja = &j[a * n..(a + 1) * n];
-            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
-            for b in 0..=a {
-                let jb = &j[b * n..(b + 1) * n];
-                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
-                h[(a, b)] = s;
-                h[(b, a)] = s;
-            }
-        }
-        // Projected Gauss-Newton matrix J^T (I - P) J = J^T J - B^T G^-1 B, B = Gamma^T J;
-        // J^T eps needs no projection since eps is already orthogonal to Gamma.
-        if let Some(proj) = &self.projector {
-            let mut bm = DMatrix::<f64>::zeros(proj.m, p);
-            for a in 0..p {
-                bm.set_column(a, &proj.correlate(&j[a * n..(a + 1) * n]));
-            }
-            let gib = proj.chol.solve(&bm);
-            h -= bm.transpose() * gib;
-        }
-        (h, g)
+        j
     }
 }
 
@@ -871,8 +904,19 @@ fn pem(
     let (h, _) = ws.normal_equations(&model);
     let d = o.n_params();
     // The profiled initial-state parameters use degrees of freedom too.
-    let noise_variance = cost * n as f64 / (n - d - ws.ic_parameters()) as f64;
+    let dof = n - d - ws.ic_parameters();
+    let noise_variance = cost * n as f64 / dof as f64;
+    // OE leaves the disturbance unmodelled: its covariance takes the residuals' colour
+    // into account (crate::coloured); the other structures model the noise.
+    let coloured = (structure == Structure::Oe)
+        .then(|| {
+            let j = ws.projected_jacobian(&model);
+            crate::coloured::output_error_covariance(&j, n, d, &ws.eps, &h, dof)
+        })
+        .flatten();
+    let covariance_ar_order = coloured.as_ref().map_or(0, |c| c.1);
     let covariance = match h.clone().cholesky() {
+        Some(_) if coloured.is_some() => coloured.map(|c| c.0).expect("checked"),
         Some(ch) => ch.inverse() * noise_variance,
         None => {
             // Singular information matrix: the parameters are not identifiable from these
@@ -898,6 +942,7 @@ fn pem(
         loss: cost,
         n_samples: n,
         n_initial_state: ws.ic_parameters(),
+        covariance_ar_order,
         convergence: Convergence {
             iterations,
             cost_evaluations: ws.cost_evaluations,

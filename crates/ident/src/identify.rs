@@ -136,6 +136,12 @@ pub struct EstimationInfo {
     pub initial_loss: f64,
     /// Initial conditions of the prediction-error filters.
     pub initial_condition: String,
+    /// The covariance formula used ([`crate::coloured::describe`]).
+    #[serde(default)]
+    pub covariance: String,
+    /// AR order of the residual model in the covariance; 0 for the white-noise formula.
+    #[serde(default)]
+    pub covariance_ar_order: usize,
 }
 
 /// Everything known about one identified model; its JSON form is the `identify` schema.
@@ -515,6 +521,11 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
             converged: conv.stop_reason.converged(),
             initial_loss: conv.initial_loss,
             initial_condition,
+            covariance: crate::coloured::describe(
+                est.covariance_ar_order,
+                m.structure == Structure::Oe,
+            ),
+            covariance_ar_order: est.covariance_ar_order,
         },
         n_estimation: ne,
         n_validation: n - ne,

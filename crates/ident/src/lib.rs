@@ -63,7 +63,7 @@
 //! | `fit_percent` | `{estimation, validation, horizon: "inf", initial_condition, separate_validation, prediction: {horizon, estimation, validation}}`; `initial_condition` is the policy used for the validation FIT: `"carry"` (default: simulated from the record start, state fitted on the estimation part only), `"estimate"` (state fitted on the part; used on a separate validation record) or `"zero"` |
 //! | `residual_tests` | `{data, n, max_lag, confidence, whiteness, ljung_box, independence, pass}`; each test has `lags, values, bound, family_bound, lags_outside, max_abs, pass` |
 //! | `information_criteria` | `{aic, aicc, mdl, fpe, n_coefficients, n_samples}` on the loss minimised; `n_coefficients` counts the parameters and the initial-state coefficients estimated with them |
-//! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition}` |
+//! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition, covariance, covariance_ar_order}`; `covariance` states the formula of the parameter covariance: for OE the residuals' colour is accounted for by an AR model of order `covariance_ar_order` ([`coloured`]), 0 meaning the white-noise formula |
 //! | `n_estimation`, `n_validation` | sizes of the two parts |
 //! | `warnings` | list of strings (the CLI puts its `--resample` warnings first) |
 //! | `feedback` | the feedback test of [`feedback`](mod@feedback) on the estimation part: `{statistic, lags, confidence, threshold, p_value, ar_order, n, max_abs_correlation, max_lag, feedback_detected}`, or `null`; a detection adds a warning |
@@ -89,6 +89,7 @@
 // Index loops mirror the difference equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod coloured;
 pub mod continuous;
 pub mod error;
 pub mod estimate;

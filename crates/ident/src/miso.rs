@@ -430,6 +430,10 @@ pub struct MisoEstimate {
     pub loss: f64,
     /// Samples in the loss.
     pub n_samples: usize,
+    /// Order of the AR model of the residuals the covariance accounts for
+    /// ([`crate::coloured`]); 0 for the white-noise formula (ARX, ARMAX, BJ, and OE with
+    /// white residuals).
+    pub covariance_ar_order: usize,
     /// The search record.
     pub convergence: Convergence,
 }
@@ -506,6 +510,7 @@ pub fn estimate_miso(
                 noise_variance,
                 loss,
                 n_samples: n,
+                covariance_ar_order: 0,
                 convergence: Convergence {
                     iterations: 0,
                     cost_evaluations: 1,
@@ -704,6 +709,26 @@ impl<'a> Work<'a> {
 
     /// `J^T J` and `J^T eps` at the last evaluated point.
     fn normal_equations(&self, m: &MisoModel) -> (DMatrix<f64>, DVector<f64>) {
+        let n = self.y.len();
+        let p = m.orders.n_params();
+        let j = self.jacobian(m);
+        let mut h = DMatrix::<f64>::zeros(p, p);
+        let mut g = DVector::<f64>::zeros(p);
+        for a in 0..p {
+            let ja = &j[a * n..(a + 1) * n];
+            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
+            for b in 0..=a {
+                let jb = &j[b * n..(b + 1) * n];
+                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
+                h[(a, b)] = s;
+                h[(b, a)] = s;
+            }
+        }
+        (h, g)
+    }
+
+    /// `d eps / d theta` at the last evaluated point, column-major `N x d`.
+    fn jacobian(&self, m: &MisoModel) -> Vec<f64> {
         let o = &m.orders;
         let n = self.y.len();
         let p = o.n_params();
@@ -753,19 +778,7 @@ impl<'a> Work<'a> {
                 }
             }
         }
-        let mut h = DMatrix::<f64>::zeros(p, p);
-        let mut g = DVector::<f64>::zeros(p);
-        for a in 0..p {
-            let ja = &j[a * n..(a + 1) * n];
-            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
-            for b in 0..=a {
-                let jb = &j[b * n..(b + 1) * n];
-                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
-                h[(a, b)] = s;
-                h[(b, a)] = s;
-            }
-        }
-        (h, g)
+        j
     }
 }
 
@@ -887,9 +900,19 @@ fn pem(
     let (h, _) = ws.normal_equations(&model);
     let d = o.n_params();
     let noise_variance = cost * n as f64 / (n - d) as f64;
-    let covariance = match h.clone().cholesky() {
-        Some(ch) => ch.inverse() * noise_variance,
-        None => DMatrix::from_element(d, d, f64::INFINITY),
+    // OE leaves the disturbance unmodelled: the covariance accounts for the residuals'
+    // colour (crate::coloured), as the single-input estimate does.
+    let coloured = (structure == Structure::Oe)
+        .then(|| {
+            let j = ws.jacobian(&model);
+            crate::coloured::output_error_covariance(&j, n, d, &ws.eps, &h, n - d)
+        })
+        .flatten();
+    let covariance_ar_order = coloured.as_ref().map_or(0, |c| c.1);
+    let covariance = match (h.clone().cholesky(), coloured) {
+        (Some(_), Some((c, _))) => c,
+        (Some(ch), None) => ch.inverse() * noise_variance,
+        (None, _) => DMatrix::from_element(d, d, f64::INFINITY),
     };
     Ok(MisoEstimate {
         model,
@@ -897,6 +920,7 @@ fn pem(
         noise_variance,
         loss: cost,
         n_samples: n,
+        covariance_ar_order,
         convergence: Convergence {
             iterations,
             cost_evaluations: ws.evaluations,
@@ -1062,6 +1086,12 @@ pub struct MisoEstimationInfo {
     pub converged: bool,
     /// Initial condition of the estimate.
     pub initial_condition: String,
+    /// The covariance formula used ([`crate::coloured::describe`]).
+    #[serde(default)]
+    pub covariance: String,
+    /// AR order of the residual model in the covariance; 0 for the white-noise formula.
+    #[serde(default)]
+    pub covariance_ar_order: usize,
 }
 
 impl MisoReport {
@@ -1296,6 +1326,11 @@ pub fn report_miso(
             } else {
                 "zero: filters start at rest at the first estimation sample".into()
             },
+            covariance: crate::coloured::describe(
+                est.covariance_ar_order,
+                m.structure == Structure::Oe,
+            ),
+            covariance_ar_order: est.covariance_ar_order,
         },
         n_estimation: ne,
         n_validation: n - ne,

@@ -409,6 +409,7 @@ pub fn recursive(
             loss,
             n_samples: tracked,
             n_initial_state: 0,
+            covariance_ar_order: 0,
             convergence: Convergence {
                 iterations: 0,
                 cost_evaluations: 0,

@@ -254,14 +254,22 @@ fn a_pi_acting_within_the_sample_is_flagged_at_lag_0() {
                 .warnings
                 .iter()
                 .any(|w| w.starts_with("feedback in the data") && w.contains("lags 0..25")));
-            if worst_z(&oe, &[B[0], B[1], A[1], A[2]]) > 3.0 {
+            let z = worst_z(&oe, &[B[0], B[1], A[1], A[2]]);
+            eprintln!(
+                "sigma {sigma} seed {seed}: worst z {z:.2}, AR order {}",
+                oe.estimation.covariance_ar_order
+            );
+            if z > 3.0 {
                 biased += 1;
             }
         }
     }
-    // The warning is not a false alarm: OE is biased beyond 3 sd on most of these records.
+    // The warning is not a false alarm: OE is biased beyond 3 of its sd on every record at
+    // sigma 0.3 (6.5 to 8.0 sd) and on one at sigma 0.1 (1.7 to 3.3 sd). Its sd accounts
+    // for the colour of the output error (canalid_ident::coloured); with the white-noise
+    // sd, 7 of 10 records were beyond 3 sd.
     assert!(
-        biased >= 7,
+        biased >= 6,
         "OE biased beyond 3 sd on {biased} of 10 records"
     );
 }

@@ -128,6 +128,12 @@ fn miso_arx_is_least_squares_written_out() {
 /// Monte Carlo of `runs` records: mean reported sd against the spread of the estimates,
 /// per parameter, and the first record's estimate within 3 sd of the truth.
 fn monte_carlo(s: Structure, runs: u64) {
+    monte_carlo_ar(s, runs, 0.0);
+}
+
+/// [`monte_carlo`] with the innovations of the output noise passed through `1/(1 - phi q^-1)`
+/// as well (coloured noise that OE does not model).
+fn monte_carlo_ar(s: Structure, runs: u64, phi: f64) {
     let m = truth(s);
     let n = 1000;
     let truth_theta = m.theta();
@@ -136,8 +142,17 @@ fn monte_carlo(s: Structure, runs: u64) {
     let mut sd_all = Vec::new();
     for run in 0..runs {
         let u = inputs(n, 100 + run);
-        let y = simulate(&m, &u, 0.5, 1000 + run);
+        let clean = simulate(&m, &u, 0.0, 0);
+        let mut y = simulate(&m, &u, 0.5, 1000 + run);
+        let mut v_prev = 0.0;
+        for (yt, ct) in y.iter_mut().zip(&clean) {
+            v_prev = phi * v_prev + (*yt - ct);
+            *yt = ct + v_prev;
+        }
         let est = estimate_miso(s, &m.orders, 60.0, &y, &u, 100).unwrap();
+        if phi != 0.0 {
+            assert!(est.covariance_ar_order >= 1, "{s} run {run}: colour missed");
+        }
         assert!(est.convergence.stop_reason.converged(), "{s} run {run}");
         let th = est.model.theta();
         let sd = est.std();
@@ -162,6 +177,7 @@ fn monte_carlo(s: Structure, runs: u64) {
             (est_all.iter().map(|t| (t[i] - mean).powi(2)).sum::<f64>() / (r - 1.0)).sqrt();
         let reported = sd_all.iter().map(|t| t[i]).sum::<f64>() / r;
         let ratio = reported / spread;
+        eprintln!("{s} phi {phi} param {i}: reported/spread {ratio:.3}");
         // 0.7 - 1.4 (the acceptance band of issue 15); with 200 runs the sample sd is known
         // to 5 %, so the band is not met by chance.
         assert!(
@@ -180,6 +196,14 @@ fn monte_carlo(s: Structure, runs: u64) {
 #[test]
 fn miso_oe_monte_carlo() {
     monte_carlo(Structure::Oe, 200);
+}
+
+/// OE's output error coloured by an AR(0.8): the white-noise formula reported 0.46–1.06 of
+/// the spread here (measured before the sandwich covariance, 0.46 on f2_1); the sandwich of
+/// `canalid_ident::coloured` must meet the same 0.7–1.4 band (measured 0.98–1.04).
+#[test]
+fn miso_oe_monte_carlo_coloured_noise() {
+    monte_carlo_ar(Structure::Oe, 200, 0.8);
 }
 
 #[test]

@@ -176,3 +176,36 @@ fn arx_is_biased_on_armax_data() {
         "a1 bias has the expected sign and size"
     );
 }
+
+/// OE on the ARMAX records: the plant `B/A` is estimated consistently, but the output error
+/// `C/A e` is strongly coloured (a pole at 0.95), which the white-noise covariance ignores.
+/// The covariance of `canalid_ident::coloured` accounts for it: reported sd within
+/// 0.8–1.25 of the spread (sampling error of the spread 3.5 % at M = 400; the AR model of
+/// the residuals adds a few per cent). Measured 0.94–1.01; the white-noise formula gave
+/// 0.57–0.77 on this case.
+#[test]
+fn oe_covariance_follows_a_coloured_output_error() {
+    let o = Orders {
+        nb: 2,
+        nf: 2,
+        nk: 6,
+        ..Default::default()
+    };
+    let s = run_n(Structure::Oe, o, 2);
+    let t = paper000_eq17();
+    // OE's parameters [b1, b2, f1, f2] are eq. (17)'s [b1, b2, a1, a2].
+    let truth = [t.b[0], t.b[1], t.a[1], t.a[2]];
+    let mut ratios = Vec::new();
+    for i in 0..4 {
+        let ratio = s.reported_sd[i] / s.sd[i];
+        ratios.push(ratio);
+        let z = (s.mean[i] - truth[i]) / (s.sd[i] / (M as f64).sqrt());
+        eprintln!(
+            "oe {i}: truth {:+.5} mean {:+.5} sd {:.2e} reported {:.2e} ratio {ratio:.3} bias/se {z:+.2}",
+            truth[i], s.mean[i], s.sd[i], s.reported_sd[i]
+        );
+    }
+    for (i, ratio) in ratios.iter().enumerate() {
+        assert!((0.8..1.25).contains(ratio), "oe {i}: ratio {ratio:.3}");
+    }
+}
