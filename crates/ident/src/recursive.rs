@@ -273,9 +273,10 @@ pub fn recursive(
     let mut theta = vec![0.0; d];
     theta[..pa].copy_from_slice(&sol.theta);
     let mut p = vec![0.0; d * d];
+    // Symmetric to the bit from the start: the updates keep it so (see `Track::run`).
     for i in 0..pa {
         for j in 0..pa {
-            p[i * d + j] = sol.inv_gram[(i, j)];
+            p[i * d + j] = 0.5 * (sol.inv_gram[(i, j)] + sol.inv_gram[(j, i)]);
         }
     }
     // Residuals of the initial block (a posteriori), for the eps regressors.
@@ -301,15 +302,17 @@ pub fn recursive(
     // Every `every`-th sample from `first_sample`, then the last one if it is not among them
     // (built by steps, not by filtering every sample: 10^6 pushes into a growing vector
     // were a tenth of the time of a long record).
-    let mut samples: Vec<usize> = (first_sample..n).step_by(every).collect();
+    let mut samples: Vec<usize> = trajectory_vec((n - first_sample).div_ceil(every) + 1);
+    samples.extend((first_sample..n).step_by(every));
     if samples.last() != Some(&(n - 1)) {
         samples.push(n - 1);
     }
     debug_assert!(samples.iter().all(|&t| kept(t)));
     let rows = samples.len();
-    let mut out_theta = vec![0.0; rows * d];
-    let mut out_std = vec![0.0; rows * d];
+    let mut out_theta = trajectory_buffer(rows * d);
+    let mut out_std = trajectory_buffer(rows * d);
     let mut pz = vec![0.0; d];
+    let mut kv = vec![0.0; d];
     let mut w = vec![0.0; d];
     let mut z = vec![0.0; d];
     // psi history for RPEM: psi(t-i), i = 1..nc.
@@ -354,6 +357,7 @@ pub fn recursive(
         p: &mut p,
         qm: &mut qm,
         pz: &mut pz,
+        kv: &mut kv,
         w: &mut w,
         z: &mut z,
         psi_hist: &mut psi_hist,
@@ -367,7 +371,11 @@ pub fn recursive(
     // The loop compiled for each small number of parameters (constant trip counts: the
     // products below unrolled and vectorised), the general one beyond.
     let from = t0 + n_init;
-    match (d, tr.rpem) {
+    #[cfg(test)]
+    let general = tests::PATH.get() == tests::Path::General;
+    #[cfg(not(test))]
+    let general = false;
+    match (if general { 0 } else { d }, tr.rpem) {
         (1, false) => tr.run_fixed::<1>(from),
         (2, false) => tr.run_fixed::<2>(from),
         (3, false) => tr.run_fixed::<3>(from),
@@ -384,7 +392,7 @@ pub fn recursive(
         (4, true) => tr.run::<4>(from),
         (5, true) => tr.run::<5>(from),
         (6, true) => tr.run::<6>(from),
-        _ => tr.run::<0>(from),
+        (_, true) | (0 | 11.., false) => tr.run::<0>(from),
     }
     let (cost, n_eff, rss_tracked) = (tr.cost, tr.n_eff, tr.rss_tracked);
     let last_t = n - 1;
@@ -443,6 +451,7 @@ struct Track<'a> {
     p: &'a mut [f64],
     qm: &'a mut [f64],
     pz: &'a mut [f64],
+    kv: &'a mut [f64],
     w: &'a mut [f64],
     z: &'a mut [f64],
     psi_hist: &'a mut [f64],
@@ -469,6 +478,7 @@ impl Track<'_> {
         let theta = &mut self.theta[..d];
         let p = &mut self.p[..d * d];
         let pz = &mut self.pz[..d];
+        let kv = &mut self.kv[..d];
         let w = &mut self.w[..d];
         let z = &mut self.z[..d];
         let qm = &mut self.qm[..if sandwich { d * d } else { 0 }];
@@ -509,18 +519,21 @@ impl Track<'_> {
             let denom = lambda + dot(z, pz);
             let inv = 1.0 / denom;
             // K = P z / denom = P(t) z.
-            for v in pz.iter_mut() {
-                *v *= inv;
+            for (ki, pzi) in kv.iter_mut().zip(pz.iter()) {
+                *ki = pzi * inv;
             }
-            let k = &*pz;
+            let k = &*kv;
             for (th, ki) in theta.iter_mut().zip(k) {
                 *th += ki * e;
             }
-            // P <- (P - K z^T P) / lambda (+ q I); P symmetric so z^T P = denom K^T.
-            for (prow, &ki) in p.chunks_exact_mut(d).zip(k) {
-                let f = ki * denom;
-                for (pij, &kj) in prow.iter_mut().zip(k) {
-                    *pij = (*pij - f * kj) * il;
+            // P <- (P - P z z^T P / denom) / lambda (+ q I), with (pz_i pz_j) / denom: the
+            // product is commutative, so P stays exactly symmetric. An asymmetric update
+            // (P - K (z^T P)) lets rounding grow like lambda^-t in the antisymmetric part
+            // (Ljung & Ljung 1985, Automatica 21:157): 1e-15 to 1e-5 in 3000 samples at
+            // lambda = 0.995, measured.
+            for (prow, &pzi) in p.chunks_exact_mut(d).zip(pz.iter()) {
+                for (pij, &pzj) in prow.iter_mut().zip(pz.iter()) {
+                    *pij = (*pij - pzi * pzj * inv) * il;
                 }
             }
             if q > 0.0 {
@@ -535,9 +548,10 @@ impl Track<'_> {
                     *wi = dot(row, z);
                 }
                 let zw = 1.0 + dot(z, w);
+                // Each term symmetric in (i, j) to the bit, as for P.
                 for (qrow, (&ki, &wi)) in qm.chunks_exact_mut(d).zip(k.iter().zip(w.iter())) {
                     for (qij, (&kj, &wj)) in qrow.iter_mut().zip(k.iter().zip(w.iter())) {
-                        *qij += zw * ki * kj - ki * wj - wi * kj;
+                        *qij += ki * kj * zw - (ki * wj + wi * kj);
                     }
                 }
             }
@@ -562,12 +576,42 @@ impl Track<'_> {
 impl Track<'_> {
     /// [`Track::run`] for RLS and RELS (no RPEM filter) with `D` parameters: the same
     /// update, with the state (`theta`, `P`, `Q`, `phi`) in local arrays of constant size
-    /// that the compiler keeps in registers and the cache line of the stack (the slices of
-    /// `run` are re-read and re-stored at every sample, as they may alias the outputs), the
-    /// kept samples counted down instead of a division per sample, and the square roots of
-    /// the recorded variances taken in one pass after the loop. The arithmetic is that of
-    /// `run` but for the order of the terms of the dot products.
+    /// that the compiler keeps in registers (the slices of `run` are re-read and re-stored
+    /// at every sample, as they may alias the outputs), `P z` and `Q z` formed from whole
+    /// rows (the matrices are symmetric), and the kept samples counted down instead of a
+    /// division per sample. The arithmetic is that of `run` but for the order of the terms
+    /// of the sums.
     fn run_fixed<const D: usize>(&mut self, from: usize) {
+        // The same loop compiled for AVX2 when the processor has it: with `D` up to 4 a row
+        // of `P` is one vector register. LLVM contracts no multiply-add without fast-math,
+        // so both versions compute the same operations in the same order: the results are
+        // bit-identical (a test checks it), only faster.
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && self.avx2_allowed() {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            unsafe { self.run_fixed_avx2::<D>(from) };
+            return;
+        }
+        self.run_fixed_body::<D>(from);
+    }
+
+    /// Whether the AVX2 build of the loop may run (tests compare it with the portable one).
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_allowed(&self) -> bool {
+        #[cfg(test)]
+        return tests::PATH.get() != tests::Path::Portable;
+        #[cfg(not(test))]
+        true
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_fixed_avx2<const D: usize>(&mut self, from: usize) {
+        self.run_fixed_body::<D>(from);
+    }
+
+    #[inline(always)]
+    fn run_fixed_body<const D: usize>(&mut self, from: usize) {
         debug_assert!(!self.rpem && D == self.d);
         let (y, u) = (self.y, self.u);
         let (na, nb, nk, nc) = (self.na, self.nb, self.nk, self.nc);
@@ -585,9 +629,21 @@ impl Track<'_> {
                 qm[i].copy_from_slice(&self.qm[i * D..(i + 1) * D]);
             }
         }
-        // Four partial sums, added as a tree: the dot products are on the loop's dependency
-        // chain (P -> P z -> z^T P z -> K -> P), and four running sums halve its length
-        // against one (the rounding differs by a few ulp of the largest term).
+        // `P` and `Q` are symmetric, so `P z` is the combination of the rows of `P` with the
+        // weights `z` (`sum_j z_j P[j]`): whole rows multiplied and added, one vector
+        // register per row for `D <= 4` with AVX, and no horizontal sum on the dependency
+        // chain `P -> P z -> z^T P z -> K -> P`.
+        let comb = |m: &[[f64; D]; D], z: &[f64; D]| -> [f64; D] {
+            let mut r = [0.0; D];
+            for (row, &zj) in m.iter().zip(z) {
+                for (ri, mi) in r.iter_mut().zip(row) {
+                    *ri += zj * mi;
+                }
+            }
+            r
+        };
+        // Four partial sums, added as a tree (the dot products left are off the chain or
+        // once per sample).
         let dotn = |a: &[f64; D], b: &[f64; D]| -> f64 {
             let mut s = [0.0; 4];
             for k in 0..D {
@@ -597,7 +653,6 @@ impl Track<'_> {
         };
         let eps = &mut *self.eps;
         let (mut cost, mut n_eff, mut rss) = (self.cost, self.n_eff, self.rss_tracked);
-        let first_recorded = self.row + 1;
         let mut row = self.row;
         // Samples to the next kept one: kept are first_sample + k every, and n - 1.
         let mut to_keep = if from <= self.first_sample {
@@ -623,44 +678,45 @@ impl Track<'_> {
             }
             let z = &phi;
             let e = y[t] - dotn(&phi, &theta);
-            let mut k = [0.0; D];
-            for i in 0..D {
-                k[i] = dotn(&p[i], z);
-            }
-            let denom = lambda + dotn(z, &k);
+            // pz = P z, the gain K = pz / denom.
+            let pz = comb(&p, z);
+            let denom = lambda + dotn(z, &pz);
             let inv = 1.0 / denom;
-            for v in k.iter_mut() {
-                *v *= inv;
+            let mut k = [0.0; D];
+            for (ki, pi) in k.iter_mut().zip(&pz) {
+                *ki = pi * inv;
             }
-            for i in 0..D {
-                theta[i] += k[i] * e;
+            for (ti, ki) in theta.iter_mut().zip(&k) {
+                *ti += ki * e;
             }
-            for i in 0..D {
-                let f = k[i] * denom;
-                for j in 0..D {
-                    p[i][j] = (p[i][j] - f * k[j]) * il;
+            // P <- (P - pz pz^T / denom) / lambda, exactly symmetric (see `run`).
+            for (prow, &pzi) in p.iter_mut().zip(&pz) {
+                for (pij, pzj) in prow.iter_mut().zip(&pz) {
+                    *pij = (*pij - pzi * pzj * inv) * il;
                 }
             }
             if q > 0.0 {
-                for i in 0..D {
-                    p[i][i] += q;
+                for (i, prow) in p.iter_mut().enumerate() {
+                    prow[i] += q;
                 }
             }
             if sandwich {
-                let mut w = [0.0; D];
-                for i in 0..D {
-                    w[i] = dotn(&qm[i], z);
-                }
+                // Q <- (I - K z^T) Q (I - z K^T) + K K^T
+                //    = Q - K w^T - w K^T + (1 + z^T w) K K^T,   w = Q z.
+                let w = comb(&qm, z);
                 let zw = 1.0 + dotn(z, &w);
-                for i in 0..D {
-                    for j in 0..D {
-                        qm[i][j] += zw * k[i] * k[j] - k[i] * w[j] - w[i] * k[j];
+                for ((qrow, &ki), &wi) in qm.iter_mut().zip(&k).zip(&w) {
+                    for ((qij, kj), wj) in qrow.iter_mut().zip(&k).zip(&w) {
+                        *qij += ki * kj * zw - (ki * wj + wi * kj);
                     }
                 }
             }
             cost = lambda * cost + lambda * e * e / denom;
             n_eff = lambda * n_eff + 1.0;
-            eps[t] = y[t] - dotn(&phi, &theta);
+            // The a-posteriori residual feeds the eps regressors of RELS; RLS has none.
+            if nc > 0 {
+                eps[t] = y[t] - dotn(&phi, &theta);
+            }
             rss += e * e;
             let keep = to_keep == 0;
             to_keep = if keep { self.every - 1 } else { to_keep - 1 };
@@ -671,13 +727,10 @@ impl Track<'_> {
                 let out_t = &mut self.out_theta[row * D..(row + 1) * D];
                 out_t.copy_from_slice(&theta);
                 let out_s = &mut self.out_std[row * D..(row + 1) * D];
-                for i in 0..D {
-                    out_s[i] = sigma2 * cov[i][i];
+                for (i, o) in out_s.iter_mut().enumerate() {
+                    *o = (sigma2 * cov[i][i]).max(0.0).sqrt();
                 }
             }
-        }
-        for v in &mut self.out_std[first_recorded * D..(row + 1) * D] {
-            *v = v.max(0.0).sqrt();
         }
         self.theta[..D].copy_from_slice(&theta);
         for i in 0..D {
@@ -688,6 +741,42 @@ impl Track<'_> {
         }
         (self.cost, self.n_eff, self.rss_tracked, self.row) = (cost, n_eff, rss, row);
     }
+}
+
+/// An empty vector with room for `len` values of a trajectory. Above a few megabytes, on
+/// Linux, the kernel is asked to back it with transparent huge pages before it is first
+/// written: writing a fresh 32 MB buffer otherwise costs 8192 page faults, which took about
+/// a third of the time of a 10^6-sample RLS run (measured with `perf`). Where the kernel
+/// declines (THP disabled), the buffer is an ordinary one.
+fn trajectory_vec<T>(len: usize) -> Vec<T> {
+    let v: Vec<T> = Vec::with_capacity(len);
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let bytes = len * std::mem::size_of::<T>();
+        if bytes >= 2 * HUGE {
+            let start = v.as_ptr() as usize;
+            // The advice applies to whole 2 MB pages inside the allocation.
+            let first = start.div_ceil(HUGE) * HUGE;
+            let end = (start + bytes) / HUGE * HUGE;
+            if end > first {
+                // SAFETY: [first, end) lies inside the allocation of `v`, which is not yet
+                // read or written; MADV_HUGEPAGE changes how the kernel backs the pages,
+                // never their contents, and its failure (e.g. THP disabled) is harmless.
+                unsafe {
+                    libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE);
+                }
+            }
+        }
+    }
+    v
+}
+
+/// [`trajectory_vec`] filled with zeros.
+fn trajectory_buffer(len: usize) -> Vec<f64> {
+    let mut v = trajectory_vec(len);
+    v.resize(len, 0.0);
+    v
 }
 
 fn monic(c: &[f64]) -> Vec<f64> {
@@ -730,6 +819,89 @@ mod tests {
     use super::*;
     use crate::estimate::{estimate, PemOptions};
     use canalid_data::rng::Rng;
+    use std::cell::Cell;
+
+    /// Which loop `recursive` runs in this thread (the comparisons of the loops below).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub(super) enum Path {
+        /// The fastest one the processor allows.
+        Default,
+        /// The fixed-size loop without AVX2.
+        Portable,
+        /// The general loop (`run::<0>`).
+        General,
+    }
+
+    thread_local! {
+        pub(super) static PATH: Cell<Path> = const { Cell::new(Path::Default) };
+    }
+
+    fn with_path<T>(path: Path, f: impl FnOnce() -> T) -> T {
+        PATH.set(path);
+        let r = f();
+        PATH.set(Path::Default);
+        r
+    }
+
+    #[test]
+    fn the_fast_loops_compute_what_the_general_loop_computes() {
+        // RLS with forgetting (the sandwich std), the Kalman form and RELS: the fixed-size
+        // loop with AVX2 equals the portable build bit for bit (same operations, same
+        // order), and the general loop to rounding (sums in another order). Measured: 3e-15
+        // (RLS) and 4e-12 (RELS, whose residual regressors carry the differences on). With
+        // the former update P - K (z^T P), not symmetric to the bit, the two loops drifted
+        // apart to 9e-6 in 5000 samples at lambda = 0.995: this test caught it.
+        let n = 5000;
+        let u = prbs(n, 4);
+        let mut r = Rng::new(5);
+        let y: Vec<f64> = {
+            let truth = PolyModel::from_theta(
+                Structure::Armax,
+                Orders {
+                    na: 2,
+                    nb: 2,
+                    nc: 1,
+                    nk: 2,
+                    ..Default::default()
+                },
+                60.0,
+                &[-1.5, 0.7, 1.0, 0.5, 0.4],
+            );
+            let e: Vec<f64> = (0..n).map(|_| 0.2 * r.normal()).collect();
+            let s = truth.simulate(&u);
+            let v = canalid_lti::filtered(&truth.c, &truth.a, &e);
+            s.iter().zip(&v).map(|(a, b)| a + b).collect()
+        };
+        let cases = [
+            (RecursiveMethod::Rls, 0, Adaptation::Forgetting(0.995)),
+            (RecursiveMethod::Rls, 0, Adaptation::RandomWalk(1e-4)),
+            (RecursiveMethod::Rels, 1, Adaptation::Forgetting(0.998)),
+        ];
+        for (method, nc, adaptation) in cases {
+            let o = Orders {
+                na: 2,
+                nb: 2,
+                nc,
+                nk: 2,
+                ..Default::default()
+            };
+            let opts = RecursiveOptions::new(method, adaptation);
+            let run = |path| with_path(path, || recursive(o, 60.0, &y, &u, &opts).unwrap());
+            let (fast, portable, general) =
+                (run(Path::Default), run(Path::Portable), run(Path::General));
+            assert_eq!(fast.theta, portable.theta, "{method:?}");
+            assert_eq!(fast.std, portable.std, "{method:?}");
+            let worst = fast
+                .theta
+                .iter()
+                .chain(&fast.std)
+                .zip(general.theta.iter().chain(&general.std))
+                .map(|(a, b)| (a - b).abs() / b.abs().max(1e-3))
+                .fold(0.0, f64::max);
+            eprintln!("{method:?} {adaptation:?}: worst relative difference {worst:.1e}");
+            assert!(worst <= 1e-10, "{method:?}: {worst}");
+        }
+    }
 
     fn prbs(n: usize, seed: u64) -> Vec<f64> {
         let mut r = Rng::new(seed);
