@@ -178,6 +178,12 @@ pub struct IdentifyArgs {
     /// (canonical variate analysis: also W1 = (Y_f P Y_f^T/j)^(-1/2); needs noisy outputs).
     #[arg(long, value_name = "n4sid|moesp|cva")]
     pub weighting: Option<String>,
+    /// Refinement of --structure ss's subspace estimate: pem minimises the one-step
+    /// prediction error (weighted by the inverse of the subspace innovation covariance) over
+    /// every matrix of the innovation form and x0, by Levenberg-Marquardt in data-driven
+    /// local coordinates, keeping the predictor stable; never worse than the start.
+    #[arg(long, value_name = "pem")]
+    pub refine: Option<String>,
     /// The loop's reference (set point) column, for data recorded under control: the
     /// two-stage method (Van den Hof & Schrama 1993) projects the input on it (a causal FIR
     /// of --reference-taps coefficients) and identifies from the projected input, which the
@@ -558,6 +564,13 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
                 "{flag} is the state order of --structure ss; polynomial models take --na, --nb, ..."
             )));
         }
+    }
+    if let Some(r) = &a.refine {
+        return Err(bad_input(format!(
+            "--refine {r} refines a --structure ss model; polynomial models (--structure {}) \
+             are prediction-error estimates already",
+            a.structure
+        )));
     }
     if a.output.contains(',') {
         return Err(bad_input(format!(

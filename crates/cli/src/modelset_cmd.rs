@@ -161,6 +161,7 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             nx: None,
             block_rows: None,
             weighting: None,
+            refine: None,
             reference: None,
             reference_taps: 50,
             reference_inputs: None,

@@ -6,7 +6,9 @@ use crate::identify_cmd::{ident_error, parse_range, prepare_options, IdentifyArg
 use crate::output::{check_writable, emit_json};
 use anyhow::Result;
 use canalid_data::{prepare, read_csv, resample_warnings, DataError};
-use canalid_ident::subspace::{identify_ss, SsRecord, SsReport, SubspaceOptions, Weighting};
+use canalid_ident::subspace::{
+    identify_ss, Refinement, SsRecord, SsReport, SubspaceOptions, Weighting,
+};
 use std::path::Path;
 
 fn names(flag: &str, text: &str) -> Result<Vec<String>> {
@@ -131,11 +133,21 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
             .parse::<Weighting>()
             .map_err(|_| bad_input(format!("--weighting {w}: one of n4sid, moesp, cva")))?,
     };
+    let refine = match &a.refine {
+        None => Refinement::None,
+        Some(r) => r.parse::<Refinement>().map_err(|_| {
+            bad_input(format!(
+                "--refine {r}: the refinement of a subspace estimate is pem (the \
+                 prediction-error method)"
+            ))
+        })?,
+    };
     let sopts = SubspaceOptions {
         nx,
         nk,
         block_rows: a.block_rows,
         weighting,
+        refine,
     };
     let mut r = identify_ss(&rec, &sopts, &inputs, &outputs).map_err(|e| ident_error(e, a))?;
     warnings.append(&mut r.warnings);
@@ -184,6 +196,22 @@ pub fn render(r: &SsReport) -> String {
             f.join(", "),
             oc.gap_order,
             oc.rule
+        ));
+    }
+    if let Some(rf) = &r.refinement {
+        let cost = |c: Option<f64>| c.map_or_else(|| "-".to_string(), |v| format!("{v:.6e}"));
+        s.push_str(&format!(
+            "  refinement: {} ({} iterations, V {} -> {}, {}; {})\n",
+            rf.method.to_uppercase(),
+            rf.iterations,
+            cost(rf.cost_initial),
+            cost(rf.cost_final),
+            if rf.converged {
+                "converged"
+            } else {
+                "not converged"
+            },
+            rf.stop_reason
         ));
     }
     let poles: Vec<String> = r

@@ -181,6 +181,56 @@ fn ss_usage_errors() {
     );
 }
 
+#[test]
+fn ss_refine_pem() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = mimo_csv(dir.path(), 0.05);
+    let mut cmd = identify_channels(&data, "u1,u2", "y1,y2");
+    cmd.args(["--structure", "ss", "--nx", "4", "--split", "1400"])
+        .args(["--refine", "pem", "--json", "-"]);
+    let (out, _) = expect_success(&mut cmd);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let rf = &v["refinement"];
+    assert_eq!(rf["method"], "pem");
+    assert_eq!(rf["converged"], true, "{rf}");
+    let (c0, c1) = (
+        rf["cost_initial"].as_f64().unwrap(),
+        rf["cost_final"].as_f64().unwrap(),
+    );
+    assert!(c1 <= c0, "{rf}");
+    assert!(rf["iterations"].as_u64().unwrap() >= 1);
+    assert_eq!(v["method"], "n4sid");
+    for f in v["fit_percent"]["validation"].as_array().unwrap() {
+        // White noise of sd 0.05 on outputs of sd about 0.5: FIT about 90 %.
+        assert!(f.as_f64().unwrap() > 80.0, "{f}");
+    }
+    // Without --refine the key is null.
+    let mut cmd = identify_channels(&data, "u1,u2", "y1,y2");
+    cmd.args(["--structure", "ss", "--nx", "4", "--json", "-"]);
+    let (out, _) = expect_success(&mut cmd);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert!(v["refinement"].is_null());
+    // The text form says what the refinement did.
+    let mut cmd = identify_channels(&data, "u1,u2", "y1,y2");
+    cmd.args(["--structure", "ss", "--nx", "4", "--refine", "pem"]);
+    let (text, _) = expect_success(&mut cmd);
+    assert!(
+        text.contains("refinement: PEM (") && text.contains("converged"),
+        "{text}"
+    );
+    let mut cmd = identify_channels(&data, "u1,u2", "y1,y2");
+    cmd.args(["--structure", "ss", "--nx", "4", "--refine", "foo"]);
+    expect_failure(&mut cmd, 2, &["--refine foo", "pem"]);
+    let mut cmd = identify_channels(&data, "u1", "y1");
+    cmd.args(["--structure", "oe", "--nb", "2", "--nf", "2", "--nk", "1"])
+        .args(["--refine", "pem"]);
+    expect_failure(
+        &mut cmd,
+        2,
+        &["--refine pem refines a --structure ss model"],
+    );
+}
+
 /// `time_s,r,u,y`: a velocity PI closing the loop on an ARMAX plant with coloured noise.
 fn closed_loop_csv(dir: &std::path::Path) -> PathBuf {
     let n = 2000;

@@ -215,7 +215,33 @@ fn n4sid_order4_2x2_1e4_samples() -> usize {
         nk: vec![1, 1],
         block_rows: None,
         weighting: Default::default(),
+        refine: Default::default(),
     };
     let names = ["a".to_string(), "b".to_string()];
     identify_ss(&rec, &opts, &names, &names).unwrap().nx
+}
+
+/// The same N4SID estimate refined by the prediction-error method (Levenberg–Marquardt with
+/// the sensitivity Jacobian in data-driven local coordinates, 44 parameters of which 28
+/// free), on the 7000 estimation samples.
+#[divan::bench(sample_count = 10)]
+fn n4sid_pem_order4_2x2_1e4_samples() -> usize {
+    use canalid_ident::subspace::{identify_ss, Refinement, SsRecord, SubspaceOptions};
+    let (y, u) = mimo_record();
+    let rec = SsRecord {
+        y: divan::black_box(y),
+        u,
+        n_estimation: 7000,
+        sample_time_s: 60.0,
+    };
+    let opts = SubspaceOptions {
+        nx: 4..=4,
+        nk: vec![1, 1],
+        block_rows: None,
+        weighting: Default::default(),
+        refine: Refinement::Pem,
+    };
+    let names = ["a".to_string(), "b".to_string()];
+    let r = identify_ss(&rec, &opts, &names, &names).unwrap();
+    r.refinement.map_or(0, |f| f.iterations)
 }

@@ -19,7 +19,8 @@
 //! * [`search()`]: all candidates of a grid in parallel, ranked; only admissible models
 //!   (stable `A F`, noise model without a unit-circle root) are chosen, see [`search`](mod@search).
 //! * [`subspace::identify_ss`]: state-space models of several inputs and outputs by
-//!   N4SID, with the order chosen over a range; [`feedback`](mod@feedback): the test for
+//!   N4SID, with the order chosen over a range and an optional prediction-error
+//!   refinement ([`subspace::Refinement::Pem`]); [`feedback`](mod@feedback): the test for
 //!   data recorded under control and the two-stage projection on a recorded reference.
 //! * [`modelset::build`]: the model set of paper 000's eq. (20), the ranges of K, T1, T2 and
 //!   the delay over the operating points.

@@ -57,6 +57,64 @@
 //!
 //! Block rows: `i = max(10, 2 HI)` unless given; the regression needs
 //! `j >= 2 ((m + l) i + m i)` columns, else the record is too short for the order asked.
+//!
+//! **PEM refinement** ([`Refinement::Pem`], [`refine_pem`]): the subspace estimate is not
+//! the minimiser of any prediction-error criterion, so it is neither efficient nor, for
+//! data recorded under feedback (the future inputs correlate with the past innovations),
+//! consistent. The refinement takes it as the starting point of the prediction-error method
+//! (Ljung 1999, *System Identification*, 2nd ed., sec. 7.3 and 10.2), as MATLAB's `ssest`
+//! does after `n4sid`:
+//!
+//! ```text
+//! V(theta) = (1/N) sum_{t<N} e(t)^T W e(t),   e(t) = y(t) - yhat(t | theta),
+//! x(t+1) = (A - K C) x(t) + (B - K D) ud(t) + K y(t),   yhat(t) = C x(t) + D ud(t),   x(0) = x0,
+//! ```
+//!
+//! over the `N` estimation samples, `theta` = every entry of `A`, `B`, the free columns of
+//! `D`, `C`, `K` and `x0` (the full parametrisation). `W` is the inverse of the subspace
+//! estimate's innovation covariance `Sigma`, fixed during the search: it makes the criterion
+//! invariant to the units of each output (a level in m and a flow in m^3/s count by their
+//! noise, not by their numbers), it is the weight of the Gaussian maximum likelihood at the
+//! noise covariance the start estimates (Ljung 1999 sec. 7.3), and fixed it
+//! keeps `V` a sum of squares, which Gauss–Newton needs. Then `V = trace(I) = l` at the
+//! start. With `Sigma = R R^T`, `V = (1/N) sum |R^-1 e(t)|^2`.
+//!
+//! *Jacobian.* The residual sensitivities come exactly from the forward sensitivity
+//! recursion of the predictor (one pass of `n x p` states along the data): for a parameter
+//! `th`, `Psi = dx/dth` follows
+//!
+//! ```text
+//! Psi(t+1) = (A - K C) Psi(t) + dA x + dB ud + dK e - K (dC x + dD ud),   Psi(0) = dx0,
+//! d yhat(t) = C Psi(t) + dC x + dD ud,     d e = -d yhat,
+//! ```
+//!
+//! where `dA, ...` are the derivatives of the matrices (one unit entry for each element of
+//! `theta`). The rows of `J = d(R^-1 e)/d theta` are folded into `J^T J` and `J^T R^-1 e`
+//! block by block, without storing `J` and without allocating in the sample loop.
+//!
+//! *Local coordinates.* Every similarity `T` (`A -> T A T^-1`, `B -> T B`, `C -> C T^-1`,
+//! `K -> T K`, `x0 -> T x0`) gives the same predictor, so `V` is flat along an `n^2`-
+//! dimensional manifold through `theta` and `J^T J` is singular. The data-driven local
+//! coordinates of McKelvey, Helmersson & Ribarits (2004, *Automatica* 40:1629) remove that
+//! redundancy: the tangent of the manifold at the current model is spanned by
+//! `dA = Q A - A Q`, `dB = Q B`, `dC = -C Q`, `dK = Q K`, `dx0 = Q x0` (`dD = 0`) for the
+//! `n^2` elementary `Q = E_ij`, and each step is taken in an orthonormal basis `P` of its
+//! orthogonal complement (the eigenvectors of `T T^T` with negligible eigenvalues),
+//! recomputed at every iterate: `theta+ = theta + P delta`.
+//!
+//! *Levenberg–Marquardt.* `delta = -(P^T J^T J P + lambda diag(P^T J^T J P))^-1 P^T J^T R^-1 e`.
+//! A step is accepted only if it lowers `V` and keeps the predictor strictly stable
+//! (spectral radius of `A - K C` below 1, so the predictor, its sensitivities and `V` stay
+//! defined for any record length); otherwise `lambda` grows tenfold (it shrinks by 0.3 after
+//! an accepted step). The search stops on a relative decrease of `V` below 1e-10, a step
+//! below 1e-10 of `|theta|`, no acceptable step while the linearised model predicts a
+//! relative decrease below 1e-8 (a minimum to round-off), or after 100 iterations (the
+//! report says not converged and a warning says so). Since only decreasing steps are
+//! accepted, the refined model never has a larger `V` than the subspace one; a start that
+//! cannot be refined (a predictor that is not stable, non-finite residuals) is kept, with a
+//! warning. With an order range the order is chosen on the subspace estimates as above,
+//! and the chosen order alone is refined; every later part of the report (matrices, noise
+//! covariance, poles, FITs, frequency response) is then the refined model's.
 
 use crate::error::IdentError;
 use crate::lsq::QrLsq;
@@ -65,6 +123,8 @@ use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::ops::RangeInclusive;
+
+mod pem;
 
 /// Points of mean validation FIT by which a lower order may trail the best and still be
 /// chosen (see the module docs).
@@ -252,6 +312,73 @@ pub struct SubspaceOptions {
     pub block_rows: Option<usize>,
     /// The weighting of the subspace step.
     pub weighting: Weighting,
+    /// What follows the subspace estimate: nothing, or the prediction-error refinement
+    /// (see the module docs, "PEM refinement").
+    pub refine: Refinement,
+}
+
+/// The step after the subspace estimate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Refinement {
+    /// The subspace estimate is the model.
+    #[default]
+    None,
+    /// The subspace estimate starts a prediction-error minimisation over every matrix of
+    /// the innovation form and `x0` (Levenberg–Marquardt in data-driven local coordinates;
+    /// see the module docs, "PEM refinement").
+    Pem,
+}
+
+impl Refinement {
+    /// `"none"` or `"pem"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Refinement::None => "none",
+            Refinement::Pem => "pem",
+        }
+    }
+}
+
+impl std::str::FromStr for Refinement {
+    type Err = IdentError;
+    fn from_str(s: &str) -> Result<Self, IdentError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "none" => Ok(Refinement::None),
+            "pem" => Ok(Refinement::Pem),
+            _ => Err(IdentError::InvalidOrders {
+                structure: "ss".into(),
+                message: format!("unknown refinement `{s}`: pem (or none)"),
+            }),
+        }
+    }
+}
+
+/// What the prediction-error refinement did (see the module docs, "PEM refinement").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RefinementReport {
+    /// `"pem"`.
+    pub method: String,
+    /// The criterion minimised, with its weight.
+    pub criterion: String,
+    /// Gauss–Newton directions computed (Jacobian evaluations).
+    pub iterations: usize,
+    /// Whether a stopping rule other than the iteration cap ended the search (a relative
+    /// cost change below 1e-10, a step below 1e-10 of the parameters, or a minimum to
+    /// round-off).
+    pub converged: bool,
+    /// `V` of the subspace estimate (`null` when not finite).
+    pub cost_initial: Option<f64>,
+    /// `V` of the model reported (`<= cost_initial`; `null` when not finite).
+    pub cost_final: Option<f64>,
+    /// Why the search stopped, or why it did not start.
+    pub stop_reason: String,
+    /// Parameters of the full parametrisation (`A`, `B`, free columns of `D`, `C`, `K`,
+    /// `x0`).
+    pub parameters: usize,
+    /// Dimension of the local coordinates the steps were taken in (`parameters - nx^2`
+    /// for a minimal model).
+    pub free_parameters: usize,
 }
 
 /// The weighting of the subspace step: the order and the observability matrix come from the
@@ -436,6 +563,11 @@ pub struct SsReport {
     pub order_choice: Option<OrderChoice>,
     /// Frequency response from 2 pi/(N Ts) to pi/Ts.
     pub frequency_response: FrequencyResponse,
+    /// The prediction-error refinement, when asked (`null` otherwise). The matrices, the
+    /// noise covariance, the poles, the FITs and the frequency response are then those of
+    /// the refined model.
+    #[serde(default)]
+    pub refinement: Option<RefinementReport>,
     /// Estimation samples.
     pub n_estimation: usize,
     /// Validation samples.
@@ -1083,6 +1215,13 @@ pub fn identify_ss(
             }),
         )
     };
+    let (model, refinement) = match opts.refine {
+        Refinement::None => (model, None),
+        Refinement::Pem => {
+            let (mdl, rep) = refine_from(model, &rec, &ud, &mut warnings);
+            (mdl, Some(rep))
+        }
+    };
     let (est, val, pred) = fits(&model, &rec);
     let poles = model.poles();
     let stable = poles.iter().all(|p| p[0].hypot(p[1]) < 1.0);
@@ -1124,15 +1263,7 @@ pub fn identify_ss(
             });
         }
     }
-    let cov = {
-        let pe = model.predict(rec.y, rec.u);
-        DMatrix::from_fn(l, l, |a, b| {
-            (0..ne)
-                .map(|t| (rec.y[a][t] - pe[a][t]) * (rec.y[b][t] - pe[b][t]))
-                .sum::<f64>()
-                / ne as f64
-        })
-    };
+    let cov = innovation_covariance(&model, &rec);
     Ok(SsReport {
         schema_version: 1,
         structure: "ss".into(),
@@ -1181,8 +1312,142 @@ pub fn identify_ss(
             w_rad_s: w,
             channels,
         },
+        refinement,
         n_estimation: ne,
         n_validation: n - ne,
         warnings,
     })
+}
+
+/// The covariance of the one-step prediction errors on the estimation part (`1/N_e`).
+fn innovation_covariance(model: &SsModel, rec: &SsRecord) -> DMatrix<f64> {
+    let ne = rec.n_estimation;
+    let l = rec.y.len();
+    let pe = model.predict(rec.y, rec.u);
+    DMatrix::from_fn(l, l, |a, b| {
+        (0..ne)
+            .map(|t| (rec.y[a][t] - pe[a][t]) * (rec.y[b][t] - pe[b][t]))
+            .sum::<f64>()
+            / ne as f64
+    })
+}
+
+/// The prediction-error refinement (see the module docs, "PEM refinement") of any model of
+/// the innovation form on the estimation part of `rec`, with the weight `W` the inverse of
+/// `model`'s own innovation covariance there: the refined model, the report and the
+/// warnings. `model` itself comes back, with a warning, when the refinement cannot start
+/// (a predictor `A - K C` that is not stable, non-finite residuals). [`identify_ss`] with
+/// [`Refinement::Pem`] calls this on its subspace estimate.
+///
+/// Errors: [`IdentError::InvalidOrders`] when the record's channels do not match the
+/// model's inputs and outputs, and the data errors of [`identify_ss`] (lengths, non-finite
+/// values, constant inputs).
+pub fn refine_pem(
+    model: &SsModel,
+    rec: &SsRecord,
+) -> Result<(SsModel, RefinementReport, Vec<String>), IdentError> {
+    check(rec, &model.nk)?;
+    if rec.y.len() != model.n_outputs() || model.a.ncols() != model.n_states() {
+        return Err(IdentError::InvalidOrders {
+            structure: "ss".into(),
+            message: format!(
+                "a model of {} outputs and {} states for a record of {} outputs",
+                model.n_outputs(),
+                model.n_states(),
+                rec.y.len()
+            ),
+        });
+    }
+    let n = rec.y[0].len();
+    let rec = SsRecord {
+        n_estimation: rec.n_estimation.min(n),
+        ..*rec
+    };
+    let ud = delayed(rec.u, &model.nk);
+    let mut warnings = Vec::new();
+    let (m, r) = refine_from(model.clone(), &rec, &ud, &mut warnings);
+    Ok((m, r, warnings))
+}
+
+/// [`refine_pem`] on checked data, `ud` the delayed inputs.
+fn refine_from(
+    model: SsModel,
+    rec: &SsRecord,
+    ud: &[Vec<f64>],
+    warnings: &mut Vec<String>,
+) -> (SsModel, RefinementReport) {
+    let ne = rec.n_estimation;
+    let l = model.n_outputs();
+    let criterion = format!(
+        "V = (1/N) sum_t e(t)^T W e(t) over the N = {ne} estimation samples, e = y - yhat of \
+         the Kalman predictor from x0; W = the inverse of the subspace estimate's innovation \
+         covariance (fixed)"
+    );
+    let lay_p = pem::Layout::new(&model).p;
+    let report =
+        |iterations, converged, c0: f64, c1: f64, stop_reason: String, free| RefinementReport {
+            method: "pem".into(),
+            criterion: criterion.clone(),
+            iterations,
+            converged,
+            cost_initial: c0.is_finite().then_some(c0),
+            cost_final: c1.is_finite().then_some(c1),
+            stop_reason,
+            parameters: lay_p,
+            free_parameters: free,
+        };
+    let sigma = innovation_covariance(&model, rec);
+    let scale = sigma.trace() / l as f64;
+    // A tiny ridge keeps the weight defined for (nearly) noise-free data, where the
+    // innovation covariance is round-off.
+    let rinv = scale
+        .is_finite()
+        .then(|| &sigma + DMatrix::identity(l, l) * (1e-12 * scale + f64::MIN_POSITIVE))
+        .and_then(|s| s.cholesky())
+        .and_then(|ch| ch.l().try_inverse())
+        .filter(|r| r.iter().all(|v| v.is_finite()));
+    let Some(rinv) = rinv else {
+        let why = "the innovation covariance of the subspace estimate is not finite".to_string();
+        warnings.push(format!(
+            "PEM refinement not done: {why}; the model is the subspace estimate"
+        ));
+        return (model, report(0, false, f64::NAN, f64::NAN, why, lay_p));
+    };
+    let data = pem::Data {
+        y: rec.y,
+        ud,
+        ne,
+        rinv: &rinv,
+    };
+    let rho = spectral_radius(&(&model.a - &model.k * &model.c));
+    let v0 = pem::cost(&model, &data);
+    let stable_predictor = rho < 1.0; // false for NaN too
+    if !stable_predictor || !v0.is_finite() {
+        let why = if !stable_predictor {
+            format!("the subspace predictor A - K C is not stable (spectral radius {rho:.4})")
+        } else {
+            "the subspace predictor's cost is not finite".to_string()
+        };
+        warnings.push(format!(
+            "PEM refinement not done: {why}; the model is the subspace estimate"
+        ));
+        return (model, report(0, false, v0, v0, why, lay_p));
+    }
+    let out = pem::refine(&model, &data, pem::MAX_ITERATIONS);
+    if !out.converged {
+        warnings.push(format!(
+            "PEM refinement not converged after {} iterations ({}); the model is the best \
+             found (cost {:.6e}, subspace {:.6e})",
+            out.iterations, out.stop_reason, out.cost_final, out.cost_initial
+        ));
+    }
+    let rep = report(
+        out.iterations,
+        out.converged,
+        out.cost_initial,
+        out.cost_final,
+        out.stop_reason,
+        out.free_parameters,
+    );
+    (out.model, rep)
 }

@@ -4,7 +4,9 @@
 
 use canalid_data::rng::Rng;
 use canalid_ident::error::IdentError;
-use canalid_ident::subspace::{identify_ss, SsModel, SsRecord, SubspaceOptions, Weighting};
+use canalid_ident::subspace::{
+    identify_ss, refine_pem, Refinement, SsModel, SsRecord, SubspaceOptions, Weighting,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// Two modes: poles 0.95 e^(+-0.15 j) and 0.85 e^(+-0.6 j), coupled through B and C so
@@ -115,6 +117,7 @@ fn noise_free_recovers_the_markov_parameters() {
         nk: vec![1, 1],
         block_rows: None,
         weighting: Weighting::Cva,
+        refine: Default::default(),
     };
     assert!(matches!(
         identify_ss(&rec, &opts, &names("u"), &names("y")),
@@ -138,6 +141,7 @@ fn noise_free_case(weighting: Weighting) {
             nk: nk.clone(),
             block_rows: None,
             weighting,
+            refine: Default::default(),
         };
         let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
         assert_eq!(r.method, weighting.name());
@@ -195,6 +199,7 @@ fn noisy_case(weighting: Weighting) {
         nk: vec![1, 1],
         block_rows: None,
         weighting,
+        refine: Default::default(),
     };
     let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
     let oc = r.order_choice.as_ref().unwrap();
@@ -253,6 +258,7 @@ fn order_choice_without_validation_uses_the_singular_value_gap() {
         nk: vec![1, 1],
         block_rows: None,
         weighting: Default::default(),
+        refine: Default::default(),
     };
     let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
     let oc = r.order_choice.unwrap();
@@ -271,6 +277,7 @@ fn degenerate_data_are_errors() {
         nk: vec![1, 1],
         block_rows: None,
         weighting: Default::default(),
+        refine: Default::default(),
     };
     let rec = SsRecord {
         y: &y,
@@ -339,6 +346,7 @@ fn moesp_and_cva_singular_values_match_an_independent_lq() {
             nk: vec![1, 1],
             block_rows: Some(i),
             weighting,
+            refine: Default::default(),
         };
         identify_ss(&rec, &opts, &names("u"), &names("y"))
             .unwrap()
@@ -406,4 +414,214 @@ fn moesp_and_cva_singular_values_match_an_independent_lq() {
             .map(|v| v / (j as f64).sqrt())
             .collect::<Vec<_>>()
     );
+}
+
+/// Closed loop: `u(t) = r(t) - F y(t)` with white binary references `r` and the
+/// proportional controller `F = f I` (no algebraic loop: `nk = 1`, `D = 0`). The input then
+/// carries the past innovations through the feedback.
+fn closed_loop(
+    m: &SsModel,
+    n: usize,
+    f: f64,
+    sigma: f64,
+    seed: u64,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let r = inputs(n, seed);
+    let mut g = Rng::new(seed + 1000);
+    let mut x = DVector::<f64>::zeros(4);
+    let mut y = vec![vec![0.0; n]; 2];
+    let mut u = vec![vec![0.0; n]; 2];
+    for t in 0..n {
+        let ev = DVector::from_fn(2, |_, _| sigma * g.normal());
+        let yt = &m.c * &x + &ev;
+        let ut = DVector::from_fn(2, |i, _| r[i][t] - f * yt[i]);
+        for o in 0..2 {
+            y[o][t] = yt[o];
+            u[o][t] = ut[o];
+        }
+        x = &m.a * &x + &m.b * &ut + &m.k * &ev;
+    }
+    (y, u)
+}
+
+/// RMS and worst relative error of the frequency response over the excited band (1/100 of
+/// Nyquist to Nyquist, 50 log-spaced frequencies, every channel).
+fn response_error(est: &SsModel, truth: &SsModel) -> (f64, f64) {
+    let (mut sum, mut worst, mut count) = (0.0, 0.0f64, 0);
+    for k in 0..50 {
+        let w = (std::f64::consts::PI / 60.0) * 10f64.powf(-2.0 + 2.0 * k as f64 / 49.0);
+        let (ge, gt) = (est.frequency_response(w), truth.frequency_response(w));
+        for o in 0..2 {
+            for i in 0..2 {
+                let rel = (ge[(o, i)] - gt[(o, i)]).norm() / gt[(o, i)].norm();
+                sum += rel * rel;
+                worst = worst.max(rel);
+                count += 1;
+            }
+        }
+    }
+    ((sum / count as f64).sqrt(), worst)
+}
+
+/// Issue 15, PEM refinement (c): under feedback the subspace step is biased (the future
+/// inputs are correlated with the past innovations, Van Overschee & De Moor 1996 sec. 1.4;
+/// Ljung 1999 sec. 13.4), while the prediction-error estimate with the innovation model is
+/// consistent (the direct method, Ljung 1999 sec. 13.4). Closed loop `u = r - y` with
+/// innovations of sd 0.3, 6000 samples: on four seeds the N4SID frequency response is off by
+/// 0.27-0.31 (RMS relative over the band), the refined one by 0.06-0.10.
+#[test]
+fn pem_refinement_removes_the_closed_loop_bias() {
+    let t = truth(vec![1, 1], false);
+    for seed in [1u64, 2, 3, 4] {
+        let (y, u) = closed_loop(&t, 6000, 1.0, 0.3, seed);
+        let rec = SsRecord {
+            y: &y,
+            u: &u,
+            n_estimation: 6000,
+            sample_time_s: 60.0,
+        };
+        let mut opts = SubspaceOptions {
+            nx: 4..=4,
+            nk: vec![1, 1],
+            block_rows: None,
+            weighting: Weighting::N4sid,
+            refine: Refinement::None,
+        };
+        let r0 = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+        assert!(r0.refinement.is_none());
+        opts.refine = Refinement::Pem;
+        let r1 = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+        let rf = r1.refinement.as_ref().unwrap();
+        assert_eq!(rf.method, "pem");
+        assert_eq!(r1.method, "n4sid");
+        assert!(rf.converged, "{rf:?}");
+        let (c0, c1) = (rf.cost_initial.unwrap(), rf.cost_final.unwrap());
+        assert!(c1 <= c0, "{rf:?}");
+        // The weight is the inverse of the subspace innovation covariance: V = trace(I) = 2
+        // at the start (up to the 1e-12 ridge).
+        assert!((c0 - 2.0).abs() < 1e-9, "{c0}");
+        let (e0, _) = response_error(&r0.model(), &t);
+        let (e1, w1) = response_error(&r1.model(), &t);
+        eprintln!(
+            "seed {seed}: RMS relative error n4sid {e0:.4}, pem {e1:.4} (worst {w1:.4}); {rf:?}"
+        );
+        assert!(e1 < 0.5 * e0, "seed {seed}: n4sid {e0}, pem {e1}");
+        assert!(e1 < 0.15, "seed {seed}: pem {e1}");
+        // The report describes the refined model: its innovation covariance is the refined
+        // predictor's, smaller in the metric W than the subspace one.
+        let m1 = r1.model();
+        assert_eq!(m1.a, DMatrix::from_fn(4, 4, |i, j| r1.ss.A[i][j]));
+        assert!(r1.noise_covariance[0][0] <= r0.noise_covariance[0][0] * 1.01);
+        assert!(r1.stable);
+    }
+}
+
+/// Issue 15, PEM refinement (b): started at the true model of open-loop noisy data, the
+/// refinement lowers the cost (or keeps it) and the frequency response moves by the
+/// estimate's own spread only (about sqrt(p/N) noise/signal = sqrt(28/3000) 0.05/0.5 = 1 %
+/// RMS with the 28 free parameters; measured 1.4 %, bound 3 %). And from every weighting's
+/// subspace estimate, the refined cost is at most the subspace one.
+#[test]
+fn pem_refinement_from_the_truth_and_never_worse() {
+    let t = truth(vec![1, 1], false);
+    let u = inputs(3000, 41);
+    let y = outputs(&t, &u, 0.05, 42);
+    let rec = SsRecord {
+        y: &y,
+        u: &u,
+        n_estimation: 3000,
+        sample_time_s: 60.0,
+    };
+    let (m, rep, warnings) = refine_pem(&t, &rec).unwrap();
+    eprintln!("from the truth: {rep:?} {warnings:?}");
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert!(rep.converged);
+    assert!(rep.cost_final.unwrap() <= rep.cost_initial.unwrap());
+    let (moved, worst) = response_error(&m, &t);
+    eprintln!("frequency response moved by {moved:.4} RMS, {worst:.4} worst");
+    assert!(moved < 0.03, "{moved}");
+    for weighting in [Weighting::N4sid, Weighting::Moesp, Weighting::Cva] {
+        for seed in [43u64, 44] {
+            let y = outputs(&t, &u, 0.05, seed);
+            let rec = SsRecord {
+                y: &y,
+                u: &u,
+                n_estimation: 2000,
+                sample_time_s: 60.0,
+            };
+            let opts = SubspaceOptions {
+                nx: 3..=5,
+                nk: vec![1, 1],
+                block_rows: None,
+                weighting,
+                refine: Refinement::Pem,
+            };
+            let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+            let rf = r.refinement.as_ref().unwrap();
+            assert_eq!(r.order_choice.as_ref().unwrap().chosen, 4);
+            assert!(rf.cost_final.unwrap() <= rf.cost_initial.unwrap(), "{rf:?}");
+            assert!(rf.converged, "{weighting:?} {seed}: {rf:?}");
+            assert_eq!(rf.free_parameters, rf.parameters - 16);
+            let (e, _) = response_error(&r.model(), &t);
+            assert!(e < 0.03, "{weighting:?} {seed}: {e}");
+        }
+    }
+}
+
+/// Degenerate starts: noise-free data (the residuals are round-off; the refinement must not
+/// spoil the exact model), and a start whose predictor is unstable (it falls back to the
+/// start with a warning).
+#[test]
+fn pem_refinement_degenerate_starts() {
+    let t = truth(vec![0, 2], true);
+    let u = inputs(1500, 7);
+    let y = outputs(&t, &u, 0.0, 1);
+    let rec = SsRecord {
+        y: &y,
+        u: &u,
+        n_estimation: 1000,
+        sample_time_s: 60.0,
+    };
+    let opts = SubspaceOptions {
+        nx: 4..=4,
+        nk: vec![0, 2],
+        block_rows: None,
+        weighting: Weighting::N4sid,
+        refine: Refinement::Pem,
+    };
+    let r = identify_ss(&rec, &opts, &names("u"), &names("y")).unwrap();
+    let rf = r.refinement.as_ref().unwrap();
+    assert!(rf.cost_final.unwrap() <= rf.cost_initial.unwrap());
+    let m = r.model();
+    let scale = (0..40).map(|k| t.markov(k).amax()).fold(0.0, f64::max);
+    for k in 0..40 {
+        let err = (m.markov(k) - t.markov(k)).amax() / scale;
+        assert!(err < 1e-8, "Markov parameter {k}: error {err:e}");
+    }
+    // An unstable A with K = 0: the predictor is the simulation, unstable.
+    let mut bad = t.clone();
+    bad.a *= 1.1;
+    bad.k.fill(0.0);
+    let y = outputs(&t, &u, 0.05, 2);
+    let rec = SsRecord { y: &y, ..rec };
+    let (m, rep, warnings) = refine_pem(&bad, &rec).unwrap();
+    assert_eq!(m, bad);
+    assert_eq!(rep.iterations, 0);
+    assert!(!rep.converged);
+    assert!(
+        rep.stop_reason.contains("not stable"),
+        "{}",
+        rep.stop_reason
+    );
+    assert!(
+        warnings[0].contains("PEM refinement not done"),
+        "{warnings:?}"
+    );
+    // Mismatched record.
+    let y1 = vec![y[0].clone()];
+    let rec1 = SsRecord { y: &y1, ..rec };
+    assert!(matches!(
+        refine_pem(&t, &rec1),
+        Err(IdentError::InvalidOrders { .. })
+    ));
 }

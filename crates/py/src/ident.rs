@@ -428,11 +428,15 @@ fn given_orders(
 /// coefficients (default 50) fitted on the estimation part, and the model is identified
 /// from the projected input (the first warning says so). Every single-input model carries
 /// the feedback test of its residuals (`Model.feedback`, the `feedback` key).
+///
+/// `structure="ss"`: a state-space model by subspace identification (`nx`, `nk`,
+/// `block_rows`, `weighting`); `refine="pem"` then refines it by the prediction-error method
+/// (`canalid identify --structure ss --refine pem`; the `refinement` key of `to_dict()`).
 #[pyfunction(name = "identify")]
 #[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, validation=None, nx=None,
-    block_rows=None, weighting=None, reference=None, reference_taps=None, inputs=None))]
+    block_rows=None, weighting=None, refine=None, reference=None, reference_taps=None, inputs=None))]
 #[allow(clippy::too_many_arguments)]
 fn py_identify<'py>(
     py: Python<'py>,
@@ -460,6 +464,7 @@ fn py_identify<'py>(
     nx: Option<&Bound<'_, PyAny>>,
     block_rows: Option<usize>,
     weighting: Option<&str>,
+    refine: Option<&str>,
     reference: Option<&Bound<'py, PyAny>>,
     reference_taps: Option<usize>,
     inputs: Option<Vec<String>>,
@@ -502,12 +507,13 @@ fn py_identify<'py>(
             detrend,
             block_rows,
             weighting,
+            refine,
         )?;
         return Ok(Bound::new(py, m)?.into_any());
     }
-    if nx.is_some() || block_rows.is_some() || weighting.is_some() {
+    if nx.is_some() || block_rows.is_some() || weighting.is_some() || refine.is_some() {
         return Err(InputError::new_err(
-            "nx, block_rows and weighting are for structure=\"ss\"; polynomial models take na, nb, ...",
+            "nx, block_rows, weighting and refine are for structure=\"ss\"; polynomial models take na, nb, ...",
         ));
     }
     // Several inputs: u of shape (N, m), m >= 2 (an (N, 1) array is one input).
@@ -688,7 +694,16 @@ fn identify_state_space(
     detrend: &str,
     block_rows: Option<usize>,
     weighting: Option<&str>,
+    refine: Option<&str>,
 ) -> PyResult<StateSpaceModel> {
+    let refine = match refine {
+        None => canalid_ident::subspace::Refinement::None,
+        Some(r) => r.parse().map_err(|_| {
+            InputError::new_err(format!(
+                "refine={r:?}: the refinement of a subspace estimate is \"pem\" (or None)"
+            ))
+        })?,
+    };
     let weighting = match weighting {
         None => canalid_ident::subspace::Weighting::default(),
         Some(w) => w.parse().map_err(|_| {
@@ -754,6 +769,7 @@ fn identify_state_space(
         nk,
         block_rows,
         weighting,
+        refine,
     };
     let report = py
         .detach(|| {

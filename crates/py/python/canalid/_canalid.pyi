@@ -239,9 +239,11 @@ def identify(
     detrend: Literal["mean", "none"] = "mean",
     block_rows: int | None = None,
     weighting: Literal["n4sid", "moesp", "cva"] | None = None,
+    refine: Literal["pem", "none"] | None = None,
 ) -> StateSpaceModel:
     """A state-space model from u (N,) or (N, m) and y (N,) or (N, l) by subspace
-    identification: N4SID (default), PO-MOESP or CVA weighting."""
+    identification: N4SID (default), PO-MOESP or CVA weighting; refine="pem" refines it by
+    the prediction-error method (the "refinement" key of to_dict())."""
 
 @overload
 def identify(

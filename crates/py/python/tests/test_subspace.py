@@ -85,3 +85,34 @@ def test_order_choice_and_errors():
     # Two inputs make a MISO polynomial model (test_miso.py); two outputs need "ss".
     with pytest.raises(canalid.InputError, match="structure=\"ss\""):
         canalid.identify(u, y, 60.0, structure="arx", na=2, nb=2, nk=1)
+
+
+def test_pem_refinement():
+    rng = np.random.default_rng(8)
+    u = np.where(rng.random((3000, 2)) < 0.5, -1.0, 1.0)
+    a, b, c = truth()
+    y = simulate(a, b, c, u) + 0.05 * rng.standard_normal((3000, 2))
+    m0 = canalid.identify(u, y, 60.0, structure="ss", nx=4, split=2000)
+    assert m0.to_dict()["refinement"] is None
+    m = canalid.identify(u, y, 60.0, structure="ss", nx=4, split=2000, refine="pem")
+    d = m.to_dict()
+    rf = d["refinement"]
+    assert rf["method"] == "pem" and d["method"] == "n4sid"
+    assert rf["converged"] and rf["iterations"] >= 1
+    assert rf["cost_final"] <= rf["cost_initial"]
+    # The weight is the inverse of the subspace innovation covariance: V = 2 at the start.
+    assert abs(rf["cost_initial"] - 2.0) < 1e-9
+    # The report is the refined model's: its matrices give its frequency response.
+    w = np.logspace(-3, np.log10(np.pi / 60.0), 10)
+    g = m.frequency_response(w)
+    gm = response(m.A, m.B, m.C, w[3], 60.0) + m.D
+    assert np.max(np.abs(gm - g[3])) < 1e-12
+    for k, wk in enumerate(w):
+        gt = response(a, b, c, wk, 60.0)
+        assert np.max(np.abs(g[k] - gt)) / np.max(np.abs(gt)) < 0.1
+    # White noise of sd 0.05 on outputs of sd about 0.5: FIT about 90 %.
+    assert min(m.fit) > 80.0
+    with pytest.raises(canalid.InputError, match="refine"):
+        canalid.identify(u, y, 60.0, structure="ss", nx=4, refine="lbfgs")
+    with pytest.raises(canalid.InputError, match="refine"):
+        canalid.identify(u[:, 0], y[:, 0], 60.0, structure="arx", na=2, nb=2, nk=1, refine="pem")
