@@ -1102,8 +1102,10 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
-/// Estimates a state-space model by N4SID, choosing the order over `opts.nx`, and validates
-/// it. `input_names` and `output_names` label the report.
+/// Estimates a state-space model by subspace identification (the weighting of
+/// `opts.weighting`), choosing the order over `opts.nx`, refines the chosen model by the
+/// prediction-error method when `opts.refine` asks (see the module docs), and validates it.
+/// `input_names` and `output_names` label the report.
 ///
 /// Errors: [`IdentError::NoExcitation`] for a constant input,
 /// [`IdentError::TooFewSamples`] when the record is too short for the block rows the
@@ -1419,7 +1421,7 @@ fn refine_from(
         ne,
         rinv: &rinv,
     };
-    let rho = spectral_radius(&(&model.a - &model.k * &model.c));
+    let rho = pem::radius(&(&model.a - &model.k * &model.c));
     let v0 = pem::cost(&model, &data);
     let stable_predictor = rho < 1.0; // false for NaN too
     if !stable_predictor || !v0.is_finite() {

@@ -2,8 +2,32 @@
 //! parametrised innovation form in data-driven local coordinates (the math and the sources
 //! are in the docs of [`crate::subspace`], "PEM refinement").
 
-use super::{spectral_radius, SsModel};
+use super::SsModel;
 use nalgebra::{DMatrix, DVector};
+
+/// Spectral radius of `a` by a Schur decomposition with a bounded number of sweeps:
+/// infinite when `a` is not finite or the iteration does not converge (a candidate that is
+/// then rejected, never a hang on extreme entries).
+pub(crate) fn radius(a: &DMatrix<f64>) -> f64 {
+    if !a.iter().all(|v| v.is_finite()) {
+        return f64::INFINITY;
+    }
+    match nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, 10_000) {
+        Some(s) => {
+            let r = s
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max);
+            if r.is_finite() {
+                r
+            } else {
+                f64::INFINITY
+            }
+        }
+        None => f64::INFINITY,
+    }
+}
 
 /// Iteration cap (Gauss–Newton directions).
 pub(crate) const MAX_ITERATIONS: usize = 100;
@@ -410,7 +434,7 @@ pub(crate) fn refine(start: &SsModel, data: &Data, max_iterations: usize) -> Out
                 continue;
             }
             let cand = lay.unpack(&th_new, &cur);
-            if spectral_radius(&(&cand.a - &cand.k * &cand.c)) >= 1.0 {
+            if radius(&(&cand.a - &cand.k * &cand.c)) >= 1.0 {
                 lambda *= 10.0;
                 continue;
             }
