@@ -351,37 +351,16 @@ fn two_stage(
             out
         }
     };
-    let originals = columns.to_vec();
-    let exogenous: Vec<usize> = (0..names.len()).filter(|i| !looped.contains(i)).collect();
-    let mut external: Vec<&[f64]> = vec![&pr.u];
-    external.extend(exogenous.iter().map(|&i| originals[i].as_slice()));
-    let mut fits = Vec::new();
-    for &i in &looped {
-        let (ur, fit) = canalid_ident::feedback::project_on_signals(
-            &originals[i],
-            &external,
-            n_estimation,
-            a.reference_taps,
-        )
-        .map_err(|e| bad_input(format!("--reference {rcol}: {e}")))?;
-        columns[i] = ur;
-        fits.push(format!("`{}` {fit:.1} %", names[i]));
-    }
-    let others = if exogenous.is_empty() {
-        String::new()
-    } else {
-        format!(
-            " and the inputs no controller moves ({})",
-            exogenous
-                .iter()
-                .map(|&i| format!("`{}`", names[i]))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )
-    };
-    Ok(format!(
-        "two-stage method (Van den Hof & Schrama 1993): the input(s) under control are projected on the reference `{rcol}`{others} (causal FIRs of {} taps fitted on the estimation part; FIT of the projection: {}); the model is estimated from the projected input(s), and FIT and residual tests are on them",
+    let ts = canalid_ident::feedback::two_stage_inputs(
+        columns,
+        names,
+        &pr.u,
+        rcol,
+        &looped,
+        n_estimation,
         a.reference_taps,
-        fits.join(", ")
-    ))
+    )
+    .map_err(|e| bad_input(format!("--reference {rcol}: {e}")))?;
+    columns.clone_from_slice(&ts.columns);
+    Ok(ts.note)
 }

@@ -244,6 +244,80 @@ pub fn project_on_reference(
     project_on_signals(u, &[r], n_fit, taps)
 }
 
+/// The inputs of a record with several inputs after stage 1 of the two-stage method
+/// ([`two_stage_inputs`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TwoStageInputs {
+    /// The inputs, those under control replaced by their projections.
+    pub columns: Vec<Vec<f64>>,
+    /// FIT % of each projection on the fitting part, `(input index, FIT)`.
+    pub projection_fit_percent: Vec<(usize, f64)>,
+    /// What was done, in words (for a report's warnings).
+    pub note: String,
+}
+
+/// Stage 1 of the two-stage method on a record with several inputs: each input of
+/// `under_control` (indices into `columns`) is replaced by its projection on the reference
+/// and on the inputs that no controller moves ([`project_on_signals`], FIRs of `taps`
+/// coefficients fitted on `[0, n_fit)`); the other inputs are kept as they are. `names`
+/// and `reference_name` label the note.
+///
+/// Errors: those of [`project_on_signals`].
+///
+/// # Panics
+///
+/// When `under_control` is empty or holds an index outside `columns`, or `names` is not one
+/// name per column (programming errors: callers resolve the names first).
+pub fn two_stage_inputs(
+    columns: &[Vec<f64>],
+    names: &[String],
+    reference: &[f64],
+    reference_name: &str,
+    under_control: &[usize],
+    n_fit: usize,
+    taps: usize,
+) -> Result<TwoStageInputs, IdentError> {
+    assert!(!under_control.is_empty(), "no input under control");
+    assert!(under_control.iter().all(|&i| i < columns.len()));
+    assert_eq!(names.len(), columns.len());
+    let exogenous: Vec<usize> = (0..columns.len())
+        .filter(|i| !under_control.contains(i))
+        .collect();
+    let mut external: Vec<&[f64]> = vec![reference];
+    external.extend(exogenous.iter().map(|&i| columns[i].as_slice()));
+    let mut out = columns.to_vec();
+    let mut fits = Vec::new();
+    for &i in under_control {
+        let (ur, fit) = project_on_signals(&columns[i], &external, n_fit, taps)?;
+        out[i] = ur;
+        fits.push((i, fit));
+    }
+    let others = if exogenous.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " and the inputs no controller moves ({})",
+            exogenous
+                .iter()
+                .map(|&i| format!("`{}`", names[i]))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let fit_text = fits
+        .iter()
+        .map(|&(i, f)| format!("`{}` {f:.1} %", names[i]))
+        .collect::<Vec<_>>()
+        .join(", ");
+    Ok(TwoStageInputs {
+        columns: out,
+        projection_fit_percent: fits,
+        note: format!(
+            "two-stage method (Van den Hof & Schrama 1993): the input(s) under control are projected on the reference `{reference_name}`{others} (causal FIRs of {taps} taps fitted on the estimation part; FIT of the projection: {fit_text}); the model is estimated from the projected input(s), and FIT and residual tests are on them"
+        ),
+    })
+}
+
 /// Stage 1 of the two-stage method with several external signals: `u` projected on causal
 /// FIRs of `taps` coefficients of every signal in `external` (the reference first, then
 /// the measured inputs that no controller moves, e.g. an offtake flow),

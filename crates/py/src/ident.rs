@@ -419,7 +419,7 @@ fn given_orders(
 /// as a `MisoModel`. `nb`, `nf` and `nk` are an int for every input or a list of one per
 /// input (`nb=[2, 2], nk=[6, 2]`); `na`, `nc`, `nd` are shared. `inputs=["gate", "offtake"]`
 /// names the inputs (default `u1, u2, ...`). Not yet with several inputs: `u0`,
-/// `validation`, `reference`, `detrend="linear"`, `ic`, `estimation_ic`, `horizon`,
+/// `validation`, `detrend="linear"`, `ic`, `estimation_ic`, `horizon`,
 /// `allow_unstable`. An `(N, 1)` array is the single-input model.
 ///
 /// Data recorded under control (`--reference COL`): `reference=r`, the recorded reference
@@ -427,7 +427,10 @@ fn given_orders(
 /// Schrama 1993): the input is projected on `r` by a causal FIR of `reference_taps`
 /// coefficients (default 50) fitted on the estimation part, and the model is identified
 /// from the projected input (the first warning says so). Every single-input model carries
-/// the feedback test of its residuals (`Model.feedback`, the `feedback` key).
+/// the feedback test of its residuals (`Model.feedback`, the `feedback` key). With several
+/// inputs (`canalid identify --input a,b --reference COL --reference-inputs a`), the inputs
+/// named in `reference_inputs` (default the first) are projected on `r` and on the other
+/// inputs, which no controller moves (a measured offtake); the others are kept.
 ///
 /// `structure="ss"`: a state-space model by subspace identification (`nx`, `nk`,
 /// `block_rows`, `weighting`); `refine="pem"` then refines it by the prediction-error method
@@ -436,7 +439,8 @@ fn given_orders(
 #[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, validation=None, nx=None,
-    block_rows=None, weighting=None, refine=None, reference=None, reference_taps=None, inputs=None))]
+    block_rows=None, weighting=None, refine=None, reference=None, reference_taps=None, inputs=None,
+    reference_inputs=None))]
 #[allow(clippy::too_many_arguments)]
 fn py_identify<'py>(
     py: Python<'py>,
@@ -468,9 +472,15 @@ fn py_identify<'py>(
     reference: Option<&Bound<'py, PyAny>>,
     reference_taps: Option<usize>,
     inputs: Option<Vec<String>>,
+    reference_inputs: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
     let reference = reference.filter(|r| !r.is_none());
+    if reference.is_none() && reference_inputs.is_some() {
+        return Err(InputError::new_err(
+            "reference_inputs: the inputs under control of the two-stage method; give reference= too",
+        ));
+    }
     if reference.is_none() && reference_taps.is_some() {
         return Err(InputError::new_err(
             "reference_taps: the FIR length of the two-stage method; give reference= too",
@@ -525,7 +535,6 @@ fn py_identify<'py>(
         let m = u2.as_array().ncols();
         if m >= 2 {
             for (name, given) in [
-                ("reference", reference.is_some()),
                 ("validation", validation.is_some()),
                 ("u0", u0.is_some()),
                 ("ic", ic != "carry"),
@@ -540,6 +549,23 @@ fn py_identify<'py>(
                     )));
                 }
             }
+            let two_stage = match reference {
+                None => None,
+                Some(r) => {
+                    let r: PyArrayLike1<'_, f64, AllowTypeChange> = r.extract().map_err(|_| {
+                        InputError::new_err(
+                            "reference: a 1-D array of the recorded reference (set point)",
+                        )
+                    })?;
+                    let taps = reference_taps.unwrap_or(50);
+                    if taps == 0 {
+                        return Err(InputError::new_err(
+                            "reference_taps=0: the FIR needs at least 1 coefficient",
+                        ));
+                    }
+                    Some((finite_vec("reference", &r)?, taps, reference_inputs))
+                }
+            };
             let r = crate::miso::identify(
                 py,
                 crate::miso::MisoArgs {
@@ -554,6 +580,7 @@ fn py_identify<'py>(
                     max_iterations,
                     continuous,
                     inputs,
+                    reference: two_stage,
                 },
             )?;
             return Ok(Bound::new(py, r)?.into_any());
@@ -969,6 +996,7 @@ fn py_search<'py>(
                     max_iterations,
                     continuous,
                     inputs,
+                    reference: None,
                 },
                 list,
             )?;

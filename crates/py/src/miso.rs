@@ -142,13 +142,22 @@ pub(crate) struct MisoArgs<'a, 'py> {
     pub max_iterations: usize,
     pub continuous: bool,
     pub inputs: Option<Vec<String>>,
+    /// The two-stage method: the recorded reference, the FIR length and the inputs under
+    /// control (names of `inputs`; the first input when `None`).
+    pub reference: Option<(Vec<f64>, usize, Option<Vec<String>>)>,
 }
 
 /// `identify` with `u` of shape `(N, m)`, `m >= 2`: the data prepared input by input as
 /// `canalid identify --input a,b` does (the same split, detrending and excitation check),
 /// then [`identify_miso`].
 pub(crate) fn identify(py: Python<'_>, a: MisoArgs<'_, '_>) -> PyResult<MisoModel> {
-    let (p, u, names, m) = prepared(&a)?;
+    let MisoData {
+        p,
+        u,
+        names,
+        m,
+        notes,
+    } = prepared(&a)?;
     let st: Structure = a
         .structure
         .parse()
@@ -202,6 +211,8 @@ pub(crate) fn identify(py: Python<'_>, a: MisoArgs<'_, '_>) -> PyResult<MisoMode
             })
         })
         .map_err(ident_err)?;
+    let mut report = report;
+    report.warnings.splice(0..0, notes);
     Ok(MisoModel { report })
 }
 
@@ -258,7 +269,13 @@ pub(crate) fn search(
     a: MisoArgs<'_, '_>,
     structures: Vec<Structure>,
 ) -> PyResult<MisoSearchResult> {
-    let (p, u, names, m) = prepared(&a)?;
+    let MisoData {
+        p,
+        u,
+        names,
+        m,
+        notes,
+    } = prepared(&a)?;
     let [na, nb, nc, nd, nf, nk] = a.orders;
     let uses = |i: usize| structures.iter().any(|s| s.uses()[i]);
     let label = structures
@@ -308,11 +325,22 @@ pub(crate) fn search(
                 if a.continuous {
                     r.best = r.best.with_continuous();
                 }
+                r.best.warnings.splice(0..0, notes);
                 r
             })
         })
         .map_err(ident_err)?;
     Ok(MisoSearchResult { report })
+}
+
+/// The record of [`prepared`]: the prepared output (and first input), the inputs, their
+/// names, their number, and the notes of the two-stage method (the first warnings).
+struct MisoData {
+    p: Prepared,
+    u: Inputs,
+    names: Vec<String>,
+    m: usize,
+    notes: Vec<String>,
 }
 
 /// The estimation record of a prepared output and its inputs.
@@ -325,9 +353,9 @@ fn record<'a>(p: &'a Prepared, u: &'a Inputs) -> MisoRecord<'a> {
     }
 }
 
-/// The record of `a` prepared input by input: `(prepared output and first input, the
-/// inputs, their names, m)`.
-fn prepared(a: &MisoArgs<'_, '_>) -> PyResult<(Prepared, Inputs, Vec<String>, usize)> {
+/// The record of `a` prepared input by input, and stage 1 of the two-stage method when
+/// `a.reference` is given.
+fn prepared(a: &MisoArgs<'_, '_>) -> PyResult<MisoData> {
     let v = a.u.as_array();
     let (n, m) = (v.nrows(), v.ncols());
     let mut cols: Vec<Vec<f64>> = (0..m).map(|j| v.column(j).to_vec()).collect();
@@ -395,6 +423,16 @@ fn prepared(a: &MisoArgs<'_, '_>) -> PyResult<(Prepared, Inputs, Vec<String>, us
     let mut ds_names = col_names.clone();
     ds_names.push("y".into());
     cols.push(y);
+    if let Some((r, _, _)) = &a.reference {
+        if r.len() != n {
+            return Err(InputError::new_err(format!(
+                "u has {n} samples (rows) but reference has {}: give arrays of the same length",
+                r.len()
+            )));
+        }
+        ds_names.push("reference".into());
+        cols.push(r.clone());
+    }
     let ds = Dataset::new(ts, ds_names, cols).map_err(|e| input_err("u, y", e))?;
     let base = PrepareOptions {
         input: String::new(),
@@ -414,8 +452,57 @@ fn prepared(a: &MisoArgs<'_, '_>) -> PyResult<(Prepared, Inputs, Vec<String>, us
         first.get_or_insert(p);
     }
     let p = first.expect("m >= 2 inputs");
+    let mut notes = Vec::new();
+    if let Some((_, taps, under)) = &a.reference {
+        // Stage 1 of the two-stage method, as `canalid identify --input a,b --reference COL
+        // --reference-inputs ...`: the reference prepared as the inputs are (without u0).
+        let mut po = base.clone();
+        po.input = "reference".into();
+        let pr = prepare(&ds, &po).map_err(|e| input_err("reference", e))?;
+        let looped: Vec<usize> = match under {
+            None => vec![0],
+            Some(list) if list.is_empty() => {
+                return Err(InputError::new_err(
+                    "reference_inputs=[]: name at least one input under control",
+                ))
+            }
+            Some(list) => {
+                let mut out = Vec::new();
+                for nm in list {
+                    let i = names.iter().position(|x| x == nm).ok_or_else(|| {
+                        InputError::new_err(format!(
+                            "reference_inputs: `{nm}` is not one of the inputs ({})",
+                            names.join(", ")
+                        ))
+                    })?;
+                    if !out.contains(&i) {
+                        out.push(i);
+                    }
+                }
+                out
+            }
+        };
+        let ts2 = canalid_ident::feedback::two_stage_inputs(
+            &columns,
+            &names,
+            &pr.u,
+            "reference",
+            &looped,
+            p.n_estimation,
+            *taps,
+        )
+        .map_err(|e| input_err("reference", e))?;
+        columns = ts2.columns;
+        notes.push(ts2.note);
+    }
     let u = Inputs::from_columns(columns).map_err(ident_err)?;
-    Ok((p, u, names, m))
+    Ok(MisoData {
+        p,
+        u,
+        names,
+        m,
+        notes,
+    })
 }
 
 /// A model with several inputs, `A y = sum_i B_i/F_i u_i(t - nk_i) + C/D e` (Ljung's MISO

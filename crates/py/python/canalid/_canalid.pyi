@@ -294,9 +294,14 @@ def identify(
     max_iterations: int = 100,
     continuous: bool = False,
     inputs: Sequence[str] | None = None,
+    reference: ArrayLike | None = None,
+    reference_taps: int | None = 50,
+    reference_inputs: Sequence[str] | None = None,
 ) -> MisoModel:
     """Several inputs (`canalid identify --input a,b`): u of shape (N, m), nb, nf, nk an
-    int for all inputs or a list of one per input."""
+    int for all inputs or a list of one per input. reference= runs the two-stage method on
+    the inputs named in reference_inputs (default the first), projected on the reference
+    and the other inputs (`--reference COL --reference-inputs a`)."""
 
 def search(
     u: ArrayLike,

@@ -243,6 +243,53 @@ def test_feedback_key_without_reference_equals_cli(cli, loop_data):
     assert not any(w.startswith("two-stage") for w in direct.warnings)
 
 
+def _closed_loop_with_offtake(seed=8):
+    """The pool of `_closed_loop` with a measured offtake d (random holds) leaving it:
+    y = 0.2 q^-2/(1 - 0.9 q^-1) gate - 0.1 q^-1/(1 - 0.9 q^-1) d + v, the gate under the PI."""
+    rng = np.random.default_rng(seed)
+    n = 800
+    r = np.repeat(rng.choice([-1.0, 1.0], size=n // 40), 40)
+    d = np.repeat(rng.choice([-1.0, 1.0], size=n // 25), 25)
+    e = 0.05 * rng.standard_normal(n)
+    v = np.zeros(n)
+    x = np.zeros(n)
+    y = np.zeros(n)
+    u = np.zeros(n)
+    integ = 0.0
+    for t in range(n):
+        v[t] = e[t] + (0.9 * v[t - 1] if t else 0.0)
+        x[t] = ((0.9 * x[t - 1] if t else 0.0) + (0.2 * u[t - 2] if t >= 2 else 0.0)
+                - (0.1 * d[t - 1] if t else 0.0))
+        y[t] = x[t] + v[t]
+        err = r[t] - y[t]
+        integ += err
+        u[t] = 0.8 * err + 0.1 * integ
+    return np.column_stack([u, d]), y, r
+
+
+def test_miso_reference_equals_cli_two_stage(cli, tmp_path):
+    u, y, r = _closed_loop_with_offtake()
+    path = tmp_path / "loop.csv"
+    np.savetxt(path, np.column_stack([u, y, r]), delimiter=",",
+               header="gate,offtake,level,reference", comments="", fmt="%.17g")
+    kw = dict(structure="oe", nb=1, nf=1, nk=[2, 1], split=600, inputs=["gate", "offtake"])
+    flags = ["--structure", "oe", "--nb", 1, "--nf", 1, "--nk", "2,1", "--split", 600]
+    m = canalid.identify(u, y, TS, reference=r, reference_taps=30, **kw)
+    ref = cli("identify", "--data", path, "--input", "gate,offtake", "--output", "level",
+              "--ts", TS, *flags, "--reference", "reference", "--reference-taps", 30,
+              "--json", "-")
+    # The same projection and estimate on the same doubles: equal as parsed JSON.
+    assert m.to_dict() == ref
+    w = m.warnings[0]
+    assert w.startswith("two-stage method") and "`offtake`" in w and "`gate`" in w
+    # Naming the input under control is the default here; the direct estimate differs.
+    same = canalid.identify(u, y, TS, reference=r, reference_taps=30,
+                            reference_inputs=["gate"], **kw)
+    assert same.to_dict() == m.to_dict()
+    direct = canalid.identify(u, y, TS, **kw)
+    assert not np.array_equal(direct.theta, m.theta)
+
+
 def test_feedback_attribute_is_the_json_key(demo):
     m = canalid.identify(*demo, 60.0, structure="arx", na=2, nb=2, nk=6)
     assert m.feedback is not None and m.feedback == m.to_dict()["feedback"]
@@ -285,7 +332,15 @@ def test_bad_miso_arrays_are_input_errors(miso_data):
     with pytest.raises(canalid.InputError, match=r"y\[9\]"):
         canalid.identify(u, yb, TS, **kw)
     with pytest.raises(canalid.InputError, match="reference"):
-        canalid.identify(u, y, TS, reference=y, **kw)
+        canalid.identify(u, y, TS, reference=np.ones(N), **kw)
+    with pytest.raises(canalid.InputError, match=r"reference_inputs: `valve` is not one"):
+        canalid.identify(u, y, TS, reference=u[:, 0] + 0.1, reference_inputs=["valve"], **kw)
+    with pytest.raises(canalid.InputError, match=r"reference_inputs=\[\]"):
+        canalid.identify(u, y, TS, reference=u[:, 0] + 0.1, reference_inputs=[], **kw)
+    with pytest.raises(canalid.InputError, match="reference_inputs.*give reference= too"):
+        canalid.identify(u, y, TS, reference_inputs=["u1"], **kw)
+    with pytest.raises(canalid.InputError, match=r"u has 600 samples.*reference has 599"):
+        canalid.identify(u, y, TS, reference=u[:-1, 0], **kw)
     const = u.copy()
     const[:, 1] = 1.0
     with pytest.raises(canalid.InputError, match=r"u\[:, 1\]"):
