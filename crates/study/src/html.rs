@@ -296,6 +296,24 @@ fn search_section(r: &StudyReport) -> Section {
     )];
     for e in &r.experiments {
         b.push(Block::Heading(e.name.clone()));
+        if let Some(d) = &e.disturbances {
+            b.push(Block::Paragraph(format!(
+                "Measured disturbances: the inputs {} were first identified jointly by the search of `canalid identify --input {} --search` ({} candidates, chosen {}, delays {:?} samples, static gains {}, validation FIT {}). The simulated responses of {} were subtracted from the output; the search below is of {} on what remains.",
+                d.inputs.join(", "),
+                d.inputs.join(","),
+                d.n_candidates,
+                d.label,
+                d.nk,
+                d.static_gains
+                    .iter()
+                    .map(|g| num(*g))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                d.fit_validation.map_or("-".to_string(), |f| format!("{f:.1} %")),
+                d.inputs[1..].join(", "),
+                e.input
+            )));
+        }
         match &e.search {
             Outcome::Ok(s) => {
                 b.push(Block::Paragraph(format!(
@@ -949,6 +967,15 @@ fn files_section(r: &StudyReport) -> Section {
     for e in &r.experiments {
         if let Some(m) = &e.model_file {
             links.push((m.clone(), format!("{}: model of experiment {}", m, e.name)));
+        }
+        if let Some(m) = e.disturbances.as_ref().and_then(|d| d.model_file.as_ref()) {
+            links.push((
+                m.clone(),
+                format!(
+                    "{}: joint model of experiment {} with its measured disturbances",
+                    m, e.name
+                ),
+            ));
         }
     }
     if let Outcome::Ok(s) = &r.model_set {

@@ -227,6 +227,35 @@ pub struct ExperimentResult {
     pub figures: ExperimentFigures,
     /// The model file, relative to the report folder.
     pub model_file: Option<String>,
+    /// With measured disturbances (`inputs` of more than one column): the joint model that
+    /// removed their effect from the output before `model` was identified.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disturbances: Option<DisturbanceModel>,
+}
+
+/// The joint model of an experiment with measured disturbances: every input of `inputs`
+/// (the manipulated one first) by the MISO search of `canalid identify --input a,b
+/// --search` over the study's structures and orders (the delays of the disturbances from 0
+/// to the largest `nk`). The simulated responses of the disturbances are subtracted from
+/// the output; the study's search, model set and controller then work on the manipulated
+/// input's channel.
+#[derive(Debug, Serialize)]
+pub struct DisturbanceModel {
+    /// The inputs of the joint model, the manipulated one first.
+    pub inputs: Vec<String>,
+    /// Structure and orders of the joint model, e.g. `ARMAX na=2 nb=[2, 1] nc=1 nk=[6, 1]`.
+    pub label: String,
+    /// Delay of each input, samples.
+    pub nk: Vec<usize>,
+    /// Static gain of each input's channel, output units per input unit.
+    pub static_gains: Vec<f64>,
+    /// Validation FIT % of the joint model (`null` without a validation part).
+    pub fit_validation: Option<f64>,
+    /// Candidates of the MISO search.
+    pub n_candidates: usize,
+    /// The joint model (the `identify --input a,b --json` schema), relative to the report
+    /// folder.
+    pub model_file: Option<String>,
 }
 
 /// One operating point of the model set.

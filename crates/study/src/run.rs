@@ -34,6 +34,7 @@ use canalid_design::robust::{
 };
 use canalid_design::tune::tune_pi;
 use canalid_ident::identify::NO_CONTINUOUS_WARNING;
+use canalid_ident::miso::{search_miso, Inputs, MisoRecord, MisoSearchSpace};
 use canalid_ident::modelset::{self, OperatingPoint};
 use canalid_ident::uncertainty::{uncertainty, UncertaintyReport};
 use canalid_ident::{search_ranked, ModelReport, Record};
@@ -55,6 +56,8 @@ struct Loaded {
     spec: ExperimentSpec,
     ds: Dataset,
     prepared: Prepared,
+    /// The measured disturbances (the inputs after the first), prepared as the input is.
+    others: Vec<Vec<f64>>,
     /// What the two-stage method did, when the experiment names a `reference`.
     note: Option<String>,
 }
@@ -135,6 +138,7 @@ fn csv_options(e: &ExperimentSpec) -> CsvOptions {
     .require(
         [e.input.clone(), e.output.clone()]
             .into_iter()
+            .chain(e.inputs.iter().skip(1).cloned())
             .chain(e.reference.clone()),
     )
     .with_resample(e.resample)
@@ -165,6 +169,7 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
         let ds = read_csv(&e.data, &csv_options(e)).map_err(|err| {
             let key = match &err {
                 DataError::MissingColumn { name, .. } if *name == e.input => "input",
+                DataError::MissingColumn { name, .. } if e.inputs.contains(name) => "inputs",
                 DataError::MissingColumn { name, .. } if *name == e.output => "output",
                 DataError::MissingColumn { name, .. } if Some(name) == e.time.as_ref() => "time",
                 DataError::InvalidTime { .. } => "time",
@@ -200,8 +205,52 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             _ => data_error("input", None, err),
         })?;
         let mut prepared = prepared;
+        // The measured disturbances, prepared as the input is (same split and detrending).
+        let mut others = Vec::new();
+        for name in e.inputs.iter().skip(1) {
+            let o = PrepareOptions {
+                input: name.clone(),
+                ..opts.clone()
+            };
+            let po = prepare(&ds, &o).map_err(|err| match err {
+                DataError::NoExcitation { .. }
+                | DataError::EmptyChannel { .. }
+                | DataError::NonFiniteValue { .. } => {
+                    data_error("inputs", Some((e.data.display().to_string(), ne)), err)
+                }
+                _ => data_error("inputs", None, err),
+            })?;
+            others.push(po.u);
+        }
         let mut note = None;
-        if let Some(rcol) = &e.reference {
+        if let Some(rcol) = e.reference.as_ref().filter(|_| !others.is_empty()) {
+            // Two-stage method with measured disturbances: the manipulated input projected
+            // on the reference and on the disturbances, which no controller moves.
+            let ropts = PrepareOptions {
+                input: rcol.clone(),
+                ..opts.clone()
+            };
+            let pr = prepare(&ds, &ropts).map_err(|err| data_error("reference", None, err))?;
+            let mut columns = vec![prepared.u.clone()];
+            columns.extend(others.iter().cloned());
+            let ts = canalid_ident::feedback::two_stage_inputs(
+                &columns,
+                &e.inputs,
+                &pr.u,
+                rcol,
+                &[0],
+                prepared.n_estimation,
+                REFERENCE_TAPS,
+            )
+            .map_err(|err| StudyError::Reference {
+                file: file.clone(),
+                line: e.line_of("reference"),
+                experiment: e.name.clone(),
+                source: Box::new(err),
+            })?;
+            prepared.u = ts.columns[0].clone();
+            note = Some(format!("experiment `{}`: {}", e.name, ts.note));
+        } else if let Some(rcol) = &e.reference {
             // Two-stage method (Van den Hof & Schrama 1993): the input projected on the
             // reference by a causal FIR of 50 taps fitted on the estimation part.
             let ropts = PrepareOptions {
@@ -233,6 +282,7 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             spec: e.clone(),
             ds,
             prepared,
+            others,
             note,
         });
     }
@@ -420,6 +470,7 @@ fn experiment(
         },
         figures: ExperimentFigures::default(),
         model_file: None,
+        disturbances: None,
     };
     // The raw data first (issue 14): what the experiment was, before any model.
     if raw_u.len() == p.time_s.len() && raw_y.len() == p.time_s.len() {
@@ -438,6 +489,29 @@ fn experiment(
                 .push(format!("experiment `{}`: no data figure: {err}", e.name)),
         }
     }
+    // Measured disturbances: identified jointly with the manipulated input, their effect
+    // removed from the output, so that what follows is about the manipulated input.
+    let compensated;
+    let p = if l.others.is_empty() {
+        p
+    } else {
+        match disturbances(study, l, slug, acc) {
+            Ok((pc, info)) => {
+                compensated = pc;
+                r.disturbances = Some(info);
+                &compensated
+            }
+            Err(reason) => {
+                acc.failures.push(format!(
+                    "experiment `{}`: the joint model of the inputs {} failed: {reason}",
+                    e.name,
+                    e.inputs.join(", ")
+                ));
+                r.search = Outcome::Failed { reason };
+                return Ok(r);
+            }
+        }
+    };
     let rec = Record {
         y: &p.y,
         u: &p.u,
@@ -612,6 +686,89 @@ fn experiment(
     r.model_file = Some(acc.json(format!("models/{slug}.json"), &model)?);
     r.model = Some(model);
     Ok(r)
+}
+
+/// The joint model of an experiment's inputs ([`DisturbanceModel`]) and the prepared record
+/// with the disturbances' simulated responses removed from the output. The error is the
+/// reason, for the report.
+fn disturbances(
+    study: &Study,
+    l: &Loaded,
+    slug: &str,
+    acc: &mut Acc,
+) -> Result<(Prepared, DisturbanceModel), String> {
+    let (e, p) = (&l.spec, &l.prepared);
+    let mut columns = vec![p.u.clone()];
+    columns.extend(l.others.iter().cloned());
+    let u = Inputs::from_columns(columns).map_err(|err| err.to_string())?;
+    let m = u.n_inputs();
+    let rec = MisoRecord {
+        y: &p.y,
+        u: &u,
+        n_estimation: p.n_estimation,
+        sample_time_s: p.sample_time_s,
+    };
+    let sp = &study.identify.space;
+    // A disturbance enters where it is measured: its delay is searched from 0.
+    let mut nk = vec![sp.nk.clone()];
+    nk.extend(std::iter::repeat_n(0..=*sp.nk.end(), m - 1));
+    let space = MisoSearchSpace {
+        structures: sp.structures.clone(),
+        na: sp.na.clone(),
+        nb: vec![sp.nb.clone(); m],
+        nc: sp.nc.clone(),
+        nd: sp.nd.clone(),
+        nf: vec![sp.nf.clone(); m],
+        nk,
+    };
+    let sr = search_miso(&rec, &space, &e.inputs, 25, study.identify.max_iterations)
+        .map_err(|err| err.to_string())?;
+    let best = sr.best;
+    let model = best.model();
+    let mut y = p.y.clone();
+    for i in 1..m {
+        for (yt, v) in y.iter_mut().zip(model.channel_response(i, u.column(i))) {
+            *yt -= v;
+        }
+    }
+    let label = format!(
+        "{} {}",
+        best.structure.name().to_uppercase(),
+        model.orders.label(best.structure)
+    );
+    let gains: Vec<f64> = (0..m).map(|i| model.channel(i).static_gain()).collect();
+    acc.warnings.push(format!(
+        "experiment `{}`: the measured disturbance(s) {} were identified jointly with `{}` ({label}, validation FIT {}); their simulated effect is removed from the output, and the model of `{}` is identified on what remains",
+        e.name,
+        e.inputs[1..]
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        e.input,
+        best.fit_percent
+            .validation
+            .map_or("-".to_string(), |f| format!("{f:.1} %")),
+        e.input
+    ));
+    let nk = best.orders.nk.clone();
+    let fit_validation = best.fit_percent.validation;
+    let n_candidates = sr.candidates.len();
+    let model_file = acc
+        .json(format!("models/{slug}-joint.json"), &best)
+        .map_err(|err| err.to_string())?;
+    Ok((
+        Prepared { y, ..p.clone() },
+        DisturbanceModel {
+            inputs: e.inputs.clone(),
+            label,
+            nk,
+            static_gains: gains,
+            fit_validation,
+            n_candidates,
+            model_file: Some(model_file),
+        },
+    ))
 }
 
 /// The unit step of a model with its confidence band (as `canalid uncertainty --plot`).

@@ -14,7 +14,9 @@
 //! [[experiment]]                          # one or more
 //! name = "nominal"                        # required, unique; the first is the nominal
 //! data = "nominal.csv"                    # required, relative to the study file
-//! input = "gate_cm"                       # required: the input column (or inputs = ["gate_cm"])
+//! input = "gate_cm"                       # required: the input column, or a list whose
+//!                                         # first is the manipulated input and the others
+//!                                         # measured disturbances: inputs = ["gate_cm", "offtake"]
 //! # reference = "setpoint"                # optional: data under control, two-stage method
 //! output = "level"                        # required: the output column
 //! time = "time_s"                         # the time column, or `ts = 60` (seconds)
@@ -872,19 +874,22 @@ fn experiment(
         (false, Some(first)) => first.clone(),
         _ => t.required_string("input", "\"gate_cm\"")?,
     };
-    if inputs.len() > 1 {
-        return Err(t.bad_at(
-            "inputs",
-            "a study tunes its PI on one manipulated input; several inputs (measured \
-             disturbances, a second gate) are identified with `canalid identify --input a,b`, \
-             not in a study yet: give one column",
-        ));
+    for (i, name) in inputs.iter().enumerate() {
+        if inputs[..i].contains(name) {
+            return Err(t.bad_at("inputs", format!("`{name}` is listed twice")));
+        }
     }
     let output = t.required_string("output", "\"level\"")?;
+    if inputs.iter().skip(1).any(|i| *i == output) {
+        return Err(t.bad_at(
+            "inputs",
+            "the output is also listed as an input; a model needs the output apart",
+        ));
+    }
     let reference = t.string("reference")?;
     if reference
         .as_ref()
-        .is_some_and(|r| *r == input || *r == output)
+        .is_some_and(|r| *r == input || *r == output || inputs.contains(r))
     {
         return Err(t.bad_at(
             "reference",
@@ -1379,11 +1384,22 @@ wc_step = 0.0005
         assert_eq!(s.experiments[0].reference.as_deref(), Some("r"));
         let e = err(&GOOD.replace("input = \"u\"", "input = \"u\"\ninputs = [\"u\"]"));
         assert!(e.contains("`inputs = [") && e.contains("not both"), "{e}");
-        let e = err(&GOOD.replace("input = \"u\"", "inputs = [\"u\", \"q\"]"));
-        assert!(
-            e.contains("line 6") && e.contains("one manipulated input"),
-            "{e}"
-        );
+        let s = Study::parse(
+            &GOOD.replace("input = \"u\"", "inputs = [\"u\", \"q\"]"),
+            "s/study.toml",
+        )
+        .unwrap();
+        assert_eq!(s.experiments[0].input, "u");
+        assert_eq!(s.experiments[0].inputs, ["u", "q"]);
+        let e = err(&GOOD.replace("input = \"u\"", "inputs = [\"u\", \"u\"]"));
+        assert!(e.contains("line 6") && e.contains("listed twice"), "{e}");
+        let e = err(&GOOD.replace("input = \"u\"", "inputs = [\"u\", \"y\"]"));
+        assert!(e.contains("also listed as an input"), "{e}");
+        let e = err(&GOOD.replace(
+            "input = \"u\"",
+            "inputs = [\"u\", \"q\"]\nreference = \"q\"",
+        ));
+        assert!(e.contains("other than the input"), "{e}");
         let e = err(&GOOD.replace("input = \"u\"", "inputs = []"));
         assert!(e.contains("at least one column"), "{e}");
         let e = err(&GOOD.replace("input = \"u\"", "inputs = \"u\""));

@@ -619,3 +619,182 @@ fn no_green_banner_over_a_pi_that_misses_on_an_identified_model() {
     assert!(json["controller"]["nominal_pi"]["kp"].is_number());
     assert!(json["controller"]["nominal_pi"]["ki"].is_number());
 }
+
+/// `time_s,gate,offtake,level`: the ARMAX pool A = 1 - 1.5 q^-1 + 0.7 q^-2, C = 1 + 0.5 q^-1
+/// with the gate (B = 0.5 + 0.3 q^-1, nk = 3) and a measured offtake leaving it (B = -0.4 -
+/// 0.2 q^-1, nk = 1), both random holds of 3 to 12 samples, innovations of sd 0.1.
+fn write_two_inputs(dir: &Path) {
+    use canalid_data::rng::Rng;
+    let n = 2000;
+    let mut g = Rng::new(21);
+    let holds = |g: &mut Rng| {
+        let mut v = Vec::with_capacity(n);
+        let mut level = 1.0;
+        while v.len() < n {
+            for _ in 0..3 + g.below(10) {
+                v.push(level);
+            }
+            level = -level;
+        }
+        v.truncate(n);
+        v
+    };
+    let gate = holds(&mut g);
+    let offtake = holds(&mut g);
+    let e: Vec<f64> = (0..n).map(|_| 0.1 * g.normal()).collect();
+    let at = |v: &[f64], t: usize, k: usize| if t >= k { v[t - k] } else { 0.0 };
+    let mut y = vec![0.0; n];
+    for t in 0..n {
+        y[t] =
+            1.5 * at(&y, t, 1) - 0.7 * at(&y, t, 2) + 0.5 * at(&gate, t, 3) + 0.3 * at(&gate, t, 4)
+                - 0.4 * at(&offtake, t, 1)
+                - 0.2 * at(&offtake, t, 2)
+                + e[t]
+                + 0.5 * at(&e, t, 1);
+    }
+    let ds = Dataset::new(
+        60.0,
+        vec!["gate".into(), "offtake".into(), "level".into()],
+        vec![gate, offtake, y],
+    )
+    .unwrap();
+    write_csv(&dir.join("pool.csv"), &ds, Some("time_s")).unwrap();
+}
+
+#[test]
+fn a_measured_offtake_is_identified_jointly_and_removed_before_the_gate_model() {
+    let dir = tempfile::tempdir().unwrap();
+    write_two_inputs(dir.path());
+    let text = |inputs: &str| {
+        format!(
+            "name = \"pool\"\n[[experiment]]\nname = \"p\"\ndata = \"pool.csv\"\ninputs = {inputs}\n\
+             output = \"level\"\ntime = \"time_s\"\n[identify]\nstructures = [\"armax\"]\nna = 2\n\
+             nb = 2\nnc = 1\nnk = \"2..4\"\nsplit = 1500\ndetrend = \"none\"\n"
+        )
+    };
+    let run = |s: Study| {
+        s.run(
+            &RunOptions {
+                out_dir: dir.path().join("out"),
+            },
+            &mut |_: &Event| {},
+        )
+        .unwrap()
+    };
+    let joint = run(study(dir.path(), &text("[\"gate\", \"offtake\"]")).unwrap());
+    let e = &joint.experiments[0];
+    let d = e.disturbances.as_ref().expect("the joint model");
+    // The search over the offtake's delay 0..4 finds 1, the gate's 3; the static gains are
+    // B(1)/A(1) = 0.8/0.2 = 4 and -0.6/0.2 = -3.
+    assert_eq!(d.nk, [3, 1]);
+    assert!(
+        (d.static_gains[0] - 4.0).abs() < 0.3,
+        "{:?}",
+        d.static_gains
+    );
+    assert!(
+        (d.static_gains[1] + 3.0).abs() < 0.3,
+        "{:?}",
+        d.static_gains
+    );
+    assert!(d.model_file.as_deref() == Some("models/p-joint.json"));
+    let m = e.model.as_ref().unwrap();
+    assert_eq!(m.orders.nk, 3);
+    let truth = [("a1", -1.5), ("a2", 0.7), ("b1", 0.5), ("b2", 0.3)];
+    let mut worst_joint: f64 = 0.0;
+    for (name, t) in truth {
+        let p = m.parameters.iter().find(|p| p.name == name).unwrap();
+        worst_joint = worst_joint.max((p.value - t).abs() / p.std);
+    }
+    assert!(
+        joint
+            .warnings
+            .iter()
+            .any(|w| w.contains("identified jointly") && w.contains("`offtake`")),
+        "{:?}",
+        joint.warnings
+    );
+    // The same pool with the offtake left out: its effect is an unmodelled, coloured
+    // disturbance that the ARMAX noise model cannot carry.
+    let alone = run(study(dir.path(), &text("[\"gate\"]")).unwrap());
+    let ea = &alone.experiments[0];
+    assert!(ea.disturbances.is_none());
+    let ma = ea.model.as_ref().unwrap();
+    let worst_alone = truth
+        .iter()
+        .map(|(name, t)| {
+            let p = ma.parameters.iter().find(|p| p.name == *name).unwrap();
+            (p.value - t).abs() / p.std
+        })
+        .fold(0.0, f64::max);
+    eprintln!(
+        "worst |z|: {worst_joint:.2} with the offtake, {worst_alone:.2} without (nk {})",
+        ma.orders.nk
+    );
+    // Every gate parameter within 3 sd with the offtake identified; without it, biased.
+    assert!(worst_joint < 3.0, "worst |z| {worst_joint}");
+    assert!(
+        worst_alone > 5.0,
+        "worst |z| without the offtake {worst_alone}"
+    );
+    // The controller part runs on the gate's channel.
+    assert!(joint.model_set.ok().is_some());
+}
+
+#[test]
+fn the_two_stage_method_projects_the_gate_on_the_reference_and_the_offtake() {
+    // The pool of `write_two_inputs` with a reference column: the projection runs over
+    // both external signals, and the note says so (the statistics of the projection are
+    // tested in crates/cli/tests/cli_miso.rs).
+    let dir = tempfile::tempdir().unwrap();
+    write_two_inputs(dir.path());
+    let ds = canalid_data::read_csv(
+        &dir.path().join("pool.csv"),
+        &canalid_data::CsvOptions::with_time_column("time_s".to_string()),
+    )
+    .unwrap();
+    let gate = ds.channel("gate").unwrap().to_vec();
+    // A "reference" that explains most of the gate: the gate's own steps, slightly moved.
+    let r: Vec<f64> = gate
+        .iter()
+        .enumerate()
+        .map(|(t, g)| g + 0.1 * ((t / 50) % 2) as f64)
+        .collect();
+    let names = ["gate", "offtake", "level"];
+    let mut cols: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| ds.channel(n).unwrap().to_vec())
+        .collect();
+    cols.push(r);
+    let out = Dataset::new(
+        60.0,
+        names
+            .iter()
+            .map(|s| s.to_string())
+            .chain(["r".to_string()])
+            .collect(),
+        cols,
+    )
+    .unwrap();
+    write_csv(&dir.path().join("loop.csv"), &out, Some("time_s")).unwrap();
+    let text = "name = \"pool\"\n[[experiment]]\nname = \"p\"\ndata = \"loop.csv\"\n\
+                inputs = [\"gate\", \"offtake\"]\nreference = \"r\"\noutput = \"level\"\n\
+                time = \"time_s\"\n[identify]\nstructures = [\"armax\"]\nna = 2\nnb = 2\nnc = 1\n\
+                nk = \"2..4\"\nsplit = 1500\ndetrend = \"none\"\n";
+    let rep = study(dir.path(), text)
+        .unwrap()
+        .run(
+            &RunOptions {
+                out_dir: dir.path().join("out"),
+            },
+            &mut |_: &Event| {},
+        )
+        .unwrap();
+    let w = &rep.experiments[0].model.as_ref().unwrap().warnings;
+    assert!(
+        w.iter().any(|w| w.contains("two-stage method")
+            && w.contains("the inputs no controller moves (`offtake`)")),
+        "{w:?}"
+    );
+    assert_eq!(rep.experiments[0].disturbances.as_ref().unwrap().nk, [3, 1]);
+}
