@@ -531,9 +531,11 @@ impl Track<'_> {
             // (P - K (z^T P)) lets rounding grow like lambda^-t in the antisymmetric part
             // (Ljung & Ljung 1985, Automatica 21:157): 1e-15 to 1e-5 in 3000 samples at
             // lambda = 0.995, measured.
+            // (P / lambda computed while the division runs: off the dependency chain.)
+            let inv_l = inv * il;
             for (prow, &pzi) in p.chunks_exact_mut(d).zip(pz.iter()) {
                 for (pij, &pzj) in prow.iter_mut().zip(pz.iter()) {
-                    *pij = (*pij - pzi * pzj * inv) * il;
+                    *pij = *pij * il - pzi * pzj * inv_l;
                 }
             }
             if q > 0.0 {
@@ -633,14 +635,21 @@ impl Track<'_> {
         // weights `z` (`sum_j z_j P[j]`): whole rows multiplied and added, one vector
         // register per row for `D <= 4` with AVX, and no horizontal sum on the dependency
         // chain `P -> P z -> z^T P z -> K -> P`.
+        // Rows summed in two interleaved halves (even and odd rows), added at the end: half
+        // the adds on the chain.
         let comb = |m: &[[f64; D]; D], z: &[f64; D]| -> [f64; D] {
-            let mut r = [0.0; D];
-            for (row, &zj) in m.iter().zip(z) {
-                for (ri, mi) in r.iter_mut().zip(row) {
+            let mut even = [0.0; D];
+            let mut odd = [0.0; D];
+            for (j, (row, &zj)) in m.iter().zip(z).enumerate() {
+                let acc = if j % 2 == 0 { &mut even } else { &mut odd };
+                for (ri, mi) in acc.iter_mut().zip(row) {
                     *ri += zj * mi;
                 }
             }
-            r
+            for (e, o) in even.iter_mut().zip(&odd) {
+                *e += o;
+            }
+            even
         };
         // Four partial sums, added as a tree (the dot products left are off the chain or
         // once per sample).
@@ -690,9 +699,10 @@ impl Track<'_> {
                 *ti += ki * e;
             }
             // P <- (P - pz pz^T / denom) / lambda, exactly symmetric (see `run`).
+            let inv_l = inv * il;
             for (prow, &pzi) in p.iter_mut().zip(&pz) {
                 for (pij, pzj) in prow.iter_mut().zip(&pz) {
-                    *pij = (*pij - pzi * pzj * inv) * il;
+                    *pij = *pij * il - pzi * pzj * inv_l;
                 }
             }
             if q > 0.0 {
