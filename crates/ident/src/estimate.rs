@@ -678,18 +678,7 @@ impl<'a> Pem<'a> {
         let n = self.y.len();
         let p = self.o.n_params();
         let j = self.jacobian(m);
-        let mut h = DMatrix::<f64>::zeros(p, p);
-        let mut g = DVector::<f64>::zeros(p);
-        for a in 0..p {
-            let ja = &j[a * n..(a + 1) * n];
-            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
-            for b in 0..=a {
-                let jb = &j[b * n..(b + 1) * n];
-                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
-                h[(a, b)] = s;
-                h[(b, a)] = s;
-            }
-        }
+        let (mut h, g) = crate::lsq::normal_matrix(&j, n, &self.eps);
         // Projected Gauss-Newton matrix J^T (I - P) J = J^T J - B^T G^-1 B, B = Gamma^T J;
         // J^T eps needs no projection since eps is already orthogonal to Gamma.
         if let Some(proj) = &self.projector {

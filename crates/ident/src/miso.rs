@@ -710,21 +710,8 @@ impl<'a> Work<'a> {
     /// `J^T J` and `J^T eps` at the last evaluated point.
     fn normal_equations(&self, m: &MisoModel) -> (DMatrix<f64>, DVector<f64>) {
         let n = self.y.len();
-        let p = m.orders.n_params();
         let j = self.jacobian(m);
-        let mut h = DMatrix::<f64>::zeros(p, p);
-        let mut g = DVector::<f64>::zeros(p);
-        for a in 0..p {
-            let ja = &j[a * n..(a + 1) * n];
-            g[a] = ja.iter().zip(&self.eps).map(|(x, e)| x * e).sum();
-            for b in 0..=a {
-                let jb = &j[b * n..(b + 1) * n];
-                let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
-                h[(a, b)] = s;
-                h[(b, a)] = s;
-            }
-        }
-        (h, g)
+        crate::lsq::normal_matrix(&j, n, &self.eps)
     }
 
     /// `d eps / d theta` at the last evaluated point, column-major `N x d`.

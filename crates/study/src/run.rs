@@ -223,9 +223,10 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             others.push(po.u);
         }
         let mut note = None;
-        if let Some(rcol) = e.reference.as_ref().filter(|_| !others.is_empty()) {
-            // Two-stage method with measured disturbances: the manipulated input projected
-            // on the reference and on the disturbances, which no controller moves.
+        if let Some(rcol) = &e.reference {
+            // Two-stage method (Van den Hof & Schrama 1993): the manipulated input projected
+            // by causal FIRs of 50 taps fitted on the estimation part on the reference and on
+            // the measured disturbances, which no controller moves.
             let ropts = PrepareOptions {
                 input: rcol.clone(),
                 ..opts.clone()
@@ -233,9 +234,14 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             let pr = prepare(&ds, &ropts).map_err(|err| data_error("reference", None, err))?;
             let mut columns = vec![prepared.u.clone()];
             columns.extend(others.iter().cloned());
+            let names: Vec<String> = if e.inputs.is_empty() {
+                vec![e.input.clone()]
+            } else {
+                e.inputs.clone()
+            };
             let ts = canalid_ident::feedback::two_stage_inputs(
                 &columns,
-                &e.inputs,
+                &names,
                 &pr.u,
                 rcol,
                 &[0],
@@ -250,33 +256,6 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             })?;
             prepared.u = ts.columns[0].clone();
             note = Some(format!("experiment `{}`: {}", e.name, ts.note));
-        } else if let Some(rcol) = &e.reference {
-            // Two-stage method (Van den Hof & Schrama 1993): the input projected on the
-            // reference by a causal FIR of 50 taps fitted on the estimation part.
-            let ropts = PrepareOptions {
-                input: rcol.clone(),
-                ..opts.clone()
-            };
-            let pr = prepare(&ds, &ropts).map_err(|err| data_error("reference", None, err))?;
-            let (ur, fit) = canalid_ident::feedback::project_on_reference(
-                &prepared.u,
-                &pr.u,
-                prepared.n_estimation,
-                REFERENCE_TAPS,
-            )
-            .map_err(|err| StudyError::Reference {
-                file: file.clone(),
-                line: e.line_of("reference"),
-                experiment: e.name.clone(),
-                source: Box::new(err),
-            })?;
-            prepared.u = ur;
-            note = Some(format!(
-                "experiment `{}`: two-stage method (Van den Hof & Schrama 1993): identified \
-                 from the input projected on the reference `{rcol}` (causal FIR of \
-                 {REFERENCE_TAPS} taps, FIT {fit:.1} % of the input)",
-                e.name
-            ));
         }
         out.push(Loaded {
             spec: e.clone(),
