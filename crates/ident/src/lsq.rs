@@ -177,6 +177,30 @@ impl QrLsq {
     }
 }
 
+/// `J^T J` and `J^T eps` of a Jacobian stored column-major (`N x p`, one column per
+/// parameter), as the Gauss–Newton searches of [`crate::estimate`] and [`crate::miso`] form
+/// them.
+pub(crate) fn normal_matrix(
+    j: &[f64],
+    n: usize,
+    eps: &[f64],
+) -> (nalgebra::DMatrix<f64>, nalgebra::DVector<f64>) {
+    let p = j.len() / n.max(1);
+    let mut h = nalgebra::DMatrix::<f64>::zeros(p, p);
+    let mut g = nalgebra::DVector::<f64>::zeros(p);
+    for a in 0..p {
+        let ja = &j[a * n..(a + 1) * n];
+        g[a] = ja.iter().zip(eps).map(|(x, e)| x * e).sum();
+        for b in 0..=a {
+            let jb = &j[b * n..(b + 1) * n];
+            let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
+            h[(a, b)] = s;
+            h[(b, a)] = s;
+        }
+    }
+    (h, g)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -250,28 +274,4 @@ mod tests {
         }
         assert!(q.solve().is_err());
     }
-}
-
-/// `J^T J` and `J^T eps` of a Jacobian stored column-major (`N x p`, one column per
-/// parameter), as the Gauss–Newton searches of [`crate::estimate`] and [`crate::miso`] form
-/// them.
-pub(crate) fn normal_matrix(
-    j: &[f64],
-    n: usize,
-    eps: &[f64],
-) -> (nalgebra::DMatrix<f64>, nalgebra::DVector<f64>) {
-    let p = j.len() / n.max(1);
-    let mut h = nalgebra::DMatrix::<f64>::zeros(p, p);
-    let mut g = nalgebra::DVector::<f64>::zeros(p);
-    for a in 0..p {
-        let ja = &j[a * n..(a + 1) * n];
-        g[a] = ja.iter().zip(eps).map(|(x, e)| x * e).sum();
-        for b in 0..=a {
-            let jb = &j[b * n..(b + 1) * n];
-            let s: f64 = ja.iter().zip(jb).map(|(x, y)| x * y).sum();
-            h[(a, b)] = s;
-            h[(b, a)] = s;
-        }
-    }
-    (h, g)
 }
