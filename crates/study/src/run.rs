@@ -1430,8 +1430,55 @@ fn commands(
             i.max_iterations,
             if e.resample { " --resample" } else { "" }
         ));
+        if let Some(d) = &r.disturbances {
+            // The joint search first; the study's search is then on the output with the
+            // disturbances' responses removed, which no single command reproduces.
+            let nk_hi = *i.space.nk.end();
+            let mut g = vec![
+                format!(
+                    "canalid identify --data {}",
+                    quote(&e.data.to_string_lossy())
+                ),
+                format!(
+                    "--input {} --output {} {}",
+                    quote(&d.inputs.join(",")),
+                    quote(&e.output),
+                    time(e)
+                ),
+                format!("--structure {}", i.structure_list()),
+            ];
+            let mut per = Vec::new();
+            orders(&mut per);
+            for flag in per {
+                if flag.starts_with("--nk") {
+                    let mut nks = vec![range_text(&i.space.nk)];
+                    nks.extend(std::iter::repeat_n(
+                        format!("0..{nk_hi}"),
+                        d.inputs.len() - 1,
+                    ));
+                    g.push(format!("--nk {}", nks.join(",")));
+                } else {
+                    g.push(flag);
+                }
+            }
+            g.push(format!(
+                "--search --split {} --detrend {} --max-iterations {}",
+                i.split, i.detrend, i.max_iterations
+            ));
+            v.push(CommandLine {
+                step: format!("joint model of `{}` and its measured disturbances", e.name),
+                command: g.join(" "),
+            });
+        }
         v.push(CommandLine {
-            step: format!("identify `{}`", e.name),
+            step: if r.disturbances.is_some() {
+                format!(
+                    "identify `{}` (the study runs it on the output less the disturbances' simulated responses)",
+                    e.name
+                )
+            } else {
+                format!("identify `{}`", e.name)
+            },
             command: f.join(" "),
         });
         if let Some(m) = &r.model_file {

@@ -739,6 +739,17 @@ fn a_measured_offtake_is_identified_jointly_and_removed_before_the_gate_model() 
     );
     // The controller part runs on the gate's channel.
     assert!(joint.model_set.ok().is_some());
+    // The commands of the report start with the joint search.
+    let c = joint
+        .commands
+        .iter()
+        .find(|c| c.step.starts_with("joint model of `p`"))
+        .expect("the joint command");
+    assert!(
+        c.command.contains("--input gate,offtake") && c.command.contains("--nk 2..4,0..4"),
+        "{}",
+        c.command
+    );
 }
 
 #[test]
