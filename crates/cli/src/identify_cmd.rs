@@ -190,7 +190,9 @@ pub struct IdentifyArgs {
     /// noise did not shape through the controller.
     #[arg(long, value_name = "COL")]
     pub reference: Option<String>,
-    /// FIR length of the --reference projection, samples (cover the closed loop's settling).
+    /// FIR length of the --reference projection, samples: cover the closed loop's settling
+    /// and no more (the FIR fitted on the record keeps about L/N of the noise the loop fed
+    /// into the input, a bias the reported sd does not carry).
     #[arg(long, value_name = "L", default_value_t = 50, requires = "reference")]
     pub reference_taps: usize,
     /// With several inputs and --reference: the inputs the loop moves (default the first

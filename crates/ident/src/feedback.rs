@@ -30,7 +30,11 @@
 //! the input on the reference, `u_r(t) = sum_{k=0}^{L} s_k r(t-k)` (a causal FIR estimate of
 //! the sensitivity `S_ur`, least squares); stage 2 identifies the plant from `u_r` to `y`,
 //! where `u - u_r` (the part of the input the noise caused) has been removed, so that OE
-//! and the other structures are consistent again.
+//! and the other structures are consistent again. At a finite record the FIR, fitted on the
+//! same samples, keeps about `L / N` of that noise-driven part: the estimate carries a bias
+//! that grows with `L` and that its reported sd does not include (measured on a PI loop
+//! with 1500 samples: 0.38 of one estimate's sd at `L = 60`, 0.79 at 150, 1.5 at 300;
+//! `crates/ident/tests/feedback.rs`). `L` should cover the loop's settling and no more.
 
 use crate::error::IdentError;
 use crate::lsq::QrLsq;

@@ -211,6 +211,12 @@ fn statistic_is_chi_square_under_independence() {
 /// The loop of [`record`] on an OE pool, `y = B/A u + v` with AR(1) noise
 /// `v(t) = 0.9 v(t-1) + e(t)`, `e ~ N(0, sigma^2)`: `(y, u)`.
 fn oe_ar_record(n: usize, sigma: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let (y, u, _) = oe_ar_loop(n, sigma, seed);
+    (y, u)
+}
+
+/// [`oe_ar_record`] with its reference: `(y, u, r)`.
+fn oe_ar_loop(n: usize, sigma: f64, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (kp, ki) = (0.15, 0.08);
     let r = rbs(n, 2 * seed + 1);
     let mut g = Rng::new(2 * seed + 2);
@@ -229,7 +235,48 @@ fn oe_ar_record(n: usize, sigma: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
         u[t] = at(&u, t, 1) + kp * (er - er_prev) + ki * er;
         er_prev = er;
     }
-    (y, u)
+    (y, u, r)
+}
+
+/// The two-stage method's reported sd ignores the error of the projection (stage 1): a
+/// Monte Carlo over 200 loops shows how much that matters. On the PI loop of
+/// [`oe_ar_record`] with AR(0.9) noise of innovation sd 0.3 (1500 estimation samples), the
+/// two-stage OE from the input projected on the reference (150 taps) reports sd within
+/// 0.82–1.14 of the spread of its estimates (the band of issue 15 is 0.7–1.4).
+///
+/// Its mean is biased, though, by a finite-sample effect the sd does not carry: the FIR is
+/// fitted on the same record, so about `taps / N` of the noise the loop fed into the input
+/// stays in its projection. Measured, the largest bias (on b1) is 0.38 of one estimate's sd
+/// with 60 taps, 0.79 with 150 and 1.5 with 300: choose the taps to cover the loop's
+/// settling and no more. The test holds the 150-tap bias below one sd.
+
+#[test]
+fn two_stage_sd_matches_the_monte_carlo_spread() {
+    let runs = 200;
+    let truth = [B[0], B[1], A[1], A[2]];
+    let (mut est, mut sds) = (Vec::new(), Vec::new());
+    for seed in 0..runs {
+        let (y, u, r) = oe_ar_loop(2000, 0.3, 100 + seed);
+        let (ur, _) = project_on_reference(&u, &r, 1500, 150).unwrap();
+        let m = fit(&y, &ur, Structure::Oe, OE);
+        est.push(m.parameters.iter().map(|p| p.value).collect::<Vec<_>>());
+        sds.push(m.parameters.iter().map(|p| p.std).collect::<Vec<_>>());
+    }
+    let n = runs as f64;
+    for i in 0..4 {
+        let mean = est.iter().map(|e| e[i]).sum::<f64>() / n;
+        let spread = (est.iter().map(|e| (e[i] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let reported = (sds.iter().map(|s| s[i] * s[i]).sum::<f64>() / n).sqrt();
+        let ratio = reported / spread;
+        let z = (mean - truth[i]) / (spread / n.sqrt());
+        eprintln!("param {i}: reported/spread {ratio:.3}, bias {z:+.2} standard errors");
+        assert!((0.7..=1.4).contains(&ratio), "param {i}: ratio {ratio:.3}");
+        assert!(
+            (mean - truth[i]).abs() < spread,
+            "param {i}: bias {} against sd {spread}",
+            mean - truth[i]
+        );
+    }
 }
 
 #[test]
