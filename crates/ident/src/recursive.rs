@@ -635,21 +635,14 @@ impl Track<'_> {
         // weights `z` (`sum_j z_j P[j]`): whole rows multiplied and added, one vector
         // register per row for `D <= 4` with AVX, and no horizontal sum on the dependency
         // chain `P -> P z -> z^T P z -> K -> P`.
-        // Rows summed in two interleaved halves (even and odd rows), added at the end: half
-        // the adds on the chain.
         let comb = |m: &[[f64; D]; D], z: &[f64; D]| -> [f64; D] {
-            let mut even = [0.0; D];
-            let mut odd = [0.0; D];
-            for (j, (row, &zj)) in m.iter().zip(z).enumerate() {
-                let acc = if j % 2 == 0 { &mut even } else { &mut odd };
-                for (ri, mi) in acc.iter_mut().zip(row) {
+            let mut r = [0.0; D];
+            for (row, &zj) in m.iter().zip(z) {
+                for (ri, mi) in r.iter_mut().zip(row) {
                     *ri += zj * mi;
                 }
             }
-            for (e, o) in even.iter_mut().zip(&odd) {
-                *e += o;
-            }
-            even
+            r
         };
         // Four partial sums, added as a tree (the dot products left are off the chain or
         // once per sample).
