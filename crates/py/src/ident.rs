@@ -403,6 +403,44 @@ fn given_orders(
     })
 }
 
+/// The keywords of the two-stage method, checked as `canalid identify --reference`
+/// checks its flags: the reference as a 1-D array and the FIR length, or `None`.
+fn reference_args<'py>(
+    reference: Option<&Bound<'py, PyAny>>,
+    reference_taps: Option<usize>,
+    reference_inputs: Option<&Vec<String>>,
+    validation: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<(PyArrayLike1<'py, f64, AllowTypeChange>, usize)>> {
+    let Some(r) = reference.filter(|r| !r.is_none()) else {
+        if reference_taps.is_some() {
+            return Err(InputError::new_err(
+                "reference_taps: the FIR length of the two-stage method; give reference= too",
+            ));
+        }
+        if reference_inputs.is_some() {
+            return Err(InputError::new_err(
+                "reference_inputs: the inputs under control of the two-stage method; give reference= too",
+            ));
+        }
+        return Ok(None);
+    };
+    let r: PyArrayLike1<'py, f64, AllowTypeChange> = r.extract().map_err(|_| {
+        InputError::new_err("reference: a 1-D array of the recorded reference (set point)")
+    })?;
+    if validation.is_some_and(|v| !v.is_none()) {
+        return Err(InputError::new_err(
+            "reference: not available with validation=(u, y) yet; identify without one of them",
+        ));
+    }
+    let taps = reference_taps.unwrap_or(50);
+    if taps == 0 {
+        return Err(InputError::new_err(
+            "reference_taps=0: the FIR needs at least 1 coefficient",
+        ));
+    }
+    Ok(Some((r, taps)))
+}
+
 /// Identifies one polynomial model `A y = B/F u(t - nk) + C/D e` (Ljung's convention,
 /// `B = b1 + b2 q^-1 + ...`) from the input `u` and output `y` sampled every `ts` seconds.
 ///
@@ -475,17 +513,12 @@ fn py_identify<'py>(
     reference_inputs: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
-    let reference = reference.filter(|r| !r.is_none());
-    if reference.is_none() && reference_inputs.is_some() {
-        return Err(InputError::new_err(
-            "reference_inputs: the inputs under control of the two-stage method; give reference= too",
-        ));
-    }
-    if reference.is_none() && reference_taps.is_some() {
-        return Err(InputError::new_err(
-            "reference_taps: the FIR length of the two-stage method; give reference= too",
-        ));
-    }
+    let reference = reference_args(
+        reference,
+        reference_taps,
+        reference_inputs.as_ref(),
+        validation,
+    )?;
     if structure.trim().eq_ignore_ascii_case("ss") {
         for (name, given) in [
             ("reference", reference.is_some()),
@@ -551,20 +584,7 @@ fn py_identify<'py>(
             }
             let two_stage = match reference {
                 None => None,
-                Some(r) => {
-                    let r: PyArrayLike1<'_, f64, AllowTypeChange> = r.extract().map_err(|_| {
-                        InputError::new_err(
-                            "reference: a 1-D array of the recorded reference (set point)",
-                        )
-                    })?;
-                    let taps = reference_taps.unwrap_or(50);
-                    if taps == 0 {
-                        return Err(InputError::new_err(
-                            "reference_taps=0: the FIR needs at least 1 coefficient",
-                        ));
-                    }
-                    Some((finite_vec("reference", &r)?, taps, reference_inputs))
-                }
+                Some((r, taps)) => Some((finite_vec("reference", &r)?, taps, reference_inputs)),
             };
             let r = crate::miso::identify(
                 py,
@@ -606,25 +626,10 @@ fn py_identify<'py>(
         )));
     }
     let [na, nb, nc, nd, nf, nk] = orders;
-    let reference: Option<PyArrayLike1<'_, f64, AllowTypeChange>> = reference
-        .map(|r| {
-            r.extract().map_err(|_| {
-                InputError::new_err("reference: a 1-D array of the recorded reference (set point)")
-            })
-        })
-        .transpose()?;
-    let taps = reference_taps.unwrap_or(50);
-    if reference.is_some() {
-        if validation.is_some_and(|v| !v.is_none()) {
-            return Err(InputError::new_err(
-                "reference: not available with validation=(u, y) yet; identify without one of them",
-            ));
-        }
-        if taps == 0 {
-            return Err(InputError::new_err(
-                "reference_taps=0: the FIR needs at least 1 coefficient",
-            ));
-        }
+    if reference_inputs.is_some() {
+        return Err(InputError::new_err(
+            "reference_inputs: names the inputs under control among several (u of shape (N, m)); one input is the one under control",
+        ));
     }
     let u: PyArrayLike1<'_, f64, AllowTypeChange> = u.extract().map_err(|_| {
         InputError::new_err(
@@ -650,7 +655,7 @@ fn py_identify<'py>(
         allow_unstable,
         max_iterations,
         validation,
-        reference.as_ref().map(|r| (r, taps)),
+        reference.as_ref().map(|(r, taps)| (r, *taps)),
     )?;
     let st: Structure = structure
         .parse()
@@ -927,11 +932,14 @@ impl StateSpaceModel {
 /// per-input orders and delays (`canalid identify --input a,b --search`): `nb`, `nf`, `nk`
 /// are one order or range for all inputs, or a list of one per input (`nk=[(3, 8), (1, 4)]`);
 /// `na`, `nc`, `nd` are shared; `inputs` names the columns. Returns a `MisoSearchResult`.
+///
+/// `reference=r` (with `reference_taps`, and `reference_inputs` for several inputs) runs the
+/// two-stage method before the search, as `identify` does (`--search --reference COL`).
 #[pyfunction(name = "search")]
 #[pyo3(signature = (u, y, ts, *, structure=None, na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, rank_by="fit", validation=None,
-    inputs=None))]
+    inputs=None, reference=None, reference_taps=None, reference_inputs=None))]
 #[allow(clippy::too_many_arguments)]
 fn py_search<'py>(
     py: Python<'py>,
@@ -958,9 +966,18 @@ fn py_search<'py>(
     rank_by: &str,
     validation: Option<&Bound<'_, PyAny>>,
     inputs: Option<Vec<String>>,
+    reference: Option<&Bound<'py, PyAny>>,
+    reference_taps: Option<usize>,
+    reference_inputs: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
     let default_structures = PyString::new(py, "arx,oe,armax").into_any();
+    let reference = reference_args(
+        reference,
+        reference_taps,
+        reference_inputs.as_ref(),
+        validation,
+    )?;
     // Several inputs: u of shape (N, m), m >= 2 (as `identify`).
     if let Ok(u2) = u.extract::<PyArrayLike2<'_, f64, AllowTypeChange>>() {
         let m = u2.as_array().ncols();
@@ -996,7 +1013,12 @@ fn py_search<'py>(
                     max_iterations,
                     continuous,
                     inputs,
-                    reference: None,
+                    reference: match reference {
+                        None => None,
+                        Some((r, taps)) => {
+                            Some((finite_vec("reference", &r)?, taps, reference_inputs))
+                        }
+                    },
                 },
                 list,
             )?;
@@ -1038,8 +1060,13 @@ fn py_search<'py>(
         allow_unstable,
         max_iterations,
         validation,
-        None,
+        reference.as_ref().map(|(r, taps)| (r, *taps)),
     )?;
+    if reference_inputs.is_some() {
+        return Err(InputError::new_err(
+            "reference_inputs: names the inputs under control among several (u of shape (N, m)); one input is the one under control",
+        ));
+    }
     let list = structures(structure.unwrap_or(&default_structures))?;
     let space = search_space(&list, &given_orders([na, nb, nc, nd, nf, nk], true)?)
         .map_err(|e| InputError::new_err(e.to_string()))?;
@@ -1057,6 +1084,10 @@ fn py_search<'py>(
     let mut report = py
         .detach(|| search_ranked(&record(&s.prepared), &space, &s.options, rank))
         .map_err(ident_err)?;
+    // As `canalid identify --search --reference`: the note first among the warnings.
+    if let Some(w) = s.warning.clone() {
+        report.warnings.insert(0, w);
+    }
     if continuous {
         report.best = report.best.with_continuous_or_warning();
     }

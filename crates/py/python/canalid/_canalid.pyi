@@ -328,6 +328,9 @@ def search(
     rank_by: Literal["fit", "aic", "aicc", "mdl"] = "fit",
     validation: tuple[ArrayLike, ArrayLike] | None = None,
     inputs: Sequence[str] | None = None,
+    reference: ArrayLike | None = None,
+    reference_taps: int | None = 50,
+    reference_inputs: Sequence[str] | None = None,
 ) -> SearchResult | MisoSearchResult:
     """Searches structures, orders and delays (`canalid identify --search`). With u of
     shape (N, m), m >= 2, a MisoSearchResult: nb, nf, nk one order or range for all

@@ -223,6 +223,35 @@ def test_reference_equals_cli_two_stage(cli, loop_data):
     assert m20.to_dict() == ref20
 
 
+def test_search_with_reference_equals_cli(cli, loop_data, tmp_path):
+    # One input: `identify --search --reference`.
+    u, y, r, path = loop_data
+    res = canalid.search(u, y, TS, structure="oe", nb=1, nf=1, nk=(1, 3), split=600,
+                         reference=r, reference_taps=40)
+    ref = cli("identify", "--data", path, "--input", "gate", "--output", "level", "--ts", TS,
+              "--structure", "oe", "--nb", 1, "--nf", 1, "--nk", "1..3", "--split", 600,
+              "--search", "--reference", "reference", "--reference-taps", 40, "--json", "-")
+    assert res.to_dict() == ref
+    assert res.to_dict()["warnings"][0].startswith("two-stage method")
+    # Several inputs: `identify --input a,b --search --reference`.
+    u2, y2, r2 = _closed_loop_with_offtake()
+    p2 = tmp_path / "loop2.csv"
+    np.savetxt(p2, np.column_stack([u2, y2, r2]), delimiter=",",
+               header="gate,offtake,level,reference", comments="", fmt="%.17g")
+    res2 = canalid.search(u2, y2, TS, structure="oe", nb=1, nf=1, nk=[(1, 3), (1, 2)],
+                          split=600, inputs=["gate", "offtake"], reference=r2,
+                          reference_taps=30)
+    ref2 = cli("identify", "--data", p2, "--input", "gate,offtake", "--output", "level",
+               "--ts", TS, "--structure", "oe", "--nb", 1, "--nf", 1, "--nk", "1..3,1..2",
+               "--split", 600, "--search", "--reference", "reference", "--reference-taps", 30,
+               "--json", "-")
+    assert res2.to_dict() == ref2
+    assert res2.best.warnings[0].startswith("two-stage method")
+    with pytest.raises(canalid.InputError, match="reference_inputs"):
+        canalid.search(u, y, TS, structure="oe", nb=1, nf=1, nk=2, reference=r,
+                       reference_inputs=["gate"])
+
+
 def test_feedback_key_without_reference_equals_cli(cli, loop_data):
     u, y, r, path = loop_data
     direct = canalid.identify(u, y, TS, **LOOP)
