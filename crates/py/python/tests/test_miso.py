@@ -172,12 +172,14 @@ def test_simulate_is_the_sum_of_the_channels(miso_data):
 # --- data recorded under control: the two-stage method -------------------------------
 
 
-def _closed_loop(seed=5):
+def _closed_loop(seed=5, offtake=False):
     """A pool y = 0.2 q^-2/(1 - 0.9 q^-1) u + coloured noise under a PI on the level,
-    set-point steps recorded as `reference`."""
+    set-point steps recorded as `reference`: (u, y, r). With `offtake`, a measured offtake d
+    (random holds) leaves the pool, -0.1 q^-1/(1 - 0.9 q^-1) d, and u is (N, 2): gate, d."""
     rng = np.random.default_rng(seed)
     n = 800
     r = np.repeat(rng.choice([-1.0, 1.0], size=n // 40), 40)
+    d = np.repeat(rng.choice([-1.0, 1.0], size=n // 25), 25) if offtake else np.zeros(n)
     e = 0.05 * rng.standard_normal(n)
     v = np.zeros(n)
     x = np.zeros(n)
@@ -186,12 +188,13 @@ def _closed_loop(seed=5):
     integ = 0.0
     for t in range(n):
         v[t] = e[t] + (0.9 * v[t - 1] if t else 0.0)
-        x[t] = (0.9 * x[t - 1] if t else 0.0) + (0.2 * u[t - 2] if t >= 2 else 0.0)
+        x[t] = ((0.9 * x[t - 1] if t else 0.0) + (0.2 * u[t - 2] if t >= 2 else 0.0)
+                - (0.1 * d[t - 1] if t else 0.0))
         y[t] = x[t] + v[t]
         err = r[t] - y[t]
         integ += err
         u[t] = 0.8 * err + 0.1 * integ
-    return u, y, r
+    return (np.column_stack([u, d]) if offtake else u), y, r
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +237,7 @@ def test_search_with_reference_equals_cli(cli, loop_data, tmp_path):
     assert res.to_dict() == ref
     assert res.to_dict()["warnings"][0].startswith("two-stage method")
     # Several inputs: `identify --input a,b --search --reference`.
-    u2, y2, r2 = _closed_loop_with_offtake()
+    u2, y2, r2 = _closed_loop(8, offtake=True)
     p2 = tmp_path / "loop2.csv"
     np.savetxt(p2, np.column_stack([u2, y2, r2]), delimiter=",",
                header="gate,offtake,level,reference", comments="", fmt="%.17g")
@@ -272,32 +275,8 @@ def test_feedback_key_without_reference_equals_cli(cli, loop_data):
     assert not any(w.startswith("two-stage") for w in direct.warnings)
 
 
-def _closed_loop_with_offtake(seed=8):
-    """The pool of `_closed_loop` with a measured offtake d (random holds) leaving it:
-    y = 0.2 q^-2/(1 - 0.9 q^-1) gate - 0.1 q^-1/(1 - 0.9 q^-1) d + v, the gate under the PI."""
-    rng = np.random.default_rng(seed)
-    n = 800
-    r = np.repeat(rng.choice([-1.0, 1.0], size=n // 40), 40)
-    d = np.repeat(rng.choice([-1.0, 1.0], size=n // 25), 25)
-    e = 0.05 * rng.standard_normal(n)
-    v = np.zeros(n)
-    x = np.zeros(n)
-    y = np.zeros(n)
-    u = np.zeros(n)
-    integ = 0.0
-    for t in range(n):
-        v[t] = e[t] + (0.9 * v[t - 1] if t else 0.0)
-        x[t] = ((0.9 * x[t - 1] if t else 0.0) + (0.2 * u[t - 2] if t >= 2 else 0.0)
-                - (0.1 * d[t - 1] if t else 0.0))
-        y[t] = x[t] + v[t]
-        err = r[t] - y[t]
-        integ += err
-        u[t] = 0.8 * err + 0.1 * integ
-    return np.column_stack([u, d]), y, r
-
-
 def test_miso_reference_equals_cli_two_stage(cli, tmp_path):
-    u, y, r = _closed_loop_with_offtake()
+    u, y, r = _closed_loop(8, offtake=True)
     path = tmp_path / "loop.csv"
     np.savetxt(path, np.column_stack([u, y, r]), delimiter=",",
                header="gate,offtake,level,reference", comments="", fmt="%.17g")
