@@ -403,6 +403,17 @@ fn given_orders(
     })
 }
 
+/// With one input, `reference_inputs` has nothing to choose: an error rather than a
+/// keyword silently ignored.
+fn single_input_reference(reference_inputs: Option<&Vec<String>>) -> PyResult<()> {
+    match reference_inputs {
+        None => Ok(()),
+        Some(_) => Err(InputError::new_err(
+            "reference_inputs: names the inputs under control among several (u of shape (N, m)); one input is the one under control",
+        )),
+    }
+}
+
 /// The keywords of the two-stage method, checked as `canalid identify --reference`
 /// checks its flags: the reference as a 1-D array and the FIR length, or `None`.
 fn reference_args<'py>(
@@ -626,11 +637,7 @@ fn py_identify<'py>(
         )));
     }
     let [na, nb, nc, nd, nf, nk] = orders;
-    if reference_inputs.is_some() {
-        return Err(InputError::new_err(
-            "reference_inputs: names the inputs under control among several (u of shape (N, m)); one input is the one under control",
-        ));
-    }
+    single_input_reference(reference_inputs.as_ref())?;
     let u: PyArrayLike1<'_, f64, AllowTypeChange> = u.extract().map_err(|_| {
         InputError::new_err(
             "u: a 1-D array for a polynomial model; an (N, m) input needs structure=\"ss\" here",
@@ -1062,11 +1069,7 @@ fn py_search<'py>(
         validation,
         reference.as_ref().map(|(r, taps)| (r, *taps)),
     )?;
-    if reference_inputs.is_some() {
-        return Err(InputError::new_err(
-            "reference_inputs: names the inputs under control among several (u of shape (N, m)); one input is the one under control",
-        ));
-    }
+    single_input_reference(reference_inputs.as_ref())?;
     let list = structures(structure.unwrap_or(&default_structures))?;
     let space = search_space(&list, &given_orders([na, nb, nc, nd, nf, nk], true)?)
         .map_err(|e| InputError::new_err(e.to_string()))?;
