@@ -101,10 +101,21 @@ pub struct IdentifyArgs {
     /// the residual correlations go to FILE-residuals.EXT beside it.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
-    /// Preprocessing: remove the estimation part's means (`mean`), the output's
-    /// least-squares line and the input's mean (`linear`), or nothing (`none`).
-    #[arg(long, default_value = "mean", value_parser = ["mean", "linear", "none"])]
+    /// Preprocessing: `offset` estimates the output's operating point with the model (a
+    /// constant in the predictor) and removes the input's mean; `initial` removes the means
+    /// of the samples before the input first moves (a record that starts at rest); `mean`
+    /// the estimation part's means; `linear` the output's line (estimated with the input's
+    /// response) and the input's mean; `none` nothing.
+    #[arg(long, default_value = "offset", value_parser = ["offset", "initial", "mean", "linear", "none"])]
     pub detrend: String,
+    /// With --detrend initial: the number of samples at rest at the start of the record
+    /// (default: those before the input first moves).
+    #[arg(long, value_name = "N")]
+    pub initial_samples: Option<usize>,
+    /// Let a search choose a model whose validation FIT comes from its fitted initial state
+    /// rather than from the input (carried FIT more than 5 points above the FIT from rest).
+    #[arg(long)]
+    pub allow_free_response: bool,
     /// Operating point of the input to subtract (overrides --detrend for the input).
     #[arg(long, allow_hyphen_values = true)]
     pub u0: Option<f64>,
@@ -382,6 +393,7 @@ pub(crate) fn prepare_options(a: &IdentifyArgs) -> Result<PrepareOptions> {
         detrend,
         u0: a.u0,
         y0: a.y0,
+        initial_samples: a.initial_samples,
     })
 }
 
@@ -410,8 +422,38 @@ pub(crate) fn prepare_from(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Resu
             let flag = if *channel == a.input { "u0" } else { "y0" };
             bad_input(format!("--{flag}: {e}"))
         }
+        DataError::NotAtRest { .. } => bad_input(format!(
+            "--detrend initial on {}: {e} (--initial-samples N)",
+            a.data.display()
+        )),
+        DataError::InvalidInitialSamples { .. } => {
+            bad_input(format!("--initial-samples on {}: {e}", a.data.display()))
+        }
         _ => crate::output::csv_error(e, a.offers_resample),
     })
+}
+
+/// Completes a report's `preprocessing` with what `p` removed (`detrend` as named on the
+/// command line; `given` when both operating points were given).
+pub(crate) fn with_preparation(r: ModelReport, detrend: &str, p: &Prepared) -> ModelReport {
+    let ne = p.n_estimation.min(p.y.len()).max(1);
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len().max(1) as f64;
+    r.with_preparation(detrend, mean(&p.u_offset[..ne]), mean(&p.y_offset[..ne]))
+}
+
+/// `p` with the output offset the fit of `r` estimated moved from the data into the
+/// removed operating point, so a figure drawn from it shows what the report scores.
+pub(crate) fn shifted(p: &Prepared, r: &ModelReport, separate: bool) -> Prepared {
+    let c = r.fitted_output_offset();
+    let mut q = p.clone();
+    if c != 0.0 {
+        let end = if separate { p.n_estimation } else { p.y.len() };
+        for k in 0..end.min(q.y.len()) {
+            q.y[k] -= c;
+            q.y_offset[k] += c;
+        }
+    }
+    q
 }
 
 /// The structures and the order grid a command line (or a study) asks for.
@@ -505,6 +547,7 @@ pub fn compute_best(a: &IdentifyArgs) -> Result<ModelReport> {
         identify(&rec, g.structures[0], single_orders(&g.space), &opts)
             .map_err(|e| ident_error(e, a))?
     };
+    let report = with_preparation(report, &a.detrend, &p);
     Ok(if a.continuous {
         attach_continuous(report)
     } else {
@@ -542,6 +585,8 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
         pem: canalid_ident::PemOptions {
             max_iterations: a.max_iterations,
             initial_condition: ic(&a.estimation_ic),
+            // A given output operating point is not estimated again.
+            estimate_offset: a.detrend == "offset" && a.y0.is_none(),
             ..Default::default()
         },
         initial_condition: ic(&a.ic),
@@ -549,6 +594,7 @@ pub(crate) fn options(a: &IdentifyArgs) -> IdentifyOptions {
         max_lag: 25,
         allow_unstable: a.allow_unstable,
         separate_validation: a.validation_data.is_some(),
+        allow_free_response: a.allow_free_response,
     }
 }
 
@@ -646,6 +692,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         let mut report =
             search_ranked(&rec, &g.space, &opts, rank_by(&a)).map_err(|e| ident_error(e, &a))?;
         report.warnings.splice(0..0, read_warnings);
+        report.best = with_preparation(report.best, &a.detrend, &p);
         if a.continuous {
             report.best = attach_continuous(report.best);
         }
@@ -657,12 +704,15 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
         if let Some(path) = &a.plot {
             let per_structure = best_per_structure(&rec, &g.structures, &report, &opts);
-            figures(path, &p, &rec, &per_structure, &report.best)?;
+            let ps = shifted(&p, &report.best, opts.separate_validation);
+            let recs = Record { y: &ps.y, ..rec };
+            figures(path, &ps, &recs, &per_structure, &report.best)?;
         }
     } else {
         let mut report = identify(&rec, g.structures[0], single_orders(&g.space), &opts)
             .map_err(|e| ident_error(e, &a))?;
         report.warnings.splice(0..0, read_warnings);
+        report = with_preparation(report, &a.detrend, &p);
         if a.continuous {
             report = attach_continuous(report);
         }
@@ -673,7 +723,9 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
             emit_json(j, &report)?;
         }
         if let Some(path) = &a.plot {
-            figures(path, &p, &rec, std::slice::from_ref(&report), &report)?;
+            let ps = shifted(&p, &report, opts.separate_validation);
+            let recs = Record { y: &ps.y, ..rec };
+            figures(path, &ps, &recs, std::slice::from_ref(&report), &report)?;
         }
     }
     Ok(())
@@ -732,6 +784,15 @@ pub fn figures(
         .with_context(|| format!("cannot draw {}", rpath.display()))?;
     eprintln!("wrote {} and {}", path.display(), rpath.display());
     Ok(())
+}
+
+/// `+/- sd`, or `not identifiable` for a standard deviation the data do not determine.
+pub(crate) fn std_text(sd: f64) -> String {
+    if sd.is_finite() {
+        format!("+/- {sd:.2e}")
+    } else {
+        "not identifiable".into()
+    }
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -811,6 +872,25 @@ pub fn render_search(r: &SearchReport, rows: usize) -> String {
     for w in &r.warnings {
         s.push_str(&format!(" warning: {w}\n"));
     }
+    if let Some(sel) = &r.selection {
+        for p in sel.passed_over.iter().take(5) {
+            s.push_str(&format!(
+                " passed over: {} ({}){}\n",
+                p.candidate,
+                p.rule.replace('_', " "),
+                p.preferred
+                    .as_deref()
+                    .map(|b| format!(", for {b}"))
+                    .unwrap_or_default()
+            ));
+        }
+        if sel.passed_over.len() > 5 {
+            s.push_str(&format!(
+                " ... {} more passed over (all in --json selection)\n",
+                sel.passed_over.len() - 5
+            ));
+        }
+    }
     s.push_str(&format!("\nBest model (rank {}):\n", r.best_rank));
     s.push_str(&render_model(&r.best));
     s
@@ -829,8 +909,25 @@ pub fn render_model(r: &ModelReport) -> String {
     ));
     for p in &r.parameters {
         s.push_str(&format!(
-            "  {:<4} = {:>13.6e}  +/- {:.2e}\n",
-            p.name, p.value, p.std
+            "  {:<4} = {:>13.6e}  {}\n",
+            p.name,
+            p.value,
+            std_text(p.std)
+        ));
+    }
+    if let Some(pp) = &r.preprocessing {
+        s.push_str(&format!(
+            "  operating point ({}): input {:.6e}, output {:.6e}{}\n",
+            pp.detrend,
+            pp.input_offset,
+            pp.output_offset,
+            match (pp.output_offset_std, pp.output_offset_fitted) {
+                (Some(sd), Some(c)) => format!(
+                    " {} (of which {c:.3e} estimated with the model)",
+                    std_text(sd)
+                ),
+                _ => String::new(),
+            }
         ));
     }
     let f = &r.fit_percent;
@@ -842,6 +939,16 @@ pub fn render_model(r: &ModelReport) -> String {
             .map(|v| format!("{v:.2} %"))
             .unwrap_or_else(|| "-".into())
     ));
+    if let Some(v) = f.validation_from_rest {
+        s.push_str(&format!(
+            "  FIT from rest (the input alone): validation {v:.2} %{}\n",
+            if r.free_response_dominates {
+                " -- the free response dominates"
+            } else {
+                ""
+            }
+        ));
+    }
     s.push_str(&format!(
         "  FIT ({}-step prediction): estimation {:.2} %, validation {}\n",
         f.prediction.horizon,

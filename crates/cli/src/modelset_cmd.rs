@@ -69,8 +69,8 @@ pub struct ModelsetArgs {
     /// Estimation part of each experiment.
     #[arg(long, default_value = "0.7")]
     pub split: String,
-    /// Preprocessing: mean, linear or none.
-    #[arg(long, default_value = "mean", value_parser = ["mean", "linear", "none"])]
+    /// Preprocessing: offset (estimated with the model), initial, mean, linear or none.
+    #[arg(long, default_value = "offset", value_parser = ["offset", "initial", "mean", "linear", "none"])]
     pub detrend: String,
     /// Ranking of a search: fit, aic or mdl.
     #[arg(long, default_value = "fit", value_parser = ["fit", "aic", "mdl"])]
@@ -142,6 +142,8 @@ pub fn run(a: ModelsetArgs) -> Result<()> {
             json: None,
             plot: None,
             detrend: a.detrend.clone(),
+            initial_samples: None,
+            allow_free_response: false,
             u0: None,
             y0: None,
             resample: false,

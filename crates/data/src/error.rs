@@ -370,10 +370,37 @@ pub enum DataError {
     },
 
     /// A detrending mode could not be read.
-    #[error("invalid detrending `{text}`: give `mean`, `linear` or `none`")]
+    #[error("invalid detrending `{text}`: give `offset`, `initial`, `mean`, `linear` or `none`")]
     InvalidDetrend {
         /// The text given.
         text: String,
+    },
+
+    /// `initial` detrending on a record whose input does not rest at its start: there are
+    /// no samples before the first move to take the operating point from.
+    #[error(
+        "the input `{channel}` moves from the first sample (it changes at sample {moves_at}): \
+         the record does not start at rest, so there is no operating point before the first \
+         move; detrend by `offset` (estimated with the model) or `mean`, or give the number \
+         of samples at rest explicitly"
+    )]
+    NotAtRest {
+        /// The input channel.
+        channel: String,
+        /// Index of the first sample that differs from the first one.
+        moves_at: usize,
+    },
+
+    /// An explicit count of initial samples that the record cannot give.
+    #[error(
+        "{requested} initial samples were asked for the operating point, but the estimation \
+         part has {available}; give between 1 and {available}"
+    )]
+    InvalidInitialSamples {
+        /// The count asked for.
+        requested: usize,
+        /// Samples of the estimation part.
+        available: usize,
     },
 
     /// An operating point to subtract is NaN or infinite.

@@ -65,8 +65,8 @@ pub use dataset::{Dataset, MEMORY_SOURCE};
 pub use error::DataError;
 pub use prep::{check_excitation, detrend_linear, remove_mean, split_index, Split};
 pub use prepare::{
-    filled_spans, joint_output_line, prepare, prepare_with_validation, resample_warnings, Detrend,
-    FilledSpan, PrepareOptions, Prepared,
+    filled_spans, joint_output_line, joint_output_offset, prepare, prepare_with_validation,
+    resample_warnings, samples_at_rest, Detrend, FilledSpan, PrepareOptions, Prepared,
 };
 pub use signal::{
     excitation_spectrum, mls_band_3db_rad_s, power_fraction_below, power_spectrum, prbs_holds,

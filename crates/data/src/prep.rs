@@ -18,12 +18,19 @@ use crate::error::DataError;
 /// How many samples go to estimation; the rest is for validation.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Split {
-    /// This fraction of the samples, in (0, 1), rounded to the nearest sample.
+    /// This fraction of the samples, in (0, 1), rounded to the nearest sample (the default
+    /// is 0.7, as the command line's).
     Fraction(f64),
     /// This many samples.
     Count(usize),
     /// Every sample estimates; there is no validation part (`"all"`).
     All,
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Split::Fraction(0.7)
+    }
 }
 
 impl std::str::FromStr for Split {

@@ -7,6 +7,16 @@
 //! offset is estimated on the estimation part only, so the validation part is not used to
 //! prepare the model that it validates:
 //!
+//! - [`Detrend::Offset`] (the default) removes the input's mean and a first estimate of the
+//!   output's offset ([`joint_output_offset`]); the identification then estimates the
+//!   offset jointly with the model (a constant in its predictor). For a record that starts
+//!   at rest with slow dynamics the output's mean is *not* the gain times the input's mean:
+//!   the mean leaves a constant in the data that a model can only represent by a spurious
+//!   slow mode (a paper-000-like pool: 0.16 cm left, and an OE(3,3) with a 106 000 s pole
+//!   ranked first);
+//! - [`Detrend::Initial`] removes the means of the samples before the input first moves
+//!   (or of the first [`PrepareOptions::initial_samples`]): the operating point as the
+//!   record shows it at rest;
 //! - [`Detrend::Mean`] removes the mean of the estimation part;
 //! - [`Detrend::Linear`] removes a line `a + b k` from the *output*, extended over the
 //!   record, and the *mean* of the input: a drifting level is a disturbance, while a line
@@ -35,6 +45,7 @@
 //!     detrend: "linear".parse::<Detrend>()?,
 //!     u0: Some(1.0),
 //!     y0: None,
+//!     initial_samples: None,
 //! };
 //! let p = prepare(&ds, &opts)?;
 //! assert_eq!(p.n_estimation, 6);
@@ -53,10 +64,20 @@ use crate::prep::{check_excitation, detrend_linear, split_index, Split};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Detrend {
+    /// The output's offset is estimated: here a first value jointly with a finite impulse
+    /// response from the input ([`joint_output_offset`]), refined by the identification
+    /// itself (a constant in the predictor, estimated with the model parameters); the
+    /// input's mean. The right choice for a record that starts at rest or is slow against
+    /// its length, where the output's mean is not the gain times the input's mean.
+    #[default]
+    Offset,
+    /// The means of the samples before the input first moves (or of the first
+    /// [`PrepareOptions::initial_samples`]): the operating point a record that starts at
+    /// rest shows before the experiment begins.
+    Initial,
     /// Nothing is removed (the data are already deviations).
     None,
     /// The mean of the estimation part.
-    #[default]
     Mean,
     /// The least-squares line of the output's estimation part, extended over the record;
     /// the input's mean.
@@ -65,15 +86,30 @@ pub enum Detrend {
 
 impl Detrend {
     /// Every mode, in the order of the documentation.
-    pub const ALL: [Detrend; 3] = [Detrend::Mean, Detrend::Linear, Detrend::None];
+    pub const ALL: [Detrend; 5] = [
+        Detrend::Offset,
+        Detrend::Initial,
+        Detrend::Mean,
+        Detrend::Linear,
+        Detrend::None,
+    ];
 
-    /// The name [`Detrend::from_str`](std::str::FromStr) reads: `none`, `mean` or `linear`.
+    /// The name [`Detrend::from_str`](std::str::FromStr) reads: `offset`, `initial`,
+    /// `none`, `mean` or `linear`.
     pub fn name(self) -> &'static str {
         match self {
+            Detrend::Offset => "offset",
+            Detrend::Initial => "initial",
             Detrend::None => "none",
             Detrend::Mean => "mean",
             Detrend::Linear => "linear",
         }
+    }
+
+    /// Whether the identification estimates the output's offset with the model
+    /// ([`Detrend::Offset`]).
+    pub fn estimates_offset(self) -> bool {
+        self == Detrend::Offset
     }
 }
 
@@ -86,7 +122,8 @@ impl std::fmt::Display for Detrend {
 impl std::str::FromStr for Detrend {
     type Err = DataError;
 
-    /// `"none"`, `"mean"` or `"linear"` (surrounding spaces ignored, case-sensitive).
+    /// `"offset"`, `"initial"`, `"none"`, `"mean"` or `"linear"` (surrounding spaces
+    /// ignored, case-sensitive).
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Detrend::ALL
             .into_iter()
@@ -98,7 +135,7 @@ impl std::str::FromStr for Detrend {
 }
 
 /// What [`prepare`] does to a record.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct PrepareOptions {
     /// The input channel (e.g. the gate opening).
     pub input: String,
@@ -113,6 +150,9 @@ pub struct PrepareOptions {
     pub u0: Option<f64>,
     /// The output's operating point; replaces the detrending of the output.
     pub y0: Option<f64>,
+    /// With [`Detrend::Initial`]: the number of samples at the start that are at rest
+    /// (default: those before the input first moves).
+    pub initial_samples: Option<usize>,
 }
 
 /// A prepared record: the deviations, the split, and what was removed.
@@ -158,20 +198,30 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared, DataErro
     let n = y.len();
     let ne = split_index(n, opts.split)?;
     check_excitation(&opts.input, &u[..ne])?;
-    let remove = |x: &mut Vec<f64>, given: Option<f64>, line: bool, u_dev: &[f64]| -> Vec<f64> {
+    let rest = match opts.detrend {
+        Detrend::Initial => Some(samples_at_rest(
+            &opts.input,
+            &u[..ne],
+            opts.initial_samples,
+        )?),
+        _ => None,
+    };
+    let remove = |x: &mut Vec<f64>, given: Option<f64>, output: bool, u_dev: &[f64]| -> Vec<f64> {
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
         let offset: Vec<f64> = match (given, opts.detrend) {
             (Some(v), _) => vec![v; n],
             (None, Detrend::None) => vec![0.0; n],
-            (None, Detrend::Linear) if line => {
+            (None, Detrend::Linear) if output => {
                 // Line estimated on the estimation part with the input's response, extended
                 // over the record.
                 let (c0, c1) = joint_output_line(&x[..ne], &u_dev[..ne]);
                 (0..n).map(|k| c0 + c1 * k as f64).collect()
             }
-            (None, Detrend::Mean | Detrend::Linear) => {
-                let m = x[..ne].iter().sum::<f64>() / ne as f64;
-                vec![m; n]
+            (None, Detrend::Offset) if output => {
+                vec![joint_output_offset(&x[..ne], &u_dev[..ne]); n]
             }
+            (None, Detrend::Initial) => vec![mean(&x[..rest.unwrap_or(1)]); n],
+            (None, Detrend::Mean | Detrend::Linear | Detrend::Offset) => vec![mean(&x[..ne]); n],
         };
         for (xi, oi) in x.iter_mut().zip(&offset) {
             *xi -= oi;
@@ -196,6 +246,64 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared, DataErro
     })
 }
 
+/// The samples at rest at the start of `u` (the estimation part): `given` when set (checked
+/// against the part's length), else the samples before the input first moves, i.e. first
+/// differs from its first value by more than `1e-9` of the input's range.
+///
+/// Errors: [`DataError::InvalidInitialSamples`] for a count of 0 or beyond the part;
+/// [`DataError::NotAtRest`] when the input moves at the second sample already (nothing to
+/// average but one sample, and no evidence that the output was at rest).
+pub fn samples_at_rest(channel: &str, u: &[f64], given: Option<usize>) -> Result<usize, DataError> {
+    if let Some(k) = given {
+        if k == 0 || k > u.len() {
+            return Err(DataError::InvalidInitialSamples {
+                requested: k,
+                available: u.len(),
+            });
+        }
+        return Ok(k);
+    }
+    let (lo, hi) = u
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let tol = 1e-9 * (hi - lo).abs().max(f64::MIN_POSITIVE);
+    let first = u.first().copied().unwrap_or(0.0);
+    let moves_at = u
+        .iter()
+        .position(|v| (v - first).abs() > tol)
+        .unwrap_or(u.len());
+    if moves_at < 2 {
+        return Err(DataError::NotAtRest {
+            channel: channel.to_string(),
+            moves_at,
+        });
+    }
+    Ok(moves_at)
+}
+
+/// The constant `c` of the output `y` estimated jointly with a finite impulse response
+/// from the input deviations `u` by least squares,
+///
+/// ```text
+/// y(t) = sum_{j < L} h_j u(t - j) + c + v(t),   t = L-1 .. N-1,   L = min(N/4, 200),
+/// ```
+///
+/// the first value of [`Detrend::Offset`], which the identification then refines with the
+/// model. Unlike the output's mean, `c` is not moved by the slow response to an input
+/// whose mean over the part differs from its value before the record (a record that starts
+/// at rest): the FIR carries that response. Too short a record (`N < 40`) or a singular
+/// system gives the output's mean.
+pub fn joint_output_offset(y: &[f64], u: &[f64]) -> f64 {
+    let n = y.len().min(u.len());
+    let mean = y[..n].iter().sum::<f64>() / n.max(1) as f64;
+    if n < 40 {
+        return mean;
+    }
+    joint_fir_fit(&y[..n], &u[..n], false).map_or(mean, |(c0, _)| c0)
+}
+
 /// The line `(a, b)` (value `a + b k` at sample `k`) of the output `y`, estimated jointly
 /// with a finite impulse response from the input deviations `u` by least squares:
 ///
@@ -213,8 +321,16 @@ pub fn joint_output_line(y: &[f64], u: &[f64]) -> (f64, f64) {
     if n < 40 {
         return alone();
     }
+    joint_fir_fit(&y[..n], &u[..n], true).unwrap_or_else(alone)
+}
+
+/// The least-squares fit of `y` by a FIR of `L = min(N/4, 200)` taps from `u`, a constant
+/// and (with `slope`) a line, the line's regressors centred and scaled; returns the
+/// constant and slope (`a + b k`), or `None` for a singular system. `N >= 40`.
+fn joint_fir_fit(y: &[f64], u: &[f64], slope: bool) -> Option<(f64, f64)> {
+    let n = y.len();
     let l = (n / 4).min(200);
-    let p = l + 2;
+    let p = l + 1 + usize::from(slope);
     let tc = (n - 1) as f64 / 2.0;
     let ts = tc.max(1.0);
     let mut g = vec![0.0; p * p];
@@ -225,7 +341,9 @@ pub fn joint_output_line(y: &[f64], u: &[f64]) -> (f64, f64) {
             row[j] = u[t - j];
         }
         row[l] = 1.0;
-        row[l + 1] = (t as f64 - tc) / ts;
+        if slope {
+            row[l + 1] = (t as f64 - tc) / ts;
+        }
         for a in 0..p {
             r[a] += row[a] * y[t];
             for b in 0..=a {
@@ -233,12 +351,12 @@ pub fn joint_output_line(y: &[f64], u: &[f64]) -> (f64, f64) {
             }
         }
     }
-    match cholesky_solve(&mut g, &mut r, p) {
-        Some(()) => {
-            let (c0, c1) = (r[l], r[l + 1]);
-            (c0 - c1 * tc / ts, c1 / ts)
-        }
-        None => alone(),
+    cholesky_solve(&mut g, &mut r, p)?;
+    if slope {
+        let (c0, c1) = (r[l], r[l + 1]);
+        Some((c0 - c1 * tc / ts, c1 / ts))
+    } else {
+        Some((r[l], 0.0))
     }
 }
 
@@ -408,6 +526,7 @@ mod tests {
             detrend,
             u0: None,
             y0: None,
+            initial_samples: None,
         }
     }
 
@@ -428,6 +547,87 @@ mod tests {
             "{msg}"
         );
         assert!(!msg.contains("--"), "{msg}");
+    }
+
+    /// A record that starts at rest (input 2.0, level 10.0) for 20 samples, then a
+    /// switching input around 2.5 through a first-order lag `K = 0.8`, pole 0.95.
+    fn record_from_rest() -> (Dataset, f64) {
+        let n = 400;
+        let u: Vec<f64> = (0..n)
+            .map(|k| {
+                if k < 20 {
+                    2.0
+                } else if (k / 17) % 3 == 0 {
+                    1.5
+                } else {
+                    3.0
+                }
+            })
+            .collect();
+        let mut x = 0.0;
+        let y: Vec<f64> = u
+            .iter()
+            .map(|&uk| {
+                let yk = 10.0 + x;
+                x = 0.95 * x + 0.05 * 0.8 * (uk - 2.0);
+                yk
+            })
+            .collect();
+        let ds = Dataset::new(60.0, vec!["u".into(), "y".into()], vec![u, y]).unwrap();
+        (ds, 0.8)
+    }
+
+    #[test]
+    fn offset_is_the_constant_beside_the_input_response_not_the_mean() {
+        let (ds, gain) = record_from_rest();
+        let mut o = opts(Detrend::Offset);
+        o.split = Split::Count(300);
+        let p = prepare(&ds, &o).unwrap();
+        let u = ds.channel("u").unwrap();
+        let u_mean = u[..300].iter().sum::<f64>() / 300.0;
+        assert_eq!(p.u_offset[0], u_mean);
+        // In deviations from the input's mean, the level's constant is 10 + K (mean - 2).
+        let truth = 10.0 + gain * (u_mean - 2.0);
+        // 1e-3: the FIR of 75 taps drops 0.95^75 = 2.1e-2 of a tail whose input deviations
+        // average out over the switching; the mean is off by the start-up transient.
+        let err = (p.y_offset[0] - truth).abs();
+        assert!(err < 1e-3, "{} vs {truth}", p.y_offset[0]);
+        let y = ds.channel("y").unwrap();
+        let mean = y[..300].iter().sum::<f64>() / 300.0;
+        assert!((mean - truth).abs() > 20.0 * err, "{mean} {truth}");
+        assert!(Detrend::Offset.estimates_offset() && !Detrend::Mean.estimates_offset());
+        assert_eq!(Detrend::default(), Detrend::Offset);
+    }
+
+    #[test]
+    fn initial_takes_the_samples_before_the_input_moves() {
+        let (ds, _) = record_from_rest();
+        let mut o = opts(Detrend::Initial);
+        o.split = Split::Count(300);
+        let p = prepare(&ds, &o).unwrap();
+        assert_eq!(p.u_offset, vec![2.0; 400]);
+        assert_eq!(p.y_offset, vec![10.0; 400]);
+        assert_eq!(
+            samples_at_rest("u", ds.channel("u").unwrap(), None).unwrap(),
+            20
+        );
+        o.initial_samples = Some(5);
+        assert_eq!(prepare(&ds, &o).unwrap().y_offset[0], 10.0);
+        o.initial_samples = Some(301);
+        assert!(matches!(
+            prepare(&ds, &o),
+            Err(DataError::InvalidInitialSamples {
+                requested: 301,
+                available: 300
+            })
+        ));
+        // A record whose input moves at once is refused, naming the channel.
+        let e = prepare(&record(), &opts(Detrend::Initial)).unwrap_err();
+        assert!(
+            matches!(&e, DataError::NotAtRest { channel, moves_at: 1 } if channel == "u"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("offset"), "{e}");
     }
 
     #[test]

@@ -127,6 +127,12 @@ pub struct PemOptions {
     /// Initial conditions of the predictor (default [`InitialCondition::Estimate`]; see the
     /// module docs). ARX ignores it: its rows use no pre-sample value.
     pub initial_condition: InitialCondition,
+    /// Estimate a constant output offset `c` with the model: the model becomes
+    /// `A (y - c) = B/F u(t-nk) + C/D e` (default false). ARX takes a constant regressor
+    /// `A(1) c`; OE, ARMAX and BJ one more parameter of the prediction-error fit, beside the
+    /// profiled initial state. [`Estimate::output_offset`] holds it and its sd.
+    #[serde(default)]
+    pub estimate_offset: bool,
 }
 
 impl Default for PemOptions {
@@ -135,8 +141,19 @@ impl Default for PemOptions {
             max_iterations: 100,
             tolerance: 1e-10,
             initial_condition: InitialCondition::Estimate,
+            estimate_offset: false,
         }
     }
+}
+
+/// The output offset estimated with a model ([`PemOptions::estimate_offset`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutputOffset {
+    /// The constant `c` in the output's units.
+    pub value: f64,
+    /// Its standard deviation (from the same covariance as the parameters'; infinite when
+    /// the data do not determine it).
+    pub std: f64,
 }
 
 /// How the search went.
@@ -177,6 +194,10 @@ pub struct Estimate {
     pub covariance_ar_order: usize,
     /// The search record.
     pub convergence: Convergence,
+    /// The output offset estimated with the model (`None` unless
+    /// [`PemOptions::estimate_offset`]). [`Estimate::covariance`] is then the marginal
+    /// covariance of the model parameters with the offset free.
+    pub output_offset: Option<OutputOffset>,
 }
 
 impl Estimate {
@@ -237,7 +258,7 @@ pub fn estimate(
         });
     }
     match structure {
-        Structure::Arx => arx(orders, sample_time_s, y, u),
+        Structure::Arx => arx(orders, sample_time_s, y, u, opts.estimate_offset),
         _ => {
             let theta0 = initial_estimate(structure, orders, y, u, opts)?;
             pem(structure, orders, sample_time_s, y, u, theta0, opts)
@@ -254,10 +275,26 @@ fn arx_lsq(
     y: &[f64],
     u: &[f64],
 ) -> Result<crate::lsq::LsqSolution, f64> {
-    let p = na + nb;
+    arx_lsq_with(na, nb, nk, y, u, false)
+}
+
+/// [`arx_lsq`], with a constant regressor last when `constant` (its coefficient is
+/// `A(1) c` for an output offset `c`).
+fn arx_lsq_with(
+    na: usize,
+    nb: usize,
+    nk: usize,
+    y: &[f64],
+    u: &[f64],
+    constant: bool,
+) -> Result<crate::lsq::LsqSolution, f64> {
+    let p = na + nb + usize::from(constant);
     let t0 = na.max((nk + nb).saturating_sub(1));
     let mut q = QrLsq::new(p);
     let mut phi = vec![0.0; p];
+    if constant {
+        phi[p - 1] = 1.0;
+    }
     for t in t0..y.len() {
         for i in 0..na {
             phi[i] = -y[t - 1 - i];
@@ -270,9 +307,17 @@ fn arx_lsq(
     q.solve()
 }
 
-/// ARX by least squares through QR.
-fn arx(orders: Orders, ts: f64, y: &[f64], u: &[f64]) -> Result<Estimate, IdentError> {
-    let s = arx_lsq(orders.na, orders.nb, orders.nk, y, u).map_err(|condition| {
+/// ARX by least squares through QR; with `offset`, a constant regressor `k0 = A(1) c`, so
+/// `c = k0 / A(1)` with its sd by the delta method (`dc/dk0 = 1/A(1)`,
+/// `dc/da_i = -k0/A(1)^2`).
+fn arx(
+    orders: Orders,
+    ts: f64,
+    y: &[f64],
+    u: &[f64],
+    offset: bool,
+) -> Result<Estimate, IdentError> {
+    let s = arx_lsq_with(orders.na, orders.nb, orders.nk, y, u, offset).map_err(|condition| {
         IdentError::RankDeficient {
             structure: "arx".into(),
             orders: orders.label(Structure::Arx),
@@ -282,22 +327,44 @@ fn arx(orders: Orders, ts: f64, y: &[f64], u: &[f64]) -> Result<Estimate, IdentE
     let d = orders.n_params();
     let n = s.rows;
     let loss = s.rss / n as f64;
-    let noise_variance = s.rss / (n - d) as f64;
+    let noise_variance = s.rss / (n - d - usize::from(offset)) as f64;
     if !loss.is_finite() {
         return Err(IdentError::Diverged {
             structure: "arx".into(),
             orders: orders.label(Structure::Arx),
         });
     }
-    let model = PolyModel::from_theta(Structure::Arx, orders, ts, &s.theta);
+    let model = PolyModel::from_theta(Structure::Arx, orders, ts, &s.theta[..d]);
+    let full = s.inv_gram * noise_variance;
+    let output_offset = offset.then(|| {
+        let a1: f64 = 1.0 + s.theta[..orders.na].iter().sum::<f64>();
+        let k0 = s.theta[d];
+        let mut grad = vec![0.0; d + 1];
+        for g in grad.iter_mut().take(orders.na) {
+            *g = -k0 / (a1 * a1);
+        }
+        grad[d] = 1.0 / a1;
+        let var: f64 = (0..=d)
+            .map(|i| {
+                (0..=d)
+                    .map(|j| grad[i] * full[(i, j)] * grad[j])
+                    .sum::<f64>()
+            })
+            .sum();
+        OutputOffset {
+            value: k0 / a1,
+            std: finite_std(var),
+        }
+    });
     Ok(Estimate {
         model,
-        covariance: s.inv_gram * noise_variance,
+        covariance: full.view((0, 0), (d, d)).into_owned(),
         noise_variance,
         loss,
         n_samples: n,
         n_initial_state: 0,
         covariance_ar_order: 0,
+        output_offset,
         convergence: Convergence {
             iterations: 0,
             cost_evaluations: 1,
@@ -306,6 +373,15 @@ fn arx(orders: Orders, ts: f64, y: &[f64], u: &[f64]) -> Result<Estimate, IdentE
             final_loss: loss,
         },
     })
+}
+
+/// The sd of a variance, infinite when it is not a positive finite number (not identifiable).
+fn finite_std(var: f64) -> f64 {
+    if var.is_finite() && var >= 0.0 {
+        var.sqrt()
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Innovations estimated by a long ARX model, zero before its first row.
@@ -590,7 +666,12 @@ fn ic_dimension(o: &Orders, n: usize) -> usize {
 struct Pem<'a> {
     structure: Structure,
     o: Orders,
-    y: &'a [f64],
+    /// The output as given.
+    y_raw: &'a [f64],
+    /// The output less the offset of the last cost evaluation (`y_raw` without an offset).
+    y: Vec<f64>,
+    /// Whether a constant output offset is a parameter (the last column of the Jacobian).
+    offset: bool,
     u: &'a [f64],
     ic: InitialCondition,
     /// `A y`.
@@ -616,7 +697,9 @@ impl<'a> Pem<'a> {
         Pem {
             structure,
             o,
-            y,
+            y_raw: y,
+            y: y.to_vec(),
+            offset: false,
             u,
             ic,
             ay: vec![0.0; n],
@@ -632,6 +715,21 @@ impl<'a> Pem<'a> {
         PolyModel::from_theta(self.structure, self.o, 1.0, theta)
     }
 
+    /// Columns of the Jacobian: the model's parameters and the offset when estimated.
+    fn n_cols(&self) -> usize {
+        self.o.n_params() + usize::from(self.offset)
+    }
+
+    /// eps(theta, c): [`Pem::cost`] of the model on the output less the offset `c`.
+    fn cost_at(&mut self, m: &PolyModel, c: f64) -> f64 {
+        if self.offset {
+            for (yi, ri) in self.y.iter_mut().zip(self.y_raw) {
+                *yi = ri - c;
+            }
+        }
+        self.cost(m)
+    }
+
     /// Number of initial-state parameters profiled out of the cost.
     fn ic_parameters(&self) -> usize {
         self.projector.as_ref().map_or(0, |p| p.m)
@@ -643,9 +741,9 @@ impl<'a> Pem<'a> {
         let n = self.y.len();
         filter(&m.b_delayed(), &m.f, self.u, &mut self.w);
         if m.a.len() > 1 {
-            filter(&m.a, &[1.0], self.y, &mut self.ay);
+            filter(&m.a, &[1.0], &self.y, &mut self.ay);
         } else {
-            self.ay.copy_from_slice(self.y);
+            self.ay.copy_from_slice(&self.y);
         }
         for ((vi, ai), wi) in self.v.iter_mut().zip(&self.ay).zip(&self.w) {
             *vi = ai - wi;
@@ -676,7 +774,7 @@ impl<'a> Pem<'a> {
     /// Gauss–Newton Hessian.
     fn normal_equations(&mut self, m: &PolyModel) -> (DMatrix<f64>, DVector<f64>) {
         let n = self.y.len();
-        let p = self.o.n_params();
+        let p = self.n_cols();
         let j = self.jacobian(m);
         let (mut h, g) = crate::lsq::normal_matrix(&j, n, &self.eps);
         // Projected Gauss-Newton matrix J^T (I - P) J = J^T J - B^T G^-1 B, B = Gamma^T J;
@@ -710,14 +808,14 @@ impl<'a> Pem<'a> {
     fn jacobian(&mut self, m: &PolyModel) -> Vec<f64> {
         let o = self.o;
         let n = self.y.len();
-        let p = o.n_params();
+        let p = self.n_cols();
         let cf = poly::mul(&m.c, &m.f);
         let mut cols: Vec<Vec<f64>> = Vec::with_capacity(6);
         // Each parameter's column is a base signal shifted by `lag`, times a sign, plus an
         // optional second base signal (f columns).
         let mut spec: Vec<(usize, Option<usize>, usize, f64)> = Vec::with_capacity(p);
         if o.na > 0 {
-            cols.push(filtered(&m.d, &m.c, self.y));
+            cols.push(filtered(&m.d, &m.c, &self.y));
             for k in 1..=o.na {
                 spec.push((cols.len() - 1, None, k, 1.0));
             }
@@ -763,6 +861,16 @@ impl<'a> Pem<'a> {
                 }
             }
         }
+        if self.offset {
+            // d eps / d c = -D/C (A 1): the offset's step through the predictor, from rest
+            // at the record's start (the profiled initial state takes the rest).
+            let ones = vec![1.0; n];
+            let a1 = filtered(&m.a, &[1.0], &ones);
+            let g = filtered(&m.d, &m.c, &a1);
+            for (d, x) in j[(p - 1) * n..].iter_mut().zip(&g) {
+                *d = -x;
+            }
+        }
         j
     }
 }
@@ -796,13 +904,17 @@ fn pem(
         orders: o.label(structure),
     };
     let mut ws = Pem::new(structure, o, y, u, opts.initial_condition);
+    ws.offset = opts.estimate_offset;
+    let d = o.n_params();
+    // The offset, a parameter beside theta (0 without one: then it is never moved).
+    let mut c = 0.0;
     let mut model = ws.model(&theta0);
     // A start outside the stability region has its roots reflected inside.
     model.c = poly::stabilize(&model.c, 1e-3);
     model.d = poly::stabilize(&model.d, 1e-3);
     model.f = poly::stabilize(&model.f, 1e-3);
     let mut theta = model.theta();
-    let mut cost = ws.cost(&model);
+    let mut cost = ws.cost_at(&model, c);
     if !cost.is_finite() {
         return Err(diverged());
     }
@@ -845,6 +957,7 @@ fn pem(
             };
             let trial_theta: Vec<f64> =
                 theta.iter().zip(delta.iter()).map(|(a, b)| a + b).collect();
+            let trial_c = if ws.offset { c + delta[d] } else { c };
             let mut trial = ws.model(&trial_theta);
             let mut admissible = poly::is_stable(&trial.f) && poly::is_stable(&trial.d);
             let mut clamped = false;
@@ -856,7 +969,7 @@ fn pem(
                 admissible = poly::is_stable(&trial.c);
             }
             if admissible {
-                let trial_cost = ws.cost(&trial);
+                let trial_cost = ws.cost_at(&trial, trial_c);
                 if trial_cost.is_finite() && trial_cost < cost {
                     let rel = (cost - trial_cost) / cost;
                     let trial_theta = trial.theta();
@@ -870,6 +983,7 @@ fn pem(
                     theta = trial_theta;
                     model = trial;
                     cost = trial_cost;
+                    c = trial_c;
                     iterations += 1;
                     clamped_steps = if clamped { clamped_steps + 1 } else { 0 };
                     lambda = if lambda < 1e-7 { 0.0 } else { lambda / 10.0 };
@@ -886,21 +1000,22 @@ fn pem(
         }
     };
     // Residuals and Jacobian at the final point for the covariance.
-    cost = ws.cost(&model);
-    if !cost.is_finite() || theta.iter().any(|v| !v.is_finite()) {
+    cost = ws.cost_at(&model, c);
+    if !cost.is_finite() || theta.iter().any(|v| !v.is_finite()) || !c.is_finite() {
         return Err(diverged());
     }
     let (h, _) = ws.normal_equations(&model);
-    let d = o.n_params();
-    // The profiled initial-state parameters use degrees of freedom too.
-    let dof = n - d - ws.ic_parameters();
+    // Columns of the information matrix: the parameters and the offset when estimated.
+    let dc = ws.n_cols();
+    // The profiled initial-state parameters and the offset use degrees of freedom too.
+    let dof = n - dc - ws.ic_parameters();
     let noise_variance = cost * n as f64 / dof as f64;
     // OE leaves the disturbance unmodelled: its covariance takes the residuals' colour
     // into account (crate::coloured); the other structures model the noise.
     let coloured = (structure == Structure::Oe)
         .then(|| {
             let j = ws.projected_jacobian(&model);
-            crate::coloured::output_error_covariance(&j, n, d, &ws.eps, &h, dof)
+            crate::coloured::output_error_covariance(&j, n, dc, &ws.eps, &h, dof)
         })
         .flatten();
     let covariance_ar_order = coloured.as_ref().map_or(0, |c| c.1);
@@ -913,16 +1028,21 @@ fn pem(
             // that looks meaningful.
             let pinv = h
                 .pseudo_inverse(1e-12)
-                .unwrap_or_else(|_| DMatrix::from_element(d, d, f64::INFINITY));
-            let mut c = pinv * noise_variance;
-            for i in 0..d {
-                if c[(i, i)].is_nan() || c[(i, i)] <= 0.0 {
-                    c[(i, i)] = f64::INFINITY;
+                .unwrap_or_else(|_| DMatrix::from_element(dc, dc, f64::INFINITY));
+            let mut cv = pinv * noise_variance;
+            for i in 0..dc {
+                if cv[(i, i)].is_nan() || cv[(i, i)] <= 0.0 {
+                    cv[(i, i)] = f64::INFINITY;
                 }
             }
-            c
+            cv
         }
     };
+    let output_offset = ws.offset.then(|| OutputOffset {
+        value: c,
+        std: finite_std(covariance[(d, d)]),
+    });
+    let covariance = covariance.view((0, 0), (d, d)).into_owned();
     model.sample_time_s = ts;
     Ok(Estimate {
         model,
@@ -932,6 +1052,7 @@ fn pem(
         n_samples: n,
         n_initial_state: ws.ic_parameters(),
         covariance_ar_order,
+        output_offset,
         convergence: Convergence {
             iterations,
             cost_evaluations: ws.cost_evaluations,

@@ -46,6 +46,10 @@ pub struct IdentifyOptions {
     /// The validation part `[n_estimation, len)` of the record is a separate experiment
     /// (its own initial state, no continuation of the estimation part). Default false.
     pub separate_validation: bool,
+    /// Let a search choose a model whose free response dominates its validation FIT
+    /// ([`ModelReport::free_response_dominates`]). Default false.
+    #[serde(default)]
+    pub allow_free_response: bool,
 }
 
 impl Default for IdentifyOptions {
@@ -57,6 +61,7 @@ impl Default for IdentifyOptions {
             max_lag: 25,
             allow_unstable: false,
             separate_validation: false,
+            allow_free_response: false,
         }
     }
 }
@@ -113,6 +118,42 @@ pub struct FitPercent {
     /// FIT of the k-step predictor (zero initial conditions at the record start, and at the
     /// start of a separate validation record).
     pub prediction: PredictionFit,
+    /// Simulation FIT on the validation part from the input alone: one simulation from rest
+    /// at the record's start (zero state, after the estimated offset), so no fitted initial
+    /// state reaches the validation part; the estimation part is the transient it is given.
+    /// On a separate validation record: from rest at its start, scored after its first
+    /// quarter (the transient), with the carried FIT recomputed on the same samples for
+    /// [`ModelReport::free_response_dominates`]. `null` without validation data.
+    #[serde(default)]
+    pub validation_from_rest: Option<f64>,
+}
+
+/// The largest relative sd of a static gain that a model for control may have.
+pub const GAIN_RELATIVE_SD_LIMIT: f64 = 0.5;
+
+/// Points by which the carried validation FIT may exceed
+/// [`FitPercent::validation_from_rest`] before the free response is said to dominate.
+pub const FREE_RESPONSE_MARGIN: f64 = 5.0;
+
+/// What was removed from the record before the model was fitted, and what the fit itself
+/// estimated (the output offset of [`canalid_data::Detrend::Offset`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Preprocessing {
+    /// The detrending mode (`offset`, `initial`, `mean`, `linear`, `none`; `given` when
+    /// both operating points were given).
+    pub detrend: String,
+    /// The input's operating point, in its units (the mean of what was removed).
+    pub input_offset: f64,
+    /// The output's operating point, in its units: with `offset`, the first estimate
+    /// removed before the fit plus the fit's own constant; for `linear`, the mean of the
+    /// removed line.
+    pub output_offset: f64,
+    /// Standard deviation of [`Preprocessing::output_offset`] from the fit's covariance
+    /// (`null` unless it was estimated with the model).
+    pub output_offset_std: Option<f64>,
+    /// The part of the output offset that the fit estimated (`null` when none).
+    #[serde(default)]
+    pub output_offset_fitted: Option<f64>,
 }
 
 /// The search record, as reported.
@@ -214,6 +255,21 @@ pub struct ModelReport {
     /// too short to test.
     #[serde(default)]
     pub feedback: Option<crate::feedback::FeedbackTest>,
+    /// The operating point removed and the offset estimated with the model (`null` when the
+    /// caller did not say how the record was prepared and no offset was fitted).
+    #[serde(default)]
+    pub preprocessing: Option<Preprocessing>,
+    /// The carried validation FIT exceeds the FIT from rest
+    /// ([`FitPercent::validation_from_rest`]) by more than [`FREE_RESPONSE_MARGIN`] points:
+    /// the fitted initial state, not the input, explains the validation part. A search does
+    /// not choose such a model unless allowed.
+    #[serde(default)]
+    pub free_response_dominates: bool,
+    /// A pole and a zero coincide within 2 sd ([`crate::parsimony::cancellation`]): a search
+    /// ranks such a model below the candidate with fewer parameters whose FIT is within one
+    /// point.
+    #[serde(default)]
+    pub overparameterised: bool,
 }
 
 impl ModelReport {
@@ -246,6 +302,105 @@ impl ModelReport {
         let cov = self.covariance_matrix();
         let has_cov = cov.iter().all(|v| v.is_finite()) && cov.nrows() == self.parameters.len();
         crate::continuous::continuous_report(&self.model(), has_cov.then_some(&cov))
+    }
+
+    /// Completes [`ModelReport::preprocessing`] with what was removed before the fit:
+    /// `detrend` by name, and the input's and output's operating points removed (the means
+    /// of what was subtracted). The offset the fit estimated, if any, is added to the
+    /// output's.
+    pub fn with_preparation(
+        mut self,
+        detrend: &str,
+        input_offset: f64,
+        output_offset_removed: f64,
+    ) -> Self {
+        let fitted = self
+            .preprocessing
+            .as_ref()
+            .and_then(|p| p.output_offset_fitted);
+        let std = self
+            .preprocessing
+            .as_ref()
+            .and_then(|p| p.output_offset_std);
+        self.preprocessing = Some(Preprocessing {
+            detrend: detrend.to_string(),
+            input_offset,
+            output_offset: output_offset_removed + fitted.unwrap_or(0.0),
+            output_offset_std: std,
+            output_offset_fitted: fitted,
+        });
+        self
+    }
+
+    /// The constant the fit estimated in the output (0 when none): the data the report's
+    /// simulations and residuals compare with are the prepared output less this.
+    pub fn fitted_output_offset(&self) -> f64 {
+        self.preprocessing
+            .as_ref()
+            .and_then(|p| p.output_offset_fitted)
+            .unwrap_or(0.0)
+    }
+
+    /// Standard deviation of [`ModelReport::static_gain`] by first-order propagation of
+    /// the covariance through `K = B(1) / (A(1) F(1))`: `dK/db_j = 1/(A(1) F(1))`,
+    /// `dK/da_i = -K/A(1)`, `dK/df_i = -K/F(1)`. Infinite when the covariance is not
+    /// finite (parameters not identifiable).
+    pub fn static_gain_std(&self) -> f64 {
+        let o = self.orders;
+        let d = self.parameters.len();
+        let cov = self.covariance_matrix();
+        if cov.nrows() != d || cov.iter().any(|v| !v.is_finite()) {
+            return f64::INFINITY;
+        }
+        let (a1, f1) = (self.a.iter().sum::<f64>(), self.f.iter().sum::<f64>());
+        let k = self.static_gain;
+        let mut g = vec![0.0; d];
+        for gi in g.iter_mut().take(o.na) {
+            *gi = -k / a1;
+        }
+        for gi in g.iter_mut().skip(o.na).take(o.nb) {
+            *gi = 1.0 / (a1 * f1);
+        }
+        let i_f = o.na + o.nb + o.nc + o.nd;
+        for gi in g.iter_mut().skip(i_f).take(o.nf) {
+            *gi = -k / f1;
+        }
+        let var: f64 = (0..d)
+            .map(|i| (0..d).map(|j| g[i] * cov[(i, j)] * g[j]).sum::<f64>())
+            .sum();
+        if var.is_finite() && var >= 0.0 {
+            var.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Why the static gain is not determined by the data: its 95 % interval
+    /// `K +/- 1.96 sd` includes zero, or its relative sd exceeds
+    /// [`GAIN_RELATIVE_SD_LIMIT`]. `None` when it is determined. A model for control needs a
+    /// gain of known sign and size.
+    pub fn undetermined_gain_reason(&self) -> Option<String> {
+        let k = self.static_gain;
+        let sd = self.static_gain_std();
+        if !sd.is_finite() || !k.is_finite() {
+            return Some(format!(
+                "the static gain {k:.4e} is not identifiable (its sd is not finite)"
+            ));
+        }
+        if k.abs() <= 1.96 * sd {
+            return Some(format!(
+                "the static gain's 95 % interval {k:.4e} +/- {:.3e} includes zero",
+                1.96 * sd
+            ));
+        }
+        let rel = sd / k.abs();
+        (rel > GAIN_RELATIVE_SD_LIMIT).then(|| {
+            format!(
+                "the static gain {k:.4e} has a relative sd of {:.0} % (more than {:.0} %)",
+                100.0 * rel,
+                100.0 * GAIN_RELATIVE_SD_LIMIT
+            )
+        })
     }
 
     /// The model itself.
@@ -283,7 +438,31 @@ pub fn identify(
         &opts.pem,
     )?;
     check_validation_length(rec, est.model.orders.n_params())?;
-    Ok(report(rec, est, opts))
+    Ok(report_with_offset(rec, est, opts))
+}
+
+/// [`report`] on the record less the output offset the fit estimated (if any): on the
+/// estimation part, and on a validation part that continues it (a separate validation
+/// record has its own operating point).
+pub fn report_with_offset(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelReport {
+    match est.output_offset {
+        Some(off) if off.value != 0.0 => {
+            let ne = rec.n_estimation.min(rec.y.len());
+            let end = if opts.separate_validation {
+                ne
+            } else {
+                rec.y.len()
+            };
+            let y: Vec<f64> = rec
+                .y
+                .iter()
+                .enumerate()
+                .map(|(k, v)| if k < end { v - off.value } else { *v })
+                .collect();
+            report(&Record { y: &y, ..*rec }, est, opts)
+        }
+        _ => report(rec, est, opts),
+    }
 }
 
 /// [`IdentError::ValidationTooShort`] when `rec` has a validation part shorter than
@@ -346,9 +525,30 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         ic
     };
     let (yv, uv) = (&rec.y[ne..], &rec.u[ne..]);
-    let fit_val = has_val.then(|| {
-        let (seg, sim) = scored_simulation(m, rec, opts);
-        fit_percent(&rec.y[seg], &sim)
+    let scored = has_val.then(|| scored_simulation(m, rec, opts));
+    let fit_val = scored
+        .as_ref()
+        .map(|(seg, sim)| fit_percent(&rec.y[seg.clone()], sim));
+    // The validation part from the input alone, and the carried FIT on the same samples.
+    let from_rest = scored.as_ref().map(|(_, sim)| {
+        if separate {
+            let nv = n - ne;
+            let s0 = nv / 4;
+            let rest = simulate_segment(m, yv, uv, 0..nv, InitialCondition::Zero);
+            (
+                fit_percent(&yv[s0..], &rest[s0..]),
+                fit_percent(&yv[s0..], &sim[s0..]),
+            )
+        } else {
+            let rest = simulate_segment(m, rec.y, rec.u, 0..n, InitialCondition::Zero);
+            (
+                fit_percent(&rec.y[ne..], &rest[ne..]),
+                fit_percent(&rec.y[ne..], sim),
+            )
+        }
+    });
+    let free_response_dominates = from_rest.is_some_and(|(rest, carried)| {
+        carried - rest > FREE_RESPONSE_MARGIN || (carried.is_finite() && !rest.is_finite())
     });
     let k = opts.prediction_horizon.max(1);
     let pred = if separate {
@@ -397,8 +597,11 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
     };
     let d = o.n_params();
     // Every estimated coefficient counts, the initial state's too, on the loss minimised.
-    let information_criteria =
-        InformationCriteria::new(est.loss, d + est.n_initial_state, est.n_samples);
+    let information_criteria = InformationCriteria::new(
+        est.loss,
+        d + est.n_initial_state + usize::from(est.output_offset.is_some()),
+        est.n_samples,
+    );
     let std = est.std();
     let names = parameter_names(&o);
     let theta = m.theta();
@@ -441,7 +644,9 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         ));
     }
     let stable = m.is_stable();
-    let inadmissible_reason = m.inadmissible_reason();
+    let inadmissible_reason = m
+        .inadmissible_reason()
+        .or_else(|| crate::parsimony::slow_mode_reason(m, ne));
     if !stable {
         warnings.push("the input-output model is unstable (a root of A F on or outside the unit circle); its simulation diverges".into());
     } else if let Some(r) = &inadmissible_reason {
@@ -460,6 +665,22 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
     if std.iter().any(|s| !s.is_finite()) {
         warnings.push("some parameters are not identifiable from these data (singular information matrix); their std is null".into());
     }
+    let cancellation = crate::parsimony::cancellation(m, &est.covariance);
+    if let Some(c) = &cancellation {
+        warnings.push(format!("over-parameterised: {}", c.describe()));
+    }
+    if let Some((rest, carried)) = from_rest.filter(|_| free_response_dominates) {
+        warnings.push(format!(
+            "the free response dominates: the validation FIT is {carried:.1} % with the fitted initial state carried on and {rest:.1} % from rest; the input explains less than the FIT says (a slow mode playing an offset or a trend?)"
+        ));
+    }
+    let preprocessing = est.output_offset.map(|off| Preprocessing {
+        detrend: "offset".into(),
+        input_offset: 0.0,
+        output_offset: off.value,
+        output_offset_std: Some(off.std),
+        output_offset_fitted: Some(off.value),
+    });
     let mut effective_nk = o.nk;
     for i in 0..o.nb.saturating_sub(1) {
         let (b, sd) = (m.b[i], std[o.na + i]);
@@ -508,6 +729,7 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
             initial_condition: ic_val,
             separate_validation: separate,
             prediction,
+            validation_from_rest: from_rest.map(|r| r.0),
         },
         residual_tests,
         information_criteria,
@@ -533,5 +755,8 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         warnings,
         continuous: None,
         feedback,
+        preprocessing,
+        free_response_dominates,
+        overparameterised: cancellation.is_some(),
     }
 }

@@ -103,6 +103,7 @@ pub mod miso;
 pub mod model;
 pub mod model_file;
 pub mod modelset;
+pub mod parsimony;
 pub mod recursive;
 pub mod search;
 pub mod steptest;
@@ -112,7 +113,7 @@ pub mod uncertainty;
 pub mod validate;
 
 pub use error::IdentError;
-pub use estimate::{estimate, Estimate, PemOptions, StopReason};
+pub use estimate::{estimate, Estimate, OutputOffset, PemOptions, StopReason};
 pub use identify::{identify, IdentifyOptions, ModelReport, Record};
 pub use model::{Orders, PolyModel, Structure};
 pub use search::{search, search_ranked, RankBy, SearchReport, SearchSpace};

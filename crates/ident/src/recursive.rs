@@ -418,6 +418,7 @@ pub fn recursive(
             n_samples: tracked,
             n_initial_state: 0,
             covariance_ar_order: 0,
+            output_offset: None,
             convergence: Convergence {
                 iterations: 0,
                 cost_evaluations: 0,

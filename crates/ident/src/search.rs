@@ -14,6 +14,20 @@
 //! listed after every admissible one with `admissible: false` and the reason, has no rank by
 //! the criteria, and is never `best` unless [`IdentifyOptions::allow_unstable`] is set.
 //!
+//! **What the input explains.** The ranking and the choice follow these rules, in order
+//! (the report's `selection` says which passed over which candidate):
+//!
+//! 1. a candidate whose estimate did not converge ranks after every converged one;
+//! 2. an over-parameterised candidate (a pole and a zero coinciding within 2 sd,
+//!    [`crate::parsimony`]) ranks just below the candidate of the same structure and
+//!    delay with fewer parameters whose FIT (or criterion) is within one point of it
+//!    (1 % FIT; 0.01 of a normalised criterion, about one point);
+//! 3. `best` is never a candidate whose free response dominates its validation FIT
+//!    ([`ModelReport::free_response_dominates`]) unless
+//!    [`IdentifyOptions::allow_free_response`];
+//! 4. a mode that does not decay within the record makes a trend model, not admissible
+//!    (see above).
+//!
 //! **Residual tests.** Chosen by AIC, AICc or MDL, `best` is the best-ranked admissible
 //! candidate that passes the residual tests; when a better-ranked one fails them, the
 //! report's `warnings` say which and why. (Chosen by FIT, the validation simulation already
@@ -157,6 +171,41 @@ pub struct Candidate {
     pub residual_tests_pass: Option<bool>,
     /// Why the candidate failed, if it did.
     pub error: Option<String>,
+    /// Simulation FIT % on the validation part from rest ([`crate::identify::FitPercent::validation_from_rest`]).
+    #[serde(default)]
+    pub fit_validation_from_rest: Option<f64>,
+    /// The fitted initial state, not the input, explains the validation FIT.
+    #[serde(default)]
+    pub free_response_dominates: Option<bool>,
+    /// A pole and a zero coincide within 2 sd.
+    #[serde(default)]
+    pub overparameterised: Option<bool>,
+    /// The output offset estimated with the model (the fit's part; `null` when none).
+    #[serde(default)]
+    pub output_offset: Option<f64>,
+}
+
+/// A candidate a selection rule passed over.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PassedOver {
+    /// `"not_converged"`, `"overparameterised"`, `"free_response_dominates"` or
+    /// `"residual_tests"`.
+    pub rule: String,
+    /// The candidate passed over (`"oe 3/3/6"`).
+    pub candidate: String,
+    /// The candidate preferred to it.
+    pub preferred: Option<String>,
+}
+
+/// How `best` was chosen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    /// The criterion of the ranking (as [`SearchReport::ranked_by`]).
+    pub ranked_by: String,
+    /// The rules applied, in order, in words.
+    pub rules: Vec<String>,
+    /// The candidates the rules moved down or did not choose.
+    pub passed_over: Vec<PassedOver>,
 }
 
 /// The result of a search.
@@ -177,6 +226,9 @@ pub struct SearchReport {
     /// Things to know about the choice (a better-ranked candidate that failed the residual
     /// tests; no candidate passing them).
     pub warnings: Vec<String>,
+    /// How `best` was chosen: the rules and the candidates they passed over.
+    #[serde(default)]
+    pub selection: Option<Selection>,
     /// The chosen model.
     pub best: ModelReport,
 }
@@ -287,7 +339,63 @@ pub fn search_ranked(
         });
         idx
     };
-    let order = sort(&rankable, &score);
+    let label = |i: usize| {
+        let r = get(i);
+        format!("{} {}", r.structure, r.orders.label(r.structure))
+    };
+    let mut passed_over: Vec<PassedOver> = Vec::new();
+    // Rule 1: converged candidates first.
+    let mut order = sort(&rankable, &score);
+    let (conv, nonconv): (Vec<usize>, Vec<usize>) =
+        order.iter().partition(|&&i| get(i).estimation.converged);
+    if let Some(&top) = conv.first() {
+        for &i in &nonconv {
+            if order.iter().position(|&j| j == i) < order.iter().position(|&j| j == top) {
+                passed_over.push(PassedOver {
+                    rule: "not_converged".into(),
+                    candidate: label(i),
+                    preferred: Some(label(top)),
+                });
+            }
+        }
+    }
+    order = conv.into_iter().chain(nonconv).collect();
+    // Rule 2: an over-parameterised candidate goes just below the first simpler candidate
+    // of its structure and delay that scores within one point. Each candidate moves at most
+    // once, so the pass ends.
+    let tolerance = match rank_by {
+        RankBy::FitValidation => 1.0,
+        _ => 0.01,
+    };
+    let mut moved = vec![false; results.len()];
+    let mut k = 0;
+    while k < order.len() {
+        let i = order[k];
+        let ri = get(i);
+        if ri.overparameterised && !moved[i] {
+            let simpler = order[k + 1..].iter().position(|&j| {
+                let rj = get(j);
+                rj.structure == ri.structure
+                    && rj.orders.nk == ri.orders.nk
+                    && rj.parameters.len() < ri.parameters.len()
+                    && rj.estimation.converged >= ri.estimation.converged
+                    && (score(rj) - score(ri)).abs() <= tolerance
+            });
+            if let Some(p) = simpler {
+                let j = order[k + 1 + p];
+                passed_over.push(PassedOver {
+                    rule: "overparameterised".into(),
+                    candidate: label(i),
+                    preferred: Some(label(j)),
+                });
+                moved[i] = true;
+                order.remove(k);
+                order.insert(k + p + 1, i);
+                continue;
+            }
+        }
+        k += 1;
+    }
     let by_aic = sort(&rankable, &|r| r.information_criteria.aic);
     let by_aicc = sort(&rankable, &|r| r.information_criteria.aicc);
     let by_mdl = sort(&rankable, &|r| r.information_criteria.mdl);
@@ -320,6 +428,13 @@ pub fn search_ranked(
             inadmissible_reason: r.inadmissible_reason.clone(),
             residual_tests_pass: Some(r.residual_tests.pass),
             error: None,
+            fit_validation_from_rest: r.fit_percent.validation_from_rest,
+            free_response_dominates: Some(r.free_response_dominates),
+            overparameterised: Some(r.overparameterised),
+            output_offset: r
+                .preprocessing
+                .as_ref()
+                .and_then(|p| p.output_offset_fitted),
         });
     }
     for ((s, o), r) in &results {
@@ -343,6 +458,10 @@ pub fn search_ranked(
                 inadmissible_reason: None,
                 residual_tests_pass: None,
                 error: Some(e.to_string()),
+                fit_validation_from_rest: None,
+                free_response_dominates: None,
+                overparameterised: None,
+                output_offset: None,
             });
         }
     }
@@ -364,15 +483,45 @@ pub fn search_ranked(
         ));
     };
     let mut warnings = Vec::new();
+    // Rule 3: the free response must not explain the validation part.
+    let eligible: Vec<usize> = if opts.allow_free_response {
+        order.clone()
+    } else {
+        order
+            .iter()
+            .copied()
+            .filter(|&i| !get(i).free_response_dominates)
+            .collect()
+    };
+    let Some(&first) = eligible.first() else {
+        let r = get(first);
+        return Err(IdentError::NoCandidate {
+            reason: format!(
+                "every ranked candidate's validation FIT is carried by its fitted initial state rather than by the input (the best, {} {}, scores {:.1} % carried and {:.1} % from rest): the record's operating point or a trend is not removed; detrend by `offset` or `linear`, or allow the free response",
+                r.structure,
+                r.orders.label(r.structure),
+                r.fit_percent.validation.unwrap_or(f64::NAN),
+                r.fit_percent.validation_from_rest.unwrap_or(f64::NAN)
+            ),
+        });
+    };
+    for &i in order.iter().take_while(|&&i| i != first) {
+        passed_over.push(PassedOver {
+            rule: "free_response_dominates".into(),
+            candidate: label(i),
+            preferred: Some(label(first)),
+        });
+    }
     let mut best_i = first;
     if rank_by != RankBy::FitValidation && !get(first).residual_tests.pass {
-        let label = |i: usize| {
-            let r = get(i);
-            format!("{} {}", r.structure, r.orders.label(r.structure))
-        };
-        match order.iter().position(|&i| get(i).residual_tests.pass) {
+        match eligible.iter().position(|&i| get(i).residual_tests.pass) {
             Some(p) => {
-                best_i = order[p];
+                best_i = eligible[p];
+                passed_over.push(PassedOver {
+                    rule: "residual_tests".into(),
+                    candidate: label(first),
+                    preferred: Some(label(best_i)),
+                });
                 warnings.push(format!(
                     "the {ranked_by}-best candidate {} fails the residual tests ({}); chosen: {}, rank {}, the best-ranked that passes them",
                     label(first),
@@ -390,6 +539,27 @@ pub fn search_ranked(
     }
     let best_rank = pos(&order, best_i).unwrap_or(1);
     let best = results[best_i].1.clone().expect("ok");
+    let mut rules = vec![
+        "admissible candidates first (stable A F, noise roots off the unit circle, every mode decaying within the record)".to_string(),
+        "converged estimates before non-converged ones".to_string(),
+        format!("an over-parameterised candidate below a simpler one of its structure and delay within {tolerance} of its score"),
+        format!("ranked by {ranked_by}"),
+    ];
+    if !opts.allow_free_response {
+        rules.push(format!(
+            "not chosen: a candidate whose carried validation FIT exceeds its FIT from rest by more than {} points",
+            crate::identify::FREE_RESPONSE_MARGIN
+        ));
+    }
+    if rank_by != RankBy::FitValidation {
+        rules
+            .push("not chosen: a candidate that fails the residual tests, while one passes".into());
+    }
+    let selection = Selection {
+        ranked_by: ranked_by.into(),
+        rules,
+        passed_over,
+    };
     Ok(SearchReport {
         schema_version: SCHEMA_VERSION,
         ranked_by: ranked_by.into(),
@@ -397,6 +567,7 @@ pub fn search_ranked(
         candidates: rows,
         best_rank,
         warnings,
+        selection: Some(selection),
         best,
     })
 }

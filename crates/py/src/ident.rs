@@ -249,6 +249,22 @@ struct Setup {
     options: IdentifyOptions,
     /// What the preparation did that the report must say (the two-stage projection).
     warning: Option<String>,
+    /// The detrending's name, for the report's `preprocessing`.
+    detrend: &'static str,
+}
+
+impl Setup {
+    /// `r` with its `preprocessing` completed, as `canalid identify` does.
+    fn with_preparation(&self, r: ModelReport) -> ModelReport {
+        let p = &self.prepared;
+        let ne = p.n_estimation.min(p.y.len()).max(1);
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len().max(1) as f64;
+        r.with_preparation(
+            self.detrend,
+            mean(&p.u_offset[..ne]),
+            mean(&p.y_offset[..ne]),
+        )
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -258,6 +274,7 @@ fn setup(
     ts: f64,
     split: &Bound<'_, PyAny>,
     detrend: &str,
+    initial_samples: Option<usize>,
     u0: Option<f64>,
     y0: Option<f64>,
     ic: &str,
@@ -326,6 +343,7 @@ fn setup(
         detrend,
         u0,
         y0,
+        initial_samples,
     };
     let mut prepared = match &vds {
         None => prepare(&ds, &popts),
@@ -365,6 +383,7 @@ fn setup(
                 estimation_ic,
                 &["estimate", "zero"],
             )?,
+            estimate_offset: detrend.estimates_offset() && y0.is_none(),
             ..Default::default()
         },
         initial_condition: initial_condition("ic", ic, &["carry", "estimate", "zero"])?,
@@ -372,11 +391,13 @@ fn setup(
         max_lag: 25,
         allow_unstable,
         separate_validation: vds.is_some(),
+        allow_free_response: false,
     };
     Ok(Setup {
         prepared,
         options,
         warning,
+        detrend: detrend.name(),
     })
 }
 
@@ -486,7 +507,7 @@ fn reference_args<'py>(
 /// (`canalid identify --structure ss --refine pem`; the `refinement` key of `to_dict()`).
 #[pyfunction(name = "identify")]
 #[pyo3(signature = (u, y, ts, *, structure="armax", na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
-    split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
+    split=None, detrend="offset", initial_samples=None, u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, validation=None, nx=None,
     block_rows=None, weighting=None, refine=None, reference=None, reference_taps=None, inputs=None,
     reference_inputs=None))]
@@ -505,6 +526,7 @@ fn py_identify<'py>(
     nk: Option<&Bound<'_, PyAny>>,
     split: Option<&Bound<'_, PyAny>>,
     detrend: &str,
+    initial_samples: Option<usize>,
     u0: Option<f64>,
     y0: Option<f64>,
     ic: &str,
@@ -654,6 +676,7 @@ fn py_identify<'py>(
         ts,
         split.unwrap_or(&default_split),
         detrend,
+        initial_samples,
         u0,
         y0,
         ic,
@@ -679,7 +702,8 @@ fn py_identify<'py>(
     };
     let report = py
         .detach(|| {
-            identify(&record(&s.prepared), st, orders, &s.options).map(|mut r| {
+            identify(&record(&s.prepared), st, orders, &s.options).map(|r| {
+                let mut r = s.with_preparation(r);
                 if let Some(w) = s.warning.clone() {
                     r.warnings.insert(0, w);
                 }
@@ -788,6 +812,18 @@ fn identify_state_space(
     let ne = canalid_data::split_index(n, split_of(split)?)
         .map_err(|e| InputError::new_err(format!("split: {e}")))?;
     match detrend {
+        "offset" => {
+            // As `canalid identify --structure ss`: the inputs' means, and each output's
+            // constant estimated beside the first input's response (a FIR).
+            for c in uc.iter_mut() {
+                let mean = c[..ne].iter().sum::<f64>() / ne as f64;
+                c.iter_mut().for_each(|v| *v -= mean);
+            }
+            for c in yc.iter_mut() {
+                let off = canalid_data::joint_output_offset(&c[..ne], &uc[0][..ne]);
+                c.iter_mut().for_each(|v| *v -= off);
+            }
+        }
         "mean" => {
             for c in uc.iter_mut().chain(yc.iter_mut()) {
                 let mean = c[..ne].iter().sum::<f64>() / ne as f64;
@@ -797,7 +833,7 @@ fn identify_state_space(
         "none" => {}
         other => {
             return Err(InputError::new_err(format!(
-                "detrend={other:?}: structure=\"ss\" takes \"mean\" or \"none\""
+                "detrend={other:?}: structure=\"ss\" takes \"offset\", \"mean\" or \"none\""
             )))
         }
     }
@@ -944,7 +980,7 @@ impl StateSpaceModel {
 /// two-stage method before the search, as `identify` does (`--search --reference COL`).
 #[pyfunction(name = "search")]
 #[pyo3(signature = (u, y, ts, *, structure=None, na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
-    split=None, detrend="mean", u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
+    split=None, detrend="offset", initial_samples=None, u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, rank_by="fit", validation=None,
     inputs=None, reference=None, reference_taps=None, reference_inputs=None))]
 #[allow(clippy::too_many_arguments)]
@@ -962,6 +998,7 @@ fn py_search<'py>(
     nk: Option<&Bound<'_, PyAny>>,
     split: Option<&Bound<'_, PyAny>>,
     detrend: &str,
+    initial_samples: Option<usize>,
     u0: Option<f64>,
     y0: Option<f64>,
     ic: &str,
@@ -1059,6 +1096,7 @@ fn py_search<'py>(
         ts,
         split.unwrap_or(&default_split),
         detrend,
+        initial_samples,
         u0,
         y0,
         ic,
@@ -1091,6 +1129,7 @@ fn py_search<'py>(
     if let Some(w) = s.warning.clone() {
         report.warnings.insert(0, w);
     }
+    report.best = s.with_preparation(report.best);
     if continuous {
         report.best = report.best.with_continuous_or_warning();
     }

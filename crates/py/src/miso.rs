@@ -441,6 +441,7 @@ fn prepared(a: &MisoArgs<'_, '_>) -> PyResult<MisoData> {
         detrend,
         u0: None,
         y0: a.y0,
+        initial_samples: None,
     };
     let mut columns = Vec::with_capacity(m);
     let mut first = None;

@@ -194,6 +194,7 @@ fn load_experiments(study: &Study) -> Result<Vec<Loaded>, StudyError> {
             detrend: study.identify.detrend,
             u0: None,
             y0: None,
+            initial_samples: None,
         };
         let prepared = prepare(&ds, &opts).map_err(|err| match err {
             DataError::InvalidSplit { .. } | DataError::SplitOutOfRange { .. } => split_error(err),
@@ -542,6 +543,52 @@ fn experiment(
             sr.best_rank = rank;
         }
     }
+    // A model for control has a determined gain: the best admissible candidate that has
+    // one (and a continuous reading), or no model at all.
+    let mut gain_failure = None;
+    if let Some(why) = sr.best.undetermined_gain_reason() {
+        let chosen = format!(
+            "{} {}",
+            sr.best.structure.name().to_uppercase(),
+            sr.best.orders.label(sr.best.structure)
+        );
+        let found = fallback_with_continuous(&sr, |c| {
+            if c.free_response_dominates == Some(true) || !c.converged {
+                return None;
+            }
+            canalid_ident::identify(&rec, c.structure, c.orders, &opts)
+                .ok()
+                .map(ModelReport::with_continuous_or_warning)
+                .filter(|m| m.continuous.is_some() && m.undetermined_gain_reason().is_none())
+        });
+        match found {
+            Some((m, rank)) => {
+                acc.warnings.push(format!(
+                    "experiment `{}`: the chosen {chosen} does not determine its gain ({why}); the study uses {} {} (rank {rank}), the best admissible candidate whose gain is determined",
+                    e.name,
+                    m.structure.name().to_uppercase(),
+                    m.orders.label(m.structure)
+                ));
+                sr.best = m;
+                sr.best_rank = rank;
+            }
+            None => {
+                gain_failure = Some(format!(
+                    "the record does not determine the gain: the chosen {chosen} has {why}, and no admissible candidate has a determined gain. {}",
+                    gain_diagnosis(p, &sr.best)
+                ));
+            }
+        }
+    }
+    let fitted = sr.best.fitted_output_offset();
+    sr.best = sr.best.with_preparation(
+        study.identify.detrend.name(),
+        mean(&p.u_offset[..p.n_estimation.min(p.u_offset.len()).max(1)]),
+        mean(&p.y_offset[..p.n_estimation.min(p.y_offset.len()).max(1)]),
+    );
+    if gain_failure.is_some() {
+        sr.best.continuous = None;
+    }
     let model = sr.best.clone();
     r.search = Outcome::Ok(SearchResult {
         ranked_by: sr.ranked_by.clone(),
@@ -571,7 +618,11 @@ fn experiment(
     for w in &model.warnings {
         acc.warnings.push(format!("experiment `{}`: {w}", e.name));
     }
-    r.continuous = if model.continuous.is_some() {
+    r.continuous = if let Some(reason) = gain_failure {
+        acc.failures
+            .push(format!("experiment `{}`: {reason}", e.name));
+        Outcome::Failed { reason }
+    } else if model.continuous.is_some() {
         Outcome::Ok(Done {})
     } else {
         let reason = model
@@ -586,8 +637,24 @@ fn experiment(
         ));
         Outcome::Failed { reason }
     };
-    // The figures of `identify --plot`.
+    // The figures of `identify --plot`, on the data less the offset the fit estimated.
     let per = best_per_structure(&rec, &spec.structures, &sr, &opts);
+    let shifted_p;
+    let (p, rec) = if fitted != 0.0 {
+        let mut q = p.clone();
+        for (y, o) in q.y.iter_mut().zip(q.y_offset.iter_mut()) {
+            *y -= fitted;
+            *o += fitted;
+        }
+        shifted_p = q;
+        let rec = Record {
+            y: &shifted_p.y,
+            ..rec
+        };
+        (&shifted_p, rec)
+    } else {
+        (p, rec)
+    };
     let (mut compare, residuals) = comparison(p, &rec, &per, &model);
     label_compare(&mut compare, &e.output);
     match render_svg(&compare).and_then(|c| Ok((c, render_svg(&residuals)?))) {
@@ -918,6 +985,50 @@ fn model_set(
 /// The first candidate after the chosen one, in rank order, that is admissible (or ranked
 /// with `allow_unstable`) and for which `with_continuous` gives a model with a continuous
 /// reading, with its rank. At most 50 candidates are tried (each is estimated again).
+/// Why a record may not determine a model's gain, and the experiment that would: the
+/// estimation part's length against the model's slowest time constant, the input's
+/// excitation and the noise against the output's variation.
+fn gain_diagnosis(p: &Prepared, m: &ModelReport) -> String {
+    let ne = p.n_estimation.min(p.y.len()).max(1);
+    let ts = p.sample_time_s;
+    let var = |x: &[f64]| {
+        let mu = x.iter().sum::<f64>() / x.len().max(1) as f64;
+        x.iter().map(|v| (v - mu) * (v - mu)).sum::<f64>() / x.len().max(1) as f64
+    };
+    let u = &p.u[..ne];
+    let switches = u.windows(2).filter(|w| w[0] != w[1]).count();
+    let pm = m.model();
+    let r = canalid_lti::poly::max_root_modulus(&pm.g_denominator());
+    let tau = if r > 0.0 && r < 1.0 {
+        -ts / r.ln()
+    } else {
+        f64::INFINITY
+    };
+    let duration = ne as f64 * ts;
+    let snr = var(&p.y[..ne]) / m.noise_variance.max(f64::MIN_POSITIVE);
+    let mut causes = Vec::new();
+    if !(duration >= 10.0 * tau) {
+        causes.push(format!(
+            "the estimation part ({duration:.0} s) is shorter than 10 times the slowest time constant ({tau:.0} s)"
+        ));
+    }
+    if switches < 10 {
+        causes.push(format!("the input switches only {switches} times"));
+    }
+    if snr < 10.0 {
+        causes.push(format!(
+            "the output varies only {snr:.1} times its noise variance"
+        ));
+    }
+    if causes.is_empty() {
+        causes.push("the model's orders let a slow pole and a zero trade the gain".into());
+    }
+    format!(
+        "Likely causes: {}. An experiment that would: a longer record (several times the settling time) with a PRBS whose longest hold covers the settling (`canalid design prbs`), at an amplitude well above the noise",
+        causes.join("; ")
+    )
+}
+
 fn fallback_with_continuous(
     sr: &canalid_ident::SearchReport,
     mut with_continuous: impl FnMut(&canalid_ident::search::Candidate) -> Option<ModelReport>,

@@ -32,7 +32,7 @@
 //! nc = "1..2"                             # nd, nf as in `identify` (defaults nc, na)
 //! nk = "3..12"
 //! split = 300                             # estimation samples, or a fraction (0.7)
-//! detrend = "none"                        # mean (default), linear, none
+//! detrend = "none"                        # offset (default), initial, mean, linear, none
 //! rank_by = "fit"                         # fit (default), aic, mdl
 //! max_iterations = 100                    # optional
 //!
@@ -174,6 +174,7 @@ impl IdentifySpec {
             pem: PemOptions {
                 max_iterations: self.max_iterations,
                 initial_condition: InitialCondition::Estimate,
+                estimate_offset: self.detrend.estimates_offset(),
                 ..Default::default()
             },
             initial_condition: InitialCondition::Carry,
@@ -181,6 +182,7 @@ impl IdentifySpec {
             max_lag: 25,
             allow_unstable: false,
             separate_validation: false,
+            allow_free_response: false,
         }
     }
 
@@ -1089,9 +1091,14 @@ fn identify(mut t: Table<'_, '_>) -> Result<IdentifySpec> {
             _ => Err(t.wrong(key, v, &format!("one of {}", allowed.join(", ")))),
         },
     };
-    let detrend: Detrend = choice(&mut t, "detrend", &["mean", "linear", "none"], "mean")?
-        .parse()
-        .unwrap_or_default();
+    let detrend: Detrend = choice(
+        &mut t,
+        "detrend",
+        &["offset", "initial", "mean", "linear", "none"],
+        "offset",
+    )?
+    .parse()
+    .unwrap_or_default();
     let rank_by = match choice(&mut t, "rank_by", &["fit", "aic", "aicc", "mdl"], "fit")?.as_str() {
         "aic" => RankBy::Aic,
         "aicc" => RankBy::Aicc,
@@ -1306,13 +1313,13 @@ wc_step = 0.0005
         assert_eq!(s.identify.nb, Some(2..=2));
         assert_eq!(s.identify.space.nk, 5..=6);
         assert_eq!(s.identify.split, Split::Count(300));
-        assert_eq!(s.identify.detrend, Detrend::Mean);
+        assert_eq!(s.identify.detrend, Detrend::Offset);
         let json = serde_json::to_value(&s.identify).unwrap();
         assert_eq!(json["structures"], "arx,armax");
         assert_eq!(json["na"], "1..2");
         assert_eq!(json["nd"], serde_json::Value::Null);
         assert_eq!(json["split"], "300");
-        assert_eq!(json["detrend"], "mean");
+        assert_eq!(json["detrend"], "offset");
         assert_eq!(json["rank_by"], "fit");
         let c = s.controller.unwrap();
         assert_eq!(c.wcs, vec![0.001, 0.0015, 0.002]);
