@@ -147,7 +147,7 @@ nb = "1..3"
 nc = "1..2"                           # ARMAX and BJ
 nk = "3..12"                          # delays in samples: the paper's 180..720 s at 60 s
 split = 300                           # estimation samples (300) or fraction (0.7)
-detrend = "mean"                      # mean, linear or none
+detrend = "offset"                    # offset (estimated with the model), initial, mean, linear, none
 rank_by = "fit"                       # fit (validation), aic or mdl
 # max_iterations = 100                # of the prediction-error method
 

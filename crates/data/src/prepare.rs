@@ -553,14 +553,19 @@ mod tests {
     /// switching input around 2.5 through a first-order lag `K = 0.8`, pole 0.95.
     fn record_from_rest() -> (Dataset, f64) {
         let n = 400;
+        // Random holds of 5 samples (a periodic input would make the FIR's lags and the
+        // constant collinear).
+        let mut rng = crate::rng::Rng::new(7);
+        let mut level = 3.0;
         let u: Vec<f64> = (0..n)
             .map(|k| {
                 if k < 20 {
                     2.0
-                } else if (k / 17) % 3 == 0 {
-                    1.5
                 } else {
-                    3.0
+                    if k % 5 == 0 {
+                        level = if rng.normal() > -0.3 { 3.0 } else { 1.5 };
+                    }
+                    level
                 }
             })
             .collect();
@@ -588,13 +593,15 @@ mod tests {
         assert_eq!(p.u_offset[0], u_mean);
         // In deviations from the input's mean, the level's constant is 10 + K (mean - 2).
         let truth = 10.0 + gain * (u_mean - 2.0);
-        // 1e-3: the FIR of 75 taps drops 0.95^75 = 2.1e-2 of a tail whose input deviations
-        // average out over the switching; the mean is off by the start-up transient.
+        // 7e-3: the FIR of 75 taps drops 0.95^75 = 2.1e-2 of the gain 0.8, which acts on
+        // the input mean's distance from the rest, about 0.4: at most 6.8e-3.
         let err = (p.y_offset[0] - truth).abs();
-        assert!(err < 1e-3, "{} vs {truth}", p.y_offset[0]);
+        assert!(err < 7e-3, "{} vs {truth}", p.y_offset[0]);
+        // The mean is off by the start-up transient (0.32 decaying over 20 of the 300
+        // samples: about 0.02), several times more.
         let y = ds.channel("y").unwrap();
         let mean = y[..300].iter().sum::<f64>() / 300.0;
-        assert!((mean - truth).abs() > 20.0 * err, "{mean} {truth}");
+        assert!((mean - truth).abs() > 5.0 * err, "{mean} {truth} {err}");
         assert!(Detrend::Offset.estimates_offset() && !Detrend::Mean.estimates_offset());
         assert_eq!(Detrend::default(), Detrend::Offset);
     }

@@ -213,19 +213,28 @@ mod tests {
         // F = 1 - 1.5 z^-1 + 0.56 z^-2: roots 0.8 and 0.7.
         let f = [1.0, -1.5, 0.56];
         let r = roots_with_gradients(&f, true);
-        let h = 1e-7;
+        let h = 1e-6;
+        let nearest = |rs: &[Complex64], root: &Complex64| {
+            *rs.iter()
+                .min_by(|a, b| (*a - root).norm().total_cmp(&(*b - root).norm()))
+                .unwrap()
+        };
         for k in 1..3 {
-            let mut fp = f;
+            let (mut fp, mut fm) = (f, f);
             fp[k] += h;
-            let rp = poly::roots(&fp);
+            fm[k] -= h;
+            let (rp, rm) = (poly::roots(&fp), poly::roots(&fm));
             for (root, grad) in &r {
-                let moved = rp
-                    .iter()
-                    .min_by(|a, b| (*a - root).norm().total_cmp(&(*b - root).norm()))
-                    .unwrap();
-                let fd = (moved - root) / h;
-                // 1e-5: a forward difference of step 1e-7 on roots 0.1 apart.
-                assert!((fd - grad[k - 1]).norm() < 1e-5, "{fd} {}", grad[k - 1]);
+                let fd = (nearest(&rp, root) - nearest(&rm, root)) / (2.0 * h);
+                // A central difference errs by h^2 r'''/6: with roots 0.1 apart r''' is of
+                // order 1e4, so about 1e-8; rounding adds eps/h ~ 1e-10 times 1/|p'(r)| = 10.
+                // 1e-6 relative to the gradient (8 here) leaves room for both and still
+                // catches a wrong sign or a factor.
+                assert!(
+                    (fd - grad[k - 1]).norm() < 1e-6 * (1.0 + grad[k - 1].norm()),
+                    "{fd} {}",
+                    grad[k - 1]
+                );
             }
         }
     }

@@ -177,7 +177,21 @@ fn an_unstable_arx_whose_fitted_state_hides_its_divergent_mode_is_refused() {
         ..Default::default()
     };
     let r_old = search(&rec, &grid, &old).unwrap();
-    let b = &r_old.best;
+    let top = r_old
+        .candidates
+        .iter()
+        .filter(|c| c.fit_validation.is_some())
+        .max_by(|a, b| a.fit_validation.unwrap().total_cmp(&b.fit_validation.unwrap()))
+        .unwrap();
+    let b = &identify(&rec, top.structure, top.orders, &old).unwrap();
+    // Even under the old options it is no longer chosen: simulated from rest its FIT is far
+    // below, so its fitted initial state, not the input, explains the validation data.
+    assert_eq!(top.free_response_dominates, Some(true), "{top:?}");
+    assert!(
+        (r_old.best.structure, r_old.best.orders) != (top.structure, top.orders),
+        "{}",
+        label(&r_old.best)
+    );
     let pole = b.model().a.get(1).map(|a1| -a1).unwrap_or(0.0);
     eprintln!(
         "old default: {} pole {pole:.3} FIT {:.1}",

@@ -61,8 +61,19 @@ fn paper_search_picks_nk_6_and_armax() {
             .iter()
             .all(|c| c.admissible == Some(false) && c.inadmissible_reason.is_some()));
         assert!(b.admissible && r.best_rank == 1);
+        // By FIT, except where a selection rule moved a candidate down (issue 21): the
+        // non-converged after the converged, an over-parameterised candidate just below a
+        // simpler one of its structure and delay within one point of FIT.
         for w in r.candidates[..n_adm].windows(2) {
-            assert!(w[0].fit_validation.unwrap() >= w[1].fit_validation.unwrap());
+            let (f0, f1) = (w[0].fit_validation.unwrap(), w[1].fit_validation.unwrap());
+            assert!(
+                f0 >= f1
+                    || (w[0].converged && !w[1].converged)
+                    || (w[1].overparameterised == Some(true) && f1 - f0 <= 1.0),
+                "seed {seed}: {:?} above {:?}",
+                w[0],
+                w[1]
+            );
         }
         eprintln!("  {} of 360 not admissible", 360 - n_adm);
         // The AIC- and MDL-best candidates have the true delay too, or a smaller nk whose
