@@ -162,6 +162,9 @@ pub struct IdentifyArgs {
     /// Track the parameters sample by sample over the estimation part (`--split all` for
     /// the whole record): `rls` (ARX), `rels` (ARMAX, extended least squares) or `rpem`
     /// (ARMAX, recursive prediction error). The final estimate is the model (--json).
+    /// With `--detrend offset` the recursion runs on the data less the first (joint FIR)
+    /// estimate of the output offset, which it does not track; with forgetting 1 and
+    /// `--detrend mean`, `rls` ends at the batch ARX of the same data.
     #[arg(long, value_name = "rls|rels|rpem", conflicts_with = "search")]
     pub recursive: Option<String>,
     /// Forgetting factor of --recursive, in (0, 1]: memory about 1/(1 - F) samples.
@@ -445,13 +448,18 @@ pub(crate) fn with_preparation(r: ModelReport, detrend: &str, p: &Prepared) -> M
 /// removed operating point, so a figure drawn from it shows what the report scores.
 pub(crate) fn shifted(p: &Prepared, r: &ModelReport, separate: bool) -> Prepared {
     let c = r.fitted_output_offset();
+    // A separate validation record has its own offset, estimated there.
+    let c_val = r.fit_percent.validation_output_offset.filter(|_| separate);
     let mut q = p.clone();
-    if c != 0.0 {
-        let end = if separate { p.n_estimation } else { p.y.len() };
-        for k in 0..end.min(q.y.len()) {
-            q.y[k] -= c;
-            q.y_offset[k] += c;
-        }
+    let ne = p.n_estimation.min(q.y.len());
+    for k in 0..q.y.len() {
+        let d = match c_val {
+            Some(cv) if k >= ne => cv,
+            _ if separate && k >= ne => 0.0,
+            _ => c,
+        };
+        q.y[k] -= d;
+        q.y_offset[k] += d;
     }
     q
 }

@@ -218,14 +218,25 @@ fn search_json_file() {
     for c in &cands[..n_adm] {
         assert!(c["converged"].is_boolean() && c["aicc"].is_number(), "{c}");
     }
-    let fits: Vec<f64> = cands[..n_adm]
-        .iter()
-        .filter_map(|c| c["fit_validation"].as_f64())
-        .collect();
-    assert!(
-        fits.windows(2).all(|w| w[0] >= w[1]),
-        "ranked by validation FIT, best first"
-    );
+    // By FIT, except the moves of the selection rules (issue 21), each one listed in
+    // `selection.passed_over`: non-converged after converged, an over-parameterised
+    // candidate just below a simpler one within one point.
+    for w in cands[..n_adm].windows(2) {
+        let (f0, f1) = (
+            w[0]["fit_validation"].as_f64().unwrap(),
+            w[1]["fit_validation"].as_f64().unwrap(),
+        );
+        assert!(
+            f0 >= f1
+                || (w[0]["converged"] == true && w[1]["converged"] == false)
+                || (w[1]["overparameterised"] == true && f1 - f0 <= 1.0),
+            "ranked by validation FIT, best first: {} above {}",
+            w[0],
+            w[1]
+        );
+    }
+    assert_eq!(v["selection"]["ranked_by"], "fit_validation");
+    assert!(v["selection"]["passed_over"].is_array());
     assert_eq!(v["best_rank"], 1);
     assert_eq!(v["best"]["fit_percent"]["initial_condition"], "carry");
     assert!(v["warnings"].as_array().is_some());

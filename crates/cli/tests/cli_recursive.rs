@@ -26,6 +26,8 @@ fn rls_trajectory_csv_and_model_json() {
         "1",
         "--split",
         "all",
+        "--detrend",
+        "mean",
         "--out",
     ])
     .arg(&csv)
@@ -58,6 +60,8 @@ fn rls_trajectory_csv_and_model_json() {
         "6",
         "--split",
         "all",
+        "--detrend",
+        "mean",
         "--json",
         "-",
     ]);

@@ -126,6 +126,13 @@ pub struct FitPercent {
     /// [`ModelReport::free_response_dominates`]. `null` without validation data.
     #[serde(default)]
     pub validation_from_rest: Option<f64>,
+    /// On a separate validation record, when the fit estimated the output offset: that
+    /// record's own output offset (its operating point less the first estimate removed
+    /// with the data), estimated there together with its initial state
+    /// ([`crate::validate::segment_output_offset`]) and removed before it is scored.
+    /// `null` otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_output_offset: Option<f64>,
 }
 
 /// The largest relative sd of a static gain that a model for control may have.
@@ -444,25 +451,35 @@ pub fn identify(
 /// [`report`] on the record less the output offset the fit estimated (if any): on the
 /// estimation part, and on a validation part that continues it (a separate validation
 /// record has its own operating point).
+///
+/// A separate validation record's own offset is estimated there, with its initial state
+/// ([`FitPercent::validation_output_offset`]): the estimation record's offset says nothing
+/// of another experiment's operating point, and the first (FIR) estimate removed with the
+/// data is poor on a short record.
 pub fn report_with_offset(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelReport {
-    match est.output_offset {
-        Some(off) if off.value != 0.0 => {
-            let ne = rec.n_estimation.min(rec.y.len());
-            let end = if opts.separate_validation {
-                ne
-            } else {
-                rec.y.len()
-            };
-            let y: Vec<f64> = rec
-                .y
-                .iter()
-                .enumerate()
-                .map(|(k, v)| if k < end { v - off.value } else { *v })
-                .collect();
-            report(&Record { y: &y, ..*rec }, est, opts)
-        }
-        _ => report(rec, est, opts),
+    let Some(off) = est.output_offset else {
+        return report(rec, est, opts);
+    };
+    let n = rec.y.len();
+    let ne = rec.n_estimation.min(n);
+    let separate = opts.separate_validation && ne < n;
+    let c_val = separate
+        .then(|| crate::validate::segment_output_offset(&est.model, &rec.y[ne..], &rec.u[ne..]));
+    if off.value == 0.0 && c_val.is_none() {
+        return report(rec, est, opts);
     }
+    let y: Vec<f64> = rec
+        .y
+        .iter()
+        .enumerate()
+        .map(|(k, v)| match c_val {
+            Some(c) if k >= ne => v - c,
+            _ => v - off.value,
+        })
+        .collect();
+    let mut r = report(&Record { y: &y, ..*rec }, est, opts);
+    r.fit_percent.validation_output_offset = c_val;
+    r
 }
 
 /// [`IdentError::ValidationTooShort`] when `rec` has a validation part shorter than
@@ -730,6 +747,7 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
             separate_validation: separate,
             prediction,
             validation_from_rest: from_rest.map(|r| r.0),
+            validation_output_offset: None,
         },
         residual_tests,
         information_criteria,

@@ -55,8 +55,14 @@ impl Cancellation {
                 format!("{:.5}{:+.5}i", z.re, z.im)
             }
         };
+        // B/F and B/A are the input's dynamics; C/A and C/D the noise model.
+        let part = if self.pair.starts_with('C') {
+            "the noise model has"
+        } else {
+            "the model has"
+        };
         format!(
-            "the pole {} and the zero {} of {} coincide within 2 sd of their difference (|p - z| = {:.3e}, sd {:.3e}): the model has an order more than the data determine",
+            "the pole {} and the zero {} of {} coincide within 2 sd of their difference (|p - z| = {:.3e}, sd {:.3e}): {part} an order more than the data determine",
             c(self.pole),
             c(self.zero),
             self.pair,
@@ -178,7 +184,7 @@ pub fn slow_mode_reason(m: &PolyModel, n: usize) -> Option<String> {
         return None;
     }
     let r = poly::max_root_modulus(&g);
-    if !(r < 1.0) {
+    if r.is_nan() || r >= 1.0 {
         return None;
     }
     let left = r.powf(n as f64);

@@ -134,7 +134,22 @@ pub fn simulate_segment(
     if ic == InitialCondition::Zero {
         return forced;
     }
-    add_free_response(&den, &y[range], forced, usize::MAX)
+    // A segment that starts the record has no known input history: the inputs still in
+    // the delay line of `B q^-nk` are part of its unknown state, as in the state-space
+    // realisation of the model (MATLAB's `compare` with 'InitialCondition' 'estimate').
+    let n_state = if range.start == 0 {
+        state_dimension(model)
+    } else {
+        den.len() - 1
+    };
+    add_free_response(&den, &y[range], forced, usize::MAX, n_state)
+}
+
+/// The dimension of the state of `B q^-nk / (A F)` with its delay line:
+/// `max(deg(A F), nk + nb - 1)`.
+fn state_dimension(model: &PolyModel) -> usize {
+    let den = model.g_denominator().len() - 1;
+    den.max((model.orders.nk + model.b.len()).saturating_sub(1))
 }
 
 /// The simulation over `[0, end)` with the free response of `1/(A F)` fitted on
@@ -148,15 +163,21 @@ fn simulate_fitted(
 ) -> Vec<f64> {
     let den = model.g_denominator();
     let forced = canalid_lti::filtered(&model.b_delayed(), &den, &u[..end]);
-    add_free_response(&den, &y[..fit_end], forced, fit_end)
+    add_free_response(&den, &y[..fit_end], forced, fit_end, den.len() - 1)
 }
 
 /// `forced` plus the free response of `1/den` that fits `y` (the first `fit_len` samples
-/// of `forced`, at most `y.len()`) by least squares. Too short a fit window (at most twice
+/// of `forced`, at most `y.len()`) by least squares, spanned by the responses to impulses
+/// at `t = 0..n_free` (`n_free >= deg(den)`; beyond it, inputs pending in a delay line). Too short a fit window (at most twice
 /// the state dimension) or a singular fit leaves `forced` as it is; a fit that overflows
 /// (a strongly unstable model) gives non-finite values, which score as the worst FIT.
-fn add_free_response(den: &[f64], y: &[f64], forced: Vec<f64>, fit_len: usize) -> Vec<f64> {
-    let n_free = den.len() - 1;
+fn add_free_response(
+    den: &[f64],
+    y: &[f64],
+    forced: Vec<f64>,
+    fit_len: usize,
+    n_free: usize,
+) -> Vec<f64> {
     let fit_len = fit_len.min(y.len()).min(forced.len());
     if n_free == 0 || fit_len <= 2 * n_free {
         return forced;
@@ -192,6 +213,50 @@ fn add_free_response(den: &[f64], y: &[f64], forced: Vec<f64>, fit_len: usize) -
             })
             .collect(),
         Err(_) => forced,
+    }
+}
+
+/// The output offset of a record that a model did not see (a separate validation record):
+/// the constant `c` of the least-squares fit
+///
+/// ```text
+/// y(t) = G(q) u(t) + sum_i s_i f_i(t) + c,   f_i the free responses of 1/(A F),
+/// ```
+///
+/// `i < max(deg(A F), nk + nb - 1)` (the state with the inputs still in the delay line),
+/// the initial state and the offset estimated together, as the state alone is by
+/// [`InitialCondition::Estimate`]. A record too short for the fit (at most twice the
+/// unknowns) or a singular fit gives the mean of `y - G u`.
+pub fn segment_output_offset(model: &PolyModel, y: &[f64], u: &[f64]) -> f64 {
+    let n = y.len().min(u.len());
+    let den = model.g_denominator();
+    let forced = canalid_lti::filtered(&model.b_delayed(), &den, &u[..n]);
+    let resid: Vec<f64> = y[..n].iter().zip(&forced).map(|(a, b)| a - b).collect();
+    let mean = resid.iter().sum::<f64>() / n.max(1) as f64;
+    let n_free = state_dimension(model);
+    let p = n_free + 1;
+    if n <= 2 * p {
+        return mean;
+    }
+    let basis: Vec<Vec<f64>> = (0..n_free)
+        .map(|i| {
+            let mut x = vec![0.0; n];
+            x[i] = 1.0;
+            canalid_lti::filtered(&[1.0], &den, &x)
+        })
+        .collect();
+    let mut q = QrLsq::new(p);
+    let mut row = vec![0.0; p];
+    for (t, r) in resid.iter().enumerate() {
+        for (x, b) in row.iter_mut().zip(&basis) {
+            *x = b[t];
+        }
+        row[n_free] = 1.0;
+        q.push(&row, *r);
+    }
+    match q.solve() {
+        Ok(s) if s.theta[n_free].is_finite() => s.theta[n_free],
+        _ => mean,
     }
 }
 

@@ -181,7 +181,11 @@ fn an_unstable_arx_whose_fitted_state_hides_its_divergent_mode_is_refused() {
         .candidates
         .iter()
         .filter(|c| c.fit_validation.is_some())
-        .max_by(|a, b| a.fit_validation.unwrap().total_cmp(&b.fit_validation.unwrap()))
+        .max_by(|a, b| {
+            a.fit_validation
+                .unwrap()
+                .total_cmp(&b.fit_validation.unwrap())
+        })
         .unwrap();
     let b = &identify(&rec, top.structure, top.orders, &old).unwrap();
     // Even under the old options it is no longer chosen: simulated from rest its FIT is far

@@ -1007,7 +1007,7 @@ fn gain_diagnosis(p: &Prepared, m: &ModelReport) -> String {
     let duration = ne as f64 * ts;
     let snr = var(&p.y[..ne]) / m.noise_variance.max(f64::MIN_POSITIVE);
     let mut causes = Vec::new();
-    if !(duration >= 10.0 * tau) {
+    if duration.is_nan() || duration < 10.0 * tau {
         causes.push(format!(
             "the estimation part ({duration:.0} s) is shorter than 10 times the slowest time constant ({tau:.0} s)"
         ));
