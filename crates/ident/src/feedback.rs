@@ -72,13 +72,56 @@ pub struct FeedbackTest {
     pub max_abs_correlation: f64,
     /// Lag of the largest `|rho(k)|`, samples.
     pub max_lag: usize,
-    /// `S > threshold`.
+    /// `S > threshold`, and the residuals carry no input effect inside the model's delay
+    /// ([`FeedbackTest::delay_overestimated`]).
     pub feedback_detected: bool,
+    /// The other side, residuals that *follow* the input inside the model's delay:
+    /// `S_u = N_w sum_{k=1}^{nk-1} rho_u(k)^2`, `rho_u(k)` the correlation of `w(t)` with
+    /// `v(t + k)`. `null` when the model's delay is below 2 samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_effect: Option<InputEffect>,
+    /// `S_u` exceeds its quantile: the residuals follow the input at lags where the model
+    /// says the input has no effect yet. The input acts sooner than the model's delay; such a
+    /// residual, whitened imperfectly (a PRBS with holds is not an AR process), also makes
+    /// `S` large without any feedback, so feedback is then not concluded.
+    #[serde(default)]
+    pub delay_overestimated: bool,
+}
+
+/// The residual-follows-input side of [`FeedbackTest`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputEffect {
+    /// `S_u` over lags `1..=last_lag`.
+    pub statistic: f64,
+    /// The last lag tested, `nk - 1`.
+    pub last_lag: usize,
+    /// The chi-square quantile (`last_lag` degrees of freedom, same confidence).
+    pub threshold: f64,
+    /// The largest `|rho_u(k)|`.
+    pub max_abs_correlation: f64,
+    /// Its lag.
+    pub max_lag: usize,
 }
 
 impl FeedbackTest {
     /// The warning a report carries when feedback is detected.
     pub fn warning(&self) -> Option<String> {
+        if self.delay_overestimated {
+            let ie = self.input_effect.as_ref()?;
+            return Some(format!(
+                "the delay is overestimated: the residuals follow the input at lag {} (|rho| = \
+                 {:.3}; chi-square S = {:.1} over lags 1..{} > {:.1}, the {} % quantile), inside \
+                 the model's delay of {} samples, where the model gives the input no effect. A \
+                 smaller nk explains it; feedback is not concluded from these residuals",
+                ie.max_lag,
+                ie.max_abs_correlation,
+                ie.statistic,
+                ie.last_lag,
+                ie.threshold,
+                100.0 * self.confidence,
+                ie.last_lag + 1
+            ));
+        }
         self.feedback_detected.then(|| {
             format!(
                 "feedback in the data: the input is correlated with past residuals (chi-square \
@@ -161,6 +204,30 @@ pub fn feedback_test_from(
     lags: usize,
     confidence: f64,
 ) -> Result<FeedbackTest, IdentError> {
+    feedback_test_with_delay(u, eps, first_lag, lags, confidence, 0)
+}
+
+/// [`feedback_test_from`] with the other side for a model of delay `model_nk`: whether the
+/// residuals follow the input at lags `1..model_nk` ([`FeedbackTest::input_effect`]). Under
+/// open loop with the right delay, `w(t)` is independent of `v(t + k)` for `k < nk` (the
+/// residual's input content comes from `u(t + k - nk)` and earlier, before `t`), so `S_u` is
+/// chi-square with `nk - 1` degrees of freedom, with or without feedback (the noise is white
+/// and the input at `t` does not depend on later noise). A large `S_u` means that the input
+/// acts sooner than `nk` says: the delay is overestimated ([`FeedbackTest::delay_overestimated`]).
+///
+/// Errors: as [`feedback_test`].
+///
+/// # Panics
+///
+/// When `first_lag > 1`.
+pub fn feedback_test_with_delay(
+    u: &[f64],
+    eps: &[f64],
+    first_lag: usize,
+    lags: usize,
+    confidence: f64,
+    model_nk: usize,
+) -> Result<FeedbackTest, IdentError> {
     assert!(first_lag <= 1, "the feedback test starts at lag 0 or 1");
     if u.len() != eps.len() {
         return Err(IdentError::LengthMismatch {
@@ -217,6 +284,34 @@ pub fn feedback_test_from(
     let dof = lags + 1 - first_lag;
     let chi = ChiSquared::new(dof as f64).expect("at least one lag");
     let threshold = chi.inverse_cdf(confidence);
+    let last = model_nk.saturating_sub(1).min(nw / 4);
+    let input_effect = (last >= 1).then(|| {
+        let mut st = 0.0;
+        let (mut max_abs, mut max_lag) = (0.0f64, 1);
+        for k in 1..=last {
+            let r = if den > 0.0 {
+                (0..nw - k).map(|s| w[s] * e[s + k]).sum::<f64>() / den
+            } else {
+                0.0
+            };
+            st += r * r;
+            if r.abs() > max_abs {
+                max_abs = r.abs();
+                max_lag = k;
+            }
+        }
+        let chi = ChiSquared::new(last as f64).expect("at least one lag");
+        InputEffect {
+            statistic: st * nw as f64,
+            last_lag: last,
+            threshold: chi.inverse_cdf(confidence),
+            max_abs_correlation: max_abs,
+            max_lag,
+        }
+    });
+    let delay_overestimated = input_effect
+        .as_ref()
+        .is_some_and(|ie| ie.statistic > ie.threshold);
     Ok(FeedbackTest {
         statistic: stat,
         first_lag,
@@ -228,7 +323,9 @@ pub fn feedback_test_from(
         n: nw,
         max_abs_correlation: max_abs,
         max_lag,
-        feedback_detected: stat > threshold,
+        feedback_detected: stat > threshold && !delay_overestimated,
+        input_effect,
+        delay_overestimated,
     })
 }
 

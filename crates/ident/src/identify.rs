@@ -640,12 +640,13 @@ pub fn report(rec: &Record<'_>, est: Estimate, opts: &IdentifyOptions) -> ModelR
         let s0 = skip(ne);
         // Lag 0 is tested when the model has no direct term (`feedback_test_from`).
         let first_lag = usize::from(o.nk == 0);
-        crate::feedback::feedback_test_from(
+        crate::feedback::feedback_test_with_delay(
             &rec.u[s0..ne],
             &eps[s0..],
             first_lag,
             crate::feedback::FEEDBACK_LAGS,
             crate::feedback::FEEDBACK_CONFIDENCE,
+            o.nk,
         )
         .ok()
     };

@@ -67,7 +67,7 @@
 //! | `estimation` | `{method, n_samples, iterations, cost_evaluations, stop_reason, stop_description, converged, initial_loss, initial_condition, covariance, covariance_ar_order}`; `covariance` states the formula of the parameter covariance: for OE the residuals' colour is accounted for by an AR model of order `covariance_ar_order` ([`coloured`]), 0 meaning the white-noise formula |
 //! | `n_estimation`, `n_validation` | sizes of the two parts |
 //! | `warnings` | list of strings (the CLI puts its `--resample` warnings first) |
-//! | `feedback` | the feedback test of [`feedback`](mod@feedback) on the estimation part: `{statistic, lags, confidence, threshold, p_value, ar_order, n, max_abs_correlation, max_lag, feedback_detected}`, or `null`; a detection adds a warning |
+//! | `feedback` | the feedback test of [`feedback`](mod@feedback) on the estimation part: `{statistic, lags, confidence, threshold, p_value, ar_order, n, max_abs_correlation, max_lag, feedback_detected, input_effect, delay_overestimated}`, or `null`; a detection, or residuals that follow the input inside the model's delay (`delay_overestimated`, then no feedback is concluded), adds a warning |
 //!
 //! A search ([`SearchReport`]) prints `{schema_version, ranked_by, allow_unstable,
 //! candidates, best_rank, warnings, best}`, where `candidates` is the ranked table (`rank,

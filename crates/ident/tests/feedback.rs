@@ -320,3 +320,63 @@ fn a_pi_acting_within_the_sample_is_flagged_at_lag_0() {
         "OE biased beyond 3 sd on {biased} of 10 records"
     );
 }
+
+#[test]
+fn an_overestimated_delay_is_not_taken_for_feedback() {
+    // Open loop: y = B/A u(t - 3) + AR(1) noise, the input a binary signal with holds of 10
+    // to 50 samples (not an AR process: its whitening leaves the residual's input content
+    // correlated with w(t)). An OE of the right orders but nk = 6 misses the input's effect
+    // at lags 3..5. The residual then follows the input inside the model's delay: the test
+    // says so and concludes no feedback; the same model with nk = 3 gets neither verdict.
+    let n = 2000;
+    let mut over = 0;
+    for seed in 1..=5u64 {
+        // Paper 000's kind of PRBS: holds of 10 to 50 samples in steps of 10.
+        let mut r = Rng::new(100 + seed);
+        let mut u = Vec::with_capacity(n);
+        let mut level = 1.0;
+        while u.len() < n {
+            for _ in 0..10 * (1 + r.below(5)) {
+                u.push(level);
+            }
+            level = -level;
+        }
+        u.truncate(n);
+        let mut g = Rng::new(200 + seed);
+        let mut y = vec![0.0; n];
+        let mut v = 0.0;
+        let mut x = vec![0.0; n];
+        for t in 0..n {
+            let at = |s: &[f64], k: usize| if t >= k { s[t - k] } else { 0.0 };
+            x[t] = -A[1] * at(&x, 1) - A[2] * at(&x, 2) + B[0] * at(&u, 3) + B[1] * at(&u, 4);
+            v = 0.9 * v + 0.1 * g.normal();
+            y[t] = x[t] + v;
+        }
+        let wrong = fit(&y, &u, Structure::Oe, Orders { nk: 6, ..OE });
+        let f = wrong.feedback.as_ref().unwrap();
+        let ie = f.input_effect.as_ref().unwrap();
+        eprintln!(
+            "seed {seed}: nk 6: S {:.1} (threshold {:.1}), S_u {:.1} over lags 1..{} (threshold {:.1}), max at lag {}",
+            f.statistic, f.threshold, ie.statistic, ie.last_lag, ie.threshold, ie.max_lag
+        );
+        assert_eq!(ie.last_lag, 5);
+        assert!(f.delay_overestimated && !f.feedback_detected, "{f:?}");
+        // The input acts at lag 3: the residual's strongest trace is at k = 3, 4 or 5.
+        assert!((3..=5).contains(&ie.max_lag), "{f:?}");
+        assert!(wrong
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("the delay is overestimated")));
+        assert!(!wrong.warnings.iter().any(|w| w.starts_with("feedback")));
+        if f.statistic > f.threshold {
+            over += 1;
+        }
+        let right = fit(&y, &u, Structure::Oe, Orders { nk: 3, ..OE });
+        let f = right.feedback.as_ref().unwrap();
+        assert!(!f.delay_overestimated && !f.feedback_detected, "{f:?}");
+    }
+    // The feedback side alone fires on these open-loop records (S 133 to 190 against the
+    // 99 % quantile 45.6 when written): the false alarm the other side now explains.
+    eprintln!("{over} of 5 records where the feedback side alone would have fired");
+    assert!(over >= 4, "{over}");
+}
