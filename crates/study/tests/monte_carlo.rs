@@ -21,9 +21,11 @@
 //! recommended PI passes when, on the three true continuous plants, the loop is stable,
 //! PM >= 40° and GM >= 1.8 (5° and 0.2 of slack: the set is identified, not known), and its
 //! worst settling time is at most 1.5 times that of the best PI a grid finds on the true
-//! plants themselves (the same robust search, on the truths).
+//! plants themselves (the same robust search, on the truths, anchored on each true plant).
 //!
 //! `CANALID_MC_KEEP=DIR` keeps each pool's records and study file in `DIR/AMPLITUDE-INDEX`.
+//! `CANALID_MC_STUDY=FILE` replaces the study's `[identify]` and `[controller]` tables.
+//! `CANALID_MC_DEBUG=1` prints each recommended PI beside the best PI on the truths.
 //! `CANALID_MC_POOLS` sets the pools per regime (default 6: 12 pools in CI, fixed seeds);
 //! the benchmark run of BENCHMARKS.md is
 //! `CANALID_MC_POOLS=100 cargo test --release -p canalid-study --test monte_carlo -- --nocapture`.
@@ -219,7 +221,12 @@ fn run_pool(dir: &Path, pool: &Pool, amplitude_cm: f64, seed: u64) -> Verdict {
             "[[experiment]]\nname = \"{name}\"\ndata = \"{name}.csv\"\ninput = \"gate_cm\"\noutput = \"level\"\ntime = \"time_s\"\n\n"
         ));
     }
-    text.push_str(STUDY);
+    // CANALID_MC_STUDY=FILE replaces the study's [identify] and [controller] tables, to
+    // measure other settings on the same pools.
+    match std::env::var_os("CANALID_MC_STUDY") {
+        Some(f) => text.push_str(&std::fs::read_to_string(f).unwrap()),
+        None => text.push_str(STUDY),
+    }
     let file = dir.join("study.toml");
     std::fs::write(&file, text).unwrap();
     let study = Study::from_toml(&file).unwrap();
@@ -269,11 +276,20 @@ fn run_pool(dir: &Path, pool: &Pool, amplitude_cm: f64, seed: u64) -> Verdict {
             ));
         }
     }
-    let mid = &truths[1].1;
-    let best = match robust_tune_pi(mid, &truths, &tune_options()) {
-        Ok(t) => t,
-        Err(e) => panic!("no PI on the truths of a drawn pool: {e}"),
-    };
+    // The best PI on the truths: the robust grid on the three true plants, its family
+    // anchored on each of them in turn (the family of PIs the grid spans depends on the
+    // plant whose phase condition defines it), the least worst case of the three.
+    let best = truths
+        .iter()
+        .filter_map(|(_, g)| robust_tune_pi(g, &truths, &tune_options()).ok())
+        .min_by(|a, b| a.worst_settling_time_s.total_cmp(&b.worst_settling_time_s))
+        .unwrap_or_else(|| panic!("no PI on the truths of a drawn pool"));
+    if std::env::var_os("CANALID_MC_DEBUG").is_some() {
+        eprintln!(
+            "  recommended Kp {kp:.4} Ki {ki:.3e}; best on the truths Kp {:.4} Ki {:.3e}, settling {:.0} s",
+            best.best.kp, best.best.ki, best.worst_settling_time_s
+        );
+    }
     let t_end = 20.0 * best.worst_settling_time_s.max(1000.0);
     let worst = evaluate(&pi, &truths, t_end, 0.05)
         .ok()
