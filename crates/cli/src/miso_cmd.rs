@@ -77,6 +77,7 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
         ("--plot", a.plot.is_some()),
         ("--u0", a.u0.is_some()),
         ("--rank-by", a.rank_by != "fit"),
+        ("--allow-free-response", a.allow_free_response),
     ] {
         if given {
             return Err(bad_input(format!(
@@ -87,7 +88,7 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
     }
     if a.detrend == "linear" {
         return Err(bad_input(
-            "--detrend linear is not available with several inputs yet; use --detrend mean or none",
+            "--detrend linear is not available with several inputs yet; use --detrend offset (the default), mean or none",
         ));
     }
     let mut structures = Vec::new();

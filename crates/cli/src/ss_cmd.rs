@@ -55,7 +55,7 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
     }
     if a.detrend == "linear" {
         return Err(bad_input(
-            "--detrend linear is not available with --structure ss; use --detrend mean or none",
+            "--detrend linear is not available with --structure ss; use --detrend offset (the default), mean or none",
         ));
     }
     let nx_text = a.nx.as_deref().ok_or_else(|| {

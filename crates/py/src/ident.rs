@@ -964,7 +964,9 @@ impl StateSpaceModel {
 
 /// Searches structures, orders and delays (`canalid identify --search`): every candidate
 /// of the grid estimated and validated in parallel, ranked by `rank_by` ("fit", "aic",
-/// "aicc", "mdl"); only admissible models are chosen unless `allow_unstable`.
+/// "aicc", "mdl"); only admissible models are chosen unless `allow_unstable`, and never one
+/// whose validation FIT comes from its fitted initial state rather than the input
+/// (`free_response_dominates`) unless `allow_free_response`.
 ///
 /// Orders are ints, `(lo, hi)` pairs or "lo..hi" texts; `structure` is a list or a
 /// comma-separated text ("arx,oe,armax"). Other keywords as `identify`. Returns a
@@ -982,7 +984,8 @@ impl StateSpaceModel {
 #[pyo3(signature = (u, y, ts, *, structure=None, na=None, nb=None, nc=None, nd=None, nf=None, nk=None,
     split=None, detrend="offset", initial_samples=None, u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, rank_by="fit", validation=None,
-    inputs=None, reference=None, reference_taps=None, reference_inputs=None))]
+    inputs=None, reference=None, reference_taps=None, reference_inputs=None,
+    allow_free_response=false))]
 #[allow(clippy::too_many_arguments)]
 fn py_search<'py>(
     py: Python<'py>,
@@ -1013,6 +1016,7 @@ fn py_search<'py>(
     reference: Option<&Bound<'py, PyAny>>,
     reference_taps: Option<usize>,
     reference_inputs: Option<Vec<String>>,
+    allow_free_response: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
     let default_structures = PyString::new(py, "arx,oe,armax").into_any();
@@ -1034,6 +1038,7 @@ fn py_search<'py>(
                 ("horizon", horizon != 1),
                 ("allow_unstable", allow_unstable),
                 ("rank_by", rank_by != "fit"),
+                ("allow_free_response", allow_free_response),
             ] {
                 if given {
                     return Err(InputError::new_err(format!(
@@ -1107,6 +1112,8 @@ fn py_search<'py>(
         validation,
         reference.as_ref().map(|(r, taps)| (r, *taps)),
     )?;
+    let mut s = s;
+    s.options.allow_free_response = allow_free_response;
     single_input_reference(reference_inputs.as_ref())?;
     let list = structures(structure.unwrap_or(&default_structures))?;
     let space = search_space(&list, &given_orders([na, nb, nc, nd, nf, nk], true)?)

@@ -333,6 +333,7 @@ def search(
     reference: ArrayLike | None = None,
     reference_taps: int | None = 50,
     reference_inputs: Sequence[str] | None = None,
+    allow_free_response: bool = False,
 ) -> SearchResult | MisoSearchResult:
     """Searches structures, orders and delays (`canalid identify --search`). With u of
     shape (N, m), m >= 2, a MisoSearchResult: nb, nf, nk one order or range for all

@@ -69,6 +69,26 @@ def test_search_equals_cli(cli, demo_csv, demo):
     assert r.best.to_dict() == ref["best"]
 
 
+@pytest.mark.parametrize("allow", [False, True])
+def test_search_with_the_selection_rules_equals_cli(cli, demo_csv, demo, allow):
+    # Default preprocessing (the output offset estimated with the model) and the selection
+    # rules of issue 21; allow_free_response is --allow-free-response.
+    r = canalid.search(*demo, 60.0, structure="oe,armax", na=(1, 2), nb=2, nc=1, nf=(1, 2),
+                       nk=(5, 7), split=300, allow_free_response=allow)
+    args = ["identify", "--data", demo_csv, "--input", "gate_cm", "--output", "level",
+            "--time", "time_s", "--structure", "oe,armax", "--na", "1..2", "--nb", 2,
+            "--nc", 1, "--nf", "1..2", "--nk", "5..7", "--search", "--split", 300]
+    if allow:
+        args.append("--allow-free-response")
+    ref = cli(*args, "--json", "-")
+    assert r.to_dict() == ref
+    d = r.to_dict()
+    assert d["best"]["preprocessing"]["detrend"] == "offset"
+    assert d["selection"]["ranked_by"] == "fit_validation"
+    if not allow:
+        assert d["best"]["free_response_dominates"] is False
+
+
 def test_read_model_round_trip(tmp_path, demo):
     m = canalid.identify(*demo, 60.0, **ARMAX)
     p = tmp_path / "model.json"
