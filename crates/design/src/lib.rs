@@ -92,8 +92,9 @@ pub enum DesignError {
     /// No candidate of a robust tuning's grid keeps every member of the set stable with the
     /// required margins and a settled step.
     #[error(
-        "none of the {candidates} candidates of the grid keeps every member stable with PM >= {phase_margin_deg}°{} and settles; widen the crossover or design-margin grid, or relax the margins",
-        gain_margin.map(|g| format!(", GM >= {g}")).unwrap_or_default()
+        "none of the {candidates} candidates of the grid keeps every member stable with PM >= {phase_margin_deg}°{} and settles{}; widen the crossover or design-margin grid, or relax the margins",
+        gain_margin.map(|g| format!(", GM >= {g}")).unwrap_or_default(),
+        robust::describe_blocking(blocking, *candidates)
     )]
     NoRobustCandidate {
         /// Candidates tried (crossovers x design margins).
@@ -102,6 +103,8 @@ pub enum DesignError {
         phase_margin_deg: f64,
         /// The gain margin required on every member, when one is.
         gain_margin: Option<f64>,
+        /// The members that reject the most candidates, most first (at most 3).
+        blocking: Vec<robust::BlockingMember>,
     },
     /// The response has no finite final value (an open integrator, or an unstable model).
     #[error(

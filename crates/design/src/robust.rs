@@ -339,6 +339,55 @@ pub struct Candidate {
     pub refined: bool,
 }
 
+/// A member of the set that rejects candidates of [`robust_tune_pi`]: how many, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BlockingMember {
+    /// The member's name.
+    pub name: String,
+    /// Candidates (with a PI that meets the nominal condition) whose loop on this member is
+    /// unstable or below a margin.
+    pub rejects: usize,
+    /// Of those, unstable on it.
+    pub unstable: usize,
+    /// Of those, stable with a phase margin below the bound.
+    pub phase_margin_below: usize,
+    /// Of those, stable with a gain margin below the bound (phase margin kept).
+    pub gain_margin_below: usize,
+    /// Candidates that this member alone rejects (every other member within the margins):
+    /// how many the grid would admit without it.
+    pub alone: usize,
+}
+
+/// The text of the blocking members for [`DesignError::NoRobustCandidate`].
+pub(crate) fn describe_blocking(b: &[BlockingMember], candidates: usize) -> String {
+    if b.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = b
+        .iter()
+        .map(|m| {
+            let mut why = Vec::new();
+            for (n, what) in [
+                (m.unstable, "unstable"),
+                (m.phase_margin_below, "PM below"),
+                (m.gain_margin_below, "GM below"),
+            ] {
+                if n > 0 {
+                    why.push(format!("{what} on {n}"));
+                }
+            }
+            format!(
+                "`{}` rejects {} of {candidates} ({}; alone on {})",
+                m.name,
+                m.rejects,
+                why.join(", "),
+                m.alone
+            )
+        })
+        .collect();
+    format!("; the members that block most: {}", parts.join("; "))
+}
+
 /// Bounds and grids of [`robust_tune_pi`].
 #[derive(Clone, Debug)]
 pub struct RobustTuneOptions {
@@ -424,6 +473,8 @@ pub fn robust_tune_pi(
     let mut cands: Vec<Candidate> = Vec::new();
     let mut fast_ts: Vec<Vec<f64>> = Vec::new();
     let mut best_fast = f64::INFINITY;
+    // Per member: candidates it rejects (unstable, PM below, GM below) and rejects alone.
+    let mut rejected = vec![[0usize; 4]; plants.len()];
     for &phi in &opts.design_pms_deg {
         for &wc in &opts.wcs {
             let mut cand = Candidate {
@@ -467,6 +518,24 @@ pub fn robust_tune_pi(
                     })
                 })
                 .collect();
+            let verdicts: Vec<Option<usize>> = checks
+                .iter()
+                .map(|chk| match chk {
+                    None => Some(0),
+                    Some((pm, _)) if *pm < pm_req - 1e-6 => Some(1),
+                    Some((_, gm)) if *gm < gm_req => Some(2),
+                    Some(_) => None,
+                })
+                .collect();
+            let n_reject = verdicts.iter().flatten().count();
+            for (r, v) in rejected.iter_mut().zip(&verdicts) {
+                if let Some(k) = v {
+                    r[*k] += 1;
+                    if n_reject == 1 {
+                        r[3] += 1;
+                    }
+                }
+            }
             let (mut min_pm, mut min_gm, mut stable) = (f64::INFINITY, f64::INFINITY, true);
             for chk in &checks {
                 match chk {
@@ -529,10 +598,26 @@ pub fn robust_tune_pi(
         .filter(|&i| cands[i].status == CandidateStatus::Ok)
         .collect();
     if order.is_empty() {
+        let mut blocking: Vec<BlockingMember> = plants
+            .iter()
+            .zip(&rejected)
+            .filter(|(_, r)| r[0] + r[1] + r[2] > 0)
+            .map(|((name, _), r)| BlockingMember {
+                name: name.clone(),
+                rejects: r[0] + r[1] + r[2],
+                unstable: r[0],
+                phase_margin_below: r[1],
+                gain_margin_below: r[2],
+                alone: r[3],
+            })
+            .collect();
+        blocking.sort_by(|a, b| b.rejects.cmp(&a.rejects).then(b.alone.cmp(&a.alone)));
+        blocking.truncate(3);
         return Err(DesignError::NoRobustCandidate {
             candidates: cands.len(),
             phase_margin_deg: pm_req,
             gain_margin: opts.gain_margin,
+            blocking,
         });
     }
     order.sort_by(|&a, &b| {

@@ -203,6 +203,46 @@ mod sets {
     }
 
     #[test]
+    fn a_member_that_blocks_the_grid_is_named_with_its_reasons() {
+        // The design plant and a member with 8 times its gain: a PI with PM >= 60° on the
+        // first (the only design PM) has a gain margin of at most about 3 there, so it is
+        // unstable or short of the margins on the second at every crossover of the grid.
+        // The first rejects nothing: the blocking member is the second, alone on each.
+        let g = parse("2.056/(1+5.041*s)*exp(-1.05*s)").unwrap();
+        let hot = parse("16.448/(1+5.041*s)*exp(-1.05*s)").unwrap();
+        let opts = RobustTuneOptions {
+            phase_margin_deg: 60.0,
+            gain_margin: Some(2.0),
+            band: 0.05,
+            wcs: wcs(),
+            design_pms_deg: vec![60.0],
+        };
+        let set = [("design".to_string(), g.clone()), ("hot".to_string(), hot)];
+        let e = robust_tune_pi(&g, &set, &opts).unwrap_err();
+        let canalid_design::DesignError::NoRobustCandidate {
+            blocking,
+            candidates,
+            ..
+        } = &e
+        else {
+            panic!("{e}");
+        };
+        assert_eq!(*candidates, wcs().len());
+        assert_eq!(blocking.len(), 1, "{blocking:?}");
+        let b = &blocking[0];
+        assert_eq!(b.name, "hot");
+        assert_eq!(
+            b.rejects,
+            b.unstable + b.phase_margin_below + b.gain_margin_below
+        );
+        assert_eq!(b.alone, b.rejects);
+        assert!(b.rejects > 0 && b.rejects <= *candidates);
+        let text = e.to_string();
+        assert!(text.contains("`hot` rejects"), "{text}");
+        assert!(text.contains(&format!("alone on {}", b.alone)), "{text}");
+    }
+
+    #[test]
     fn robust_tuning_keeps_the_margins_on_every_operating_point() {
         let set: Vec<(String, Tf)> = [
             "paper001-table1",
