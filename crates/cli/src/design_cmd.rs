@@ -144,6 +144,23 @@ pub fn run(a: DesignArgs) -> Result<()> {
             common.ts
         )));
     }
+    // The signal's length, checked before it is generated.
+    let (flag, n, fix) = match &a.kind {
+        Kind::Prbs { duration, .. } | Kind::Step { duration, .. } => (
+            "--duration, --ts",
+            duration / common.ts,
+            "lower --duration or raise --ts",
+        ),
+        Kind::Mls { samples, .. } => ("--samples", *samples as f64, "lower --samples"),
+    };
+    crate::limits::check_with_fix(
+        flag,
+        "the signal",
+        n,
+        crate::limits::MAX_SAMPLES,
+        "samples",
+        fix,
+    )?;
     check_writable(&common.out, "--out")?;
     if let Some(j) = common.json.as_deref().filter(|j| *j != "-") {
         check_writable(Path::new(j), "--json")?;

@@ -16,6 +16,7 @@ mod demo;
 mod design_cmd;
 mod design_loop_cmd;
 mod identify_cmd;
+mod limits;
 mod loop_cmd;
 mod miso_cmd;
 mod model_cmd;

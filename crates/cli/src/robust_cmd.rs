@@ -324,6 +324,16 @@ pub fn load_set(a: &SetArgs) -> Result<Option<ModelSet>> {
     if a.grid.is_some() && a.param_box.is_none() && !a.modelset_box {
         return Err(bad_input("--grid applies to --box or --modelset-box only"));
     }
+    if let Some(g) = a.grid {
+        // At most N values on each of the box's four axes (K, T1, T2, tau).
+        crate::limits::check(
+            "--grid",
+            "the box's grid (N^4 members at most)",
+            (g as f64).powi(4),
+            crate::limits::MAX_MEMBERS,
+            "members",
+        )?;
+    }
     if let Some(m) = a.modelset.as_ref().filter(|_| !a.modelset_box) {
         let (members, info) = identified_members(m)?;
         return Ok(Some(ModelSet {

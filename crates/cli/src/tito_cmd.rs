@@ -475,6 +475,13 @@ fn run_tito_freq(a: TitoFreqArgs) -> Result<()> {
         None => paper_pid(),
     };
     let compared = parse_controllers("--compare-controller", &a.compare_controller)?;
+    crate::limits::check(
+        "--points",
+        "the frequency grid",
+        a.points as f64,
+        crate::limits::MAX_SAMPLES,
+        "frequencies",
+    )?;
     let w = log_grid(a.w_min, a.w_max, a.points)
         .map_err(|e| bad_input(format!("--w-min/--w-max/--points: {e}")))?;
     let (main, z) = pump_freq(&m, &r, &w, "--controller")?;

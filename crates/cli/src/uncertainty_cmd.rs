@@ -80,6 +80,14 @@ pub fn run(a: UncertaintyArgs) -> Result<()> {
             a.probability
         )));
     }
+    if a.samples > 100_000 {
+        // The sd of an estimated 2.5 % quantile's probability with 1e5 draws is 0.05 %:
+        // more draws change nothing a band shows, and cost time without bound.
+        return Err(bad_input(format!(
+            "--samples {}: percentiles need at most 100000 samples (the 2.5 % quantile is then within 0.05 % of its probability)",
+            a.samples
+        )));
+    }
     if a.samples < 20 {
         return Err(bad_input(format!(
             "--samples {}: percentiles need at least 20 samples",
@@ -124,6 +132,23 @@ pub fn run(a: UncertaintyArgs) -> Result<()> {
         }
     }
     let horizon = a.horizon.unwrap_or_else(|| m.step_horizon_s());
+    if !(horizon.is_finite() && horizon > 0.0) {
+        return Err(bad_input(format!(
+            "--horizon {horizon}: the step-response horizon must be a positive number of seconds"
+        )));
+    }
+    // The band holds every sample's step response over the horizon.
+    crate::limits::check(
+        if a.horizon.is_some() {
+            "--samples, --horizon"
+        } else {
+            "--samples"
+        },
+        "the step band (samples x horizon steps)",
+        a.samples as f64 * (horizon / m.sample_time_s + 1.0),
+        crate::limits::MAX_VALUES,
+        "values",
+    )?;
     let r = uncertainty(&m, &cov, a.probability, a.samples, horizon, &pairs, a.seed).ok_or_else(
         || {
             bad_input(format!(

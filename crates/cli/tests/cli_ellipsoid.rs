@@ -391,3 +391,29 @@ fn bad_ellipsoid_input_is_a_usage_error_naming_the_flag() {
     ]);
     expect_failure(&mut cmd, 2, &["--ellipsoid"]);
 }
+
+#[test]
+fn uncertainty_counts_over_the_budget_are_refused() {
+    // Issue 22: --horizon and --samples near 2^64 panicked, --samples 1000000 ran without
+    // bound; each is now refused at once, naming the flag.
+    let m = report().to_str().unwrap();
+    for (extra, needles) in [
+        (
+            vec!["--horizon", "18446744073709551615"],
+            vec!["--samples, --horizon", "values", "over the limit"],
+        ),
+        (vec!["--horizon", "0"], vec!["--horizon 0", "positive"]),
+        (
+            vec!["--samples", "18446744073709551615"],
+            vec!["--samples", "at most 100000"],
+        ),
+        (
+            vec!["--samples", "1000000"],
+            vec!["--samples 1000000", "at most 100000"],
+        ),
+    ] {
+        let mut c = canalid();
+        c.args(["uncertainty", "--model", m]).args(&extra);
+        expect_failure(&mut c, 2, &needles);
+    }
+}

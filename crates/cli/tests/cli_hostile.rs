@@ -429,3 +429,104 @@ fn identify_reads_scada_date_formats() {
     // Read month first, 18 is no month: the line and the format are named.
     expect_failure(&mut args("%m/%d/%Y %H:%M:%S"), 2, &["line 2", "%m/%d/%Y"]);
 }
+
+#[test]
+fn counts_and_durations_over_the_budget_are_refused_before_any_work() {
+    // Issue 22: each of these panicked ("capacity overflow"), aborted on a failed allocation
+    // or ran without bound. Now a message names the flag, the estimate and the limit.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("x.csv");
+    let out = out.to_str().unwrap();
+    let huge = "18446744073709551615";
+    for (args, needles) in [
+        (
+            vec![
+                "design",
+                "mls",
+                "--bits",
+                "7",
+                "--clock",
+                "1",
+                "--amplitude",
+                "1",
+                "--samples",
+                huge,
+                "--ts",
+                "60",
+                "--out",
+                out,
+            ],
+            vec![
+                "--samples: the signal is 1.845e19 samples",
+                "lower --samples",
+            ],
+        ),
+        (
+            vec![
+                "design",
+                "prbs",
+                "--amplitude",
+                "1",
+                "--base-interval",
+                "600",
+                "--max-hold",
+                "3000",
+                "--duration",
+                "1e9",
+                "--ts",
+                "60",
+                "--out",
+                out,
+            ],
+            vec!["--duration, --ts", "1.667e7 samples", "raise --ts"],
+        ),
+        (
+            vec![
+                "design",
+                "step",
+                "--amplitude",
+                "1",
+                "--step-time",
+                "0",
+                "--duration",
+                "1e12",
+                "--ts",
+                "60",
+                "--out",
+                out,
+            ],
+            vec!["--duration, --ts", "over the limit"],
+        ),
+        (
+            vec![
+                "robust",
+                "--box",
+                "K=1..2,T1=1..2,tau=1..2",
+                "--grid",
+                huge,
+                "--controller",
+                "1+1/s",
+                "--t-end",
+                "100",
+                "--band",
+                "0.05",
+            ],
+            vec!["--grid", "members", "lower --grid"],
+        ),
+        (
+            vec![
+                "tito",
+                "freq",
+                "--model",
+                "paper001-table1",
+                "--points",
+                huge,
+            ],
+            vec!["--points", "frequencies", "lower --points"],
+        ),
+    ] {
+        expect_failure(&mut run(&args), 2, &needles);
+    }
+    // Nothing was written, not even a temporary file.
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}

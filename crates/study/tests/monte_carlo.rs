@@ -305,9 +305,11 @@ fn run_pool(dir: &Path, pool: &Pool, amplitude_cm: f64, seed: u64) -> Verdict {
     match worst {
         Some(w) if w <= 1.5 * best.worst_settling_time_s => Verdict::Pass,
         Some(w) => Verdict::Slow(format!(
-            "settling {w:.0} s, {:.2} times the {:.0} s of the best PI on the truths",
+            "settling {w:.0} s, {:.2} times the {:.0} s of the best PI on the truths (gains Kp {:.2}x, Ki {:.2}x the best's)",
             w / best.worst_settling_time_s,
-            best.worst_settling_time_s
+            best.worst_settling_time_s,
+            kp / best.best.kp,
+            ki / best.best.ki
         )),
         None => Verdict::Slow("does not settle within the horizon on a true plant".into()),
     }
