@@ -144,6 +144,38 @@ pub fn run(a: DesignArgs) -> Result<()> {
             common.ts
         )));
     }
+    // Every number of the signal finite where it is read (a NaN offset was written out).
+    let mut numbers = vec![("--offset", common.offset)];
+    match &a.kind {
+        Kind::Prbs {
+            amplitude,
+            base_interval,
+            max_hold,
+            duration,
+            ..
+        } => numbers.extend([
+            ("--amplitude", *amplitude),
+            ("--base-interval", *base_interval),
+            ("--max-hold", *max_hold),
+            ("--duration", *duration),
+        ]),
+        Kind::Mls { amplitude, .. } => numbers.push(("--amplitude", *amplitude)),
+        Kind::Step {
+            amplitude,
+            step_time,
+            duration,
+            ..
+        } => numbers.extend([
+            ("--amplitude", *amplitude),
+            ("--step-time", *step_time),
+            ("--duration", *duration),
+        ]),
+    }
+    for (flag, v) in numbers {
+        if !v.is_finite() {
+            return Err(bad_input(format!("{flag} {v}: give a finite number")));
+        }
+    }
     // The signal's length, checked before it is generated.
     let (flag, n, fix) = match &a.kind {
         Kind::Prbs { duration, .. } | Kind::Step { duration, .. } => (
@@ -161,6 +193,14 @@ pub fn run(a: DesignArgs) -> Result<()> {
         "samples",
         fix,
     )?;
+    // Its time column finite and exact to the second: at most 1e12 s (31 700 years).
+    if n * common.ts > 1e12 {
+        return Err(bad_input(format!(
+            "--ts {}: the signal would last {:.3e} s, past the 1e12 s that a time column holds; give the sample time in seconds",
+            crate::limits::num(common.ts),
+            n * common.ts
+        )));
+    }
     check_writable(&common.out, "--out")?;
     if let Some(j) = common.json.as_deref().filter(|j| *j != "-") {
         check_writable(Path::new(j), "--json")?;

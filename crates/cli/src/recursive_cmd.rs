@@ -67,6 +67,17 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
     let ropts = RecursiveOptions::new(method, adaptation);
     let tr = recursive(orders, p.sample_time_s, &p.y[..ne], &p.u[..ne], &ropts)
         .map_err(|e| ident_error(e, a))?;
+    // A recursion that blew up (a forgetting factor far below 1, a huge random-walk
+    // variance) is reported as such, never written as NaN or inf.
+    if tr.last.model.theta().iter().any(|v| !v.is_finite()) {
+        let flag = match adaptation {
+            Adaptation::Forgetting(l) => format!("--forgetting {}", crate::limits::num(l)),
+            Adaptation::RandomWalk(q) => format!("--random-walk {}", crate::limits::num(q)),
+        };
+        return Err(bad_input(format!(
+            "{flag}: the recursive estimate diverged (a parameter became NaN or infinite); a forgetting factor near 1 (0.98 to 1: a memory of 50 samples or more) or a random-walk variance of the order of the parameters' squared changes per sample keeps it bounded"
+        )));
+    }
     if let Some(o) = &a.out {
         let t0 = p.time_s.first().copied().unwrap_or(0.0);
         write_atomic(o, trajectory_csv(&tr, p.sample_time_s, t0).as_bytes())?;

@@ -530,3 +530,91 @@ fn counts_and_durations_over_the_budget_are_refused_before_any_work() {
     // Nothing was written, not even a temporary file.
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
 }
+
+#[test]
+fn non_finite_numbers_are_refused_not_written() {
+    // Issue 22: each of these exited 0 with NaN or inf in the file it wrote.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("x.csv");
+    let json = d.path().join("m.json");
+    let (out, json) = (out.to_str().unwrap(), json.to_str().unwrap());
+    let data = demo_csv().to_str().unwrap();
+    let ident = |extra: &[&'static str]| {
+        let mut v = vec![
+            "identify", "--data", data, "--input", "gate_cm", "--output", "level", "--time",
+            "time_s", "--na", "2", "--nb", "2", "--nk", "6", "--json", json,
+        ];
+        v.extend_from_slice(extra);
+        v
+    };
+    for (args, needles) in [
+        (
+            vec![
+                "design",
+                "prbs",
+                "--amplitude",
+                "1",
+                "--base-interval",
+                "600",
+                "--max-hold",
+                "3000",
+                "--duration",
+                "25200",
+                "--ts",
+                "60",
+                "--offset",
+                "nan",
+                "--out",
+                out,
+            ],
+            vec!["--offset NaN", "finite"],
+        ),
+        (
+            vec![
+                "design",
+                "mls",
+                "--bits",
+                "7",
+                "--clock",
+                "1",
+                "--amplitude",
+                "1",
+                "--samples",
+                "100",
+                "--ts",
+                "1e308",
+                "--out",
+                out,
+            ],
+            vec!["--ts 1e308", "1e12 s"],
+        ),
+        (
+            ident(&[
+                "--structure",
+                "armax",
+                "--nc",
+                "2",
+                "--recursive",
+                "rpem",
+                "--forgetting",
+                "1e-308",
+            ]),
+            vec!["--forgetting 1e-308", "diverged"],
+        ),
+        (
+            ident(&[
+                "--structure",
+                "arx",
+                "--recursive",
+                "rls",
+                "--random-walk",
+                "1e308",
+            ]),
+            vec!["--random-walk 1e308", "diverged"],
+        ),
+    ] {
+        let err = expect_failure(&mut run(&args), 2, &needles);
+        assert!(!err.contains("NaNNaN"), "{err}");
+    }
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}

@@ -99,7 +99,9 @@ fn roots_with_gradients(p: &[f64], monic: bool) -> Vec<(Complex64, Vec<Complex64
 pub fn cancellation(m: &PolyModel, cov: &DMatrix<f64>) -> Option<Cancellation> {
     let o = m.orders;
     let d = o.n_params();
-    if cov.nrows() != d || cov.ncols() != d {
+    // A diverged estimate (non-finite coefficients) has no roots to compare: its
+    // divergence is reported as such, not as a cancellation of NaNs.
+    if cov.nrows() != d || cov.ncols() != d || m.theta().iter().any(|v| !v.is_finite()) {
         return None;
     }
     let (ia, ib, ic, id, i_f) = (
@@ -134,6 +136,9 @@ pub fn cancellation(m: &PolyModel, cov: &DMatrix<f64>) -> Option<Cancellation> {
         let poles = roots_with_gradients(pp, pm);
         for (pole, gp) in &poles {
             for (zero, gz) in &zeros {
+                if !(pole.is_finite() && zero.is_finite()) {
+                    continue;
+                }
                 let diff = pole - zero;
                 let dist = diff.norm();
                 let dir = if dist > 0.0 {
