@@ -144,7 +144,8 @@ fn resolved(p: &std::path::Path) -> Option<std::path::PathBuf> {
 
 /// Refuses, before any work, an output path of the command line that resolves to one of its
 /// inputs (any other argument naming an existing file): `identify --data d.csv --json d.csv`
-/// would replace the data with the model.
+/// would replace the data with the model; and two outputs that resolve to one file
+/// (`canal control --json run.csv --out run.csv` kept only one of them).
 fn check_outputs_are_not_inputs(m: &clap::ArgMatches) -> anyhow::Result<()> {
     let mut m = m;
     while let Some((_, sub)) = m.subcommand() {
@@ -170,8 +171,18 @@ fn check_outputs_are_not_inputs(m: &clap::ArgMatches) -> anyhow::Result<()> {
             }
         }
     }
+    let mut written: Vec<(&str, std::path::PathBuf)> = Vec::new();
     for (flag, out) in &outputs {
         let Some(r) = resolved(out) else { continue };
+        // Two outputs on one file: one of them would be lost.
+        if let Some((other, _)) = written.iter().find(|(_, w)| *w == r) {
+            return Err(bad_input(format!(
+                "--{flag} {}: the same file as --{other}; one of the two outputs would be lost. \
+                 Give each output its own path",
+                out.display()
+            )));
+        }
+        written.push((flag, r.clone()));
         if let Some((input, _)) = inputs.iter().find(|(_, i)| *i == r) {
             let what = if input == "study" || input == "file" {
                 input.clone()

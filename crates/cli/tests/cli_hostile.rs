@@ -618,3 +618,94 @@ fn non_finite_numbers_are_refused_not_written() {
     }
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
 }
+
+#[test]
+fn two_outputs_on_one_file_are_refused_before_any_work() {
+    // Issue 22: each exited 0 and kept only one of its two outputs.
+    let d = tempfile::tempdir().unwrap();
+    let same = d.path().join("run.csv");
+    let same = same.to_str().unwrap();
+    // The same file written another way: through `.` in the path.
+    let dotted = format!("{}/./run.csv", d.path().display());
+    let data = demo_csv().to_str().unwrap();
+    for args in [
+        vec![
+            "canal",
+            "control",
+            "--scenario",
+            "asce2",
+            "--test",
+            "scheduled",
+            "--tune",
+            "idz",
+            "--json",
+            same,
+            "--out",
+            same,
+        ],
+        vec![
+            "design",
+            "prbs",
+            "--amplitude",
+            "1",
+            "--base-interval",
+            "600",
+            "--max-hold",
+            "3000",
+            "--duration",
+            "25200",
+            "--ts",
+            "60",
+            "--out",
+            same,
+            "--json",
+            dotted.as_str(),
+        ],
+        vec![
+            "identify",
+            "--data",
+            data,
+            "--input",
+            "gate_cm",
+            "--output",
+            "level",
+            "--time",
+            "time_s",
+            "--structure",
+            "arx",
+            "--na",
+            "2",
+            "--nb",
+            "2",
+            "--nk",
+            "6",
+            "--recursive",
+            "rls",
+            "--forgetting",
+            "0.99",
+            "--json",
+            same,
+            "--out",
+            same,
+        ],
+        vec![
+            "canal",
+            "simulate",
+            "--scenario",
+            "bocal",
+            "--duration",
+            "600",
+            "--json",
+            same,
+            "--out",
+            same,
+        ],
+    ] {
+        expect_failure(
+            &mut run(&args),
+            2,
+            &["the same file as", "one of the two outputs would be lost"],
+        );
+    }
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}
