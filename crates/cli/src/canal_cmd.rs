@@ -342,8 +342,9 @@ fn input_signal(a: &SimulateArgs) -> Result<Vec<f64>> {
         .ok_or_else(|| bad_input("give --duration SECONDS (or an input file with --input-csv)"))?;
     if !(duration.is_finite() && duration >= a.ts) {
         return Err(bad_input(format!(
-            "--duration {duration}: give at least one sample time ({} s)",
-            a.ts
+            "--duration {}: give at least one sample time (--ts {} s)",
+            crate::output::num(duration),
+            crate::output::num(a.ts)
         )));
     }
     let n = (duration / a.ts).round();
@@ -442,6 +443,19 @@ fn run_simulate(a: SimulateArgs) -> Result<()> {
             )));
         }
         sc.sensor_position_m = Some(x);
+    }
+    // The sensor's noise and resolution: physical sizes of a level sensor (a noise of
+    // 1e308 m wrote levels of 5.8e45 m).
+    for (flag, v) in [
+        ("--noise-std", a.noise_std),
+        ("--quantisation", a.quantisation),
+    ] {
+        if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+            return Err(bad_input(format!(
+                "{flag} {}: give a level sensor's value in metres, from 0 to 10 (e.g. 0.002)",
+                crate::output::num(v)
+            )));
+        }
     }
     let input = input_signal(&a)?;
     let spec = ExperimentSpec {

@@ -197,7 +197,7 @@ pub fn run(a: DesignArgs) -> Result<()> {
     if n * common.ts > 1e12 {
         return Err(bad_input(format!(
             "--ts {}: the signal would last {:.3e} s, past the 1e12 s that a time column holds; give the sample time in seconds",
-            crate::limits::num(common.ts),
+            crate::output::num(common.ts),
             n * common.ts
         )));
     }

@@ -308,6 +308,7 @@ pub(crate) fn read_and_prepare(a: &IdentifyArgs) -> Result<(Prepared, Vec<String
     let opts = csv_options(a)?;
     let ds =
         read_csv(&a.data, &opts).map_err(|e| crate::output::csv_error(e, a.offers_resample))?;
+    check_operating_point_scale(a, &ds)?;
     let mut warnings: Vec<String> = resample_warnings(&ds)
         .into_iter()
         .map(|w| format!("--resample, {}: {w}", a.data.display()))
@@ -462,6 +463,34 @@ pub(crate) fn shifted(p: &Prepared, r: &ModelReport, separate: bool) -> Prepared
         q.y_offset[k] += d;
     }
     q
+}
+
+/// Refuses `--u0`/`--y0` far outside the column's values: an operating point a thousand
+/// times the data's span away is a unit or typing error, and its deviations (1e308 less
+/// the data) overflow the estimator's sums, which then reported only "diverged".
+fn check_operating_point_scale(a: &IdentifyArgs, ds: &canalid_data::Dataset) -> Result<()> {
+    for (flag, value, column) in [("u0", a.u0, &a.input), ("y0", a.y0, &a.output)] {
+        let Some(v) = value else { continue };
+        // One column (with several inputs, --u0 does not apply: refused elsewhere).
+        let Ok(data) = ds.channel(column.trim()) else {
+            continue;
+        };
+        let (lo, hi) = data
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                (l.min(*x), h.max(*x))
+            });
+        let scale = (hi - lo).max(lo.abs()).max(hi.abs()).max(f64::MIN_POSITIVE);
+        if lo.is_finite() && (v < lo - 1e3 * scale || v > hi + 1e3 * scale) {
+            return Err(bad_input(format!(
+                "--{flag} {}: far outside the values of the column `{column}` ({} to {}); give the operating point in the column's units",
+                crate::output::num(v),
+                crate::output::num(lo),
+                crate::output::num(hi)
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The structures and the order grid a command line (or a study) asks for.

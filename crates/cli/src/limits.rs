@@ -52,16 +52,6 @@ pub fn check_with_fix(
     )))
 }
 
-/// `x` as a user typed it when it is of ordinary size, in exponent form otherwise (a
-/// message quoting `--ts 1e308` should not print 309 digits).
-pub fn num(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}
-
 fn short(x: f64) -> String {
     if !x.is_finite() {
         "unbounded".into()
@@ -106,10 +96,6 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("unbounded"), "{e}");
-        assert_eq!(num(1e308), "1e308");
-        assert_eq!(num(1e-308), "1e-308");
-        assert_eq!(num(60.0), "60");
-        assert_eq!(num(0.98), "0.98");
         // NaN is over any limit, never let through.
         assert!(check("--x", "y", f64::NAN, 1.0, "values").is_err());
     }

@@ -71,8 +71,8 @@ pub fn run(a: &IdentifyArgs) -> Result<()> {
     // variance) is reported as such, never written as NaN or inf.
     if tr.last.model.theta().iter().any(|v| !v.is_finite()) {
         let flag = match adaptation {
-            Adaptation::Forgetting(l) => format!("--forgetting {}", crate::limits::num(l)),
-            Adaptation::RandomWalk(q) => format!("--random-walk {}", crate::limits::num(q)),
+            Adaptation::Forgetting(l) => format!("--forgetting {}", crate::output::num(l)),
+            Adaptation::RandomWalk(q) => format!("--random-walk {}", crate::output::num(q)),
         };
         return Err(bad_input(format!(
             "{flag}: the recursive estimate diverged (a parameter became NaN or infinite); a forgetting factor near 1 (0.98 to 1: a memory of 50 samples or more) or a random-walk variance of the order of the parameters' squared changes per sample keeps it bounded"

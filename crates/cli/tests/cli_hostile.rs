@@ -709,3 +709,73 @@ fn two_outputs_on_one_file_are_refused_before_any_work() {
     }
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
 }
+
+#[test]
+fn absurd_physical_values_name_their_flag() {
+    // Issue 22: a sensor noise of 1e308 m wrote levels of 5.8e45 m; an operating point of
+    // 1e308 was reported only as "the estimate diverged".
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("c.csv");
+    let out = out.to_str().unwrap();
+    let data = demo_csv().to_str().unwrap();
+    let ident = [
+        "identify",
+        "--data",
+        data,
+        "--input",
+        "gate_cm",
+        "--output",
+        "level",
+        "--time",
+        "time_s",
+        "--structure",
+        "arx",
+        "--na",
+        "2",
+        "--nb",
+        "2",
+        "--nk",
+        "6",
+    ];
+    for (args, needles) in [
+        (
+            vec![
+                "canal",
+                "simulate",
+                "--scenario",
+                "bocal",
+                "--duration",
+                "600",
+                "--noise-std",
+                "1e308",
+                "--out",
+                out,
+            ],
+            vec!["--noise-std 1e308", "metres"],
+        ),
+        (
+            vec![
+                "canal",
+                "simulate",
+                "--scenario",
+                "bocal",
+                "--duration",
+                "600",
+                "--ts",
+                "1e308",
+                "--out",
+                out,
+            ],
+            vec!["--ts 1e308"],
+        ),
+        (
+            [&ident[..], &["--u0", "1e308"]].concat(),
+            vec!["--u0 1e308", "far outside", "`gate_cm` (-100 to 100)"],
+        ),
+    ] {
+        let err = expect_failure(&mut run(&args), 2, &needles);
+        // No number of 300 digits in a message.
+        assert!(!err.contains("00000000000000000000"), "{err}");
+    }
+    assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+}
