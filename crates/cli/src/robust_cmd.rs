@@ -647,21 +647,47 @@ pub fn run(a: RobustArgs) -> Result<()> {
     if !r.worst.all_stable {
         eprintln!("note: the controller does not stabilise every member of the set");
     } else if !r.worst.all_settled {
-        eprintln!(
-            "note: some member has not settled by --t-end {} s; give a longer --t-end",
-            a.t_end
-        );
+        // The simulation's step is t_end/2000: a horizon far longer than the loop's time
+        // scale samples it too coarsely to see it settle, and a longer one makes it worse.
+        let w_gc = set
+            .iter()
+            .filter_map(|(_, g)| canalid_design::margins::margins(&c.mul(g)).ok()?.w_gc)
+            .fold(0.0f64, f64::max);
+        let dt = a.t_end / 2000.0;
+        if w_gc > 0.0 && dt > 0.2 / w_gc {
+            eprintln!(
+                "note: some member has not settled by --t-end {} s, but its time step (t_end/2000 = {} s) is coarser than the loops' fastest time scale (1/w_gc = {} s at the crossover {} rad/s); give a --t-end of at most {} s",
+                crate::output::num(a.t_end),
+                crate::output::num(dt),
+                crate::output::num(1.0 / w_gc),
+                crate::output::num(w_gc),
+                crate::output::num(400.0 / w_gc)
+            );
+        } else {
+            eprintln!(
+                "note: some member has not settled by --t-end {} s; give a longer --t-end",
+                crate::output::num(a.t_end)
+            );
+        }
     }
     if let Some(p) = &a.plot {
-        member_plot(
-            p,
-            &r,
-            format!(
-                "settling time ({} % band) per member, {} members",
-                100.0 * a.band,
-                set.len()
-            ),
-        )?;
+        if r.members.iter().any(|m| m.settling_time_s.is_some()) {
+            member_plot(
+                p,
+                &r,
+                format!(
+                    "settling time ({} % band) per member, {} members",
+                    100.0 * a.band,
+                    set.len()
+                ),
+            )?;
+        } else {
+            // The evaluation stands; a figure of no settled member has nothing to show.
+            eprintln!(
+                "note: no figure written to {}: no member settled within --t-end",
+                p.display()
+            );
+        }
     }
     Ok(())
 }

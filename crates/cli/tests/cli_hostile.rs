@@ -779,3 +779,33 @@ fn absurd_physical_values_name_their_flag() {
     }
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
 }
+
+#[test]
+fn a_horizon_too_long_for_the_loop_names_the_time_step_not_a_longer_horizon() {
+    // Issue 22: `robust --t-end 1e9` simulated at t_end/2000 = 5e5 s a loop whose time
+    // scale is 5 s, called it "not settled", advised a longer --t-end and failed the whole
+    // command over an empty figure.
+    let d = tempfile::tempdir().unwrap();
+    let fig = d.path().join("r.svg");
+    let args = [
+        "robust",
+        "--plants",
+        "2/(1+5*s)*exp(-1*s)",
+        "--controller",
+        "0.5+0.1/s",
+        "--band",
+        "0.05",
+        "--plot",
+        fig.to_str().unwrap(),
+        "--t-end",
+    ];
+    let (_, err) = expect_success(&mut run(&[&args[..], &["1e9"]].concat()));
+    assert!(err.contains("time step (t_end/2000 = 500000 s)"), "{err}");
+    assert!(err.contains("give a --t-end of at most 2000 s"), "{err}");
+    assert!(!err.contains("give a longer --t-end"), "{err}");
+    assert!(!fig.exists());
+    // At the advised horizon the same loop settles and the figure is drawn.
+    let (out, _) = expect_success(&mut run(&[&args[..], &["2000"]].concat()));
+    assert!(out.contains("settling 12.7"), "{out}");
+    assert!(fig.exists());
+}
