@@ -445,26 +445,6 @@ pub(crate) fn with_preparation(r: ModelReport, detrend: &str, p: &Prepared) -> M
     r.with_preparation(detrend, mean(&p.u_offset[..ne]), mean(&p.y_offset[..ne]))
 }
 
-/// `p` with the output offset the fit of `r` estimated moved from the data into the
-/// removed operating point, so a figure drawn from it shows what the report scores.
-pub(crate) fn shifted(p: &Prepared, r: &ModelReport, separate: bool) -> Prepared {
-    let c = r.fitted_output_offset();
-    // A separate validation record has its own offset, estimated there.
-    let c_val = r.fit_percent.validation_output_offset.filter(|_| separate);
-    let mut q = p.clone();
-    let ne = p.n_estimation.min(q.y.len());
-    for k in 0..q.y.len() {
-        let d = match c_val {
-            Some(cv) if k >= ne => cv,
-            _ if separate && k >= ne => 0.0,
-            _ => c,
-        };
-        q.y[k] -= d;
-        q.y_offset[k] += d;
-    }
-    q
-}
-
 /// Refuses `--u0`/`--y0` far outside the column's values: an operating point a thousand
 /// times the data's span away is a unit or typing error, and its deviations (1e308 less
 /// the data) overflow the estimator's sums, which then reported only "diverged".
@@ -741,7 +721,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
         }
         if let Some(path) = &a.plot {
             let per_structure = best_per_structure(&rec, &g.structures, &report, &opts);
-            let ps = shifted(&p, &report.best, opts.separate_validation);
+            let ps = report.best.shifted(&p, opts.separate_validation);
             let recs = Record { y: &ps.y, ..rec };
             figures(path, &ps, &recs, &per_structure, &report.best)?;
         }
@@ -760,7 +740,7 @@ pub fn run(a: IdentifyArgs) -> Result<()> {
             emit_json(j, &report)?;
         }
         if let Some(path) = &a.plot {
-            let ps = shifted(&p, &report, opts.separate_validation);
+            let ps = report.shifted(&p, opts.separate_validation);
             let recs = Record { y: &ps.y, ..rec };
             figures(path, &ps, &recs, std::slice::from_ref(&report), &report)?;
         }

@@ -15,6 +15,16 @@ fn run(args: &[&str]) -> assert_cmd::Command {
     c
 }
 
+/// `identify` on the demo data (its channels, --na 2 --nb 2 --nk 6), then `extra`.
+fn demo_identify<'a>(data: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "identify", "--data", data, "--input", "gate_cm", "--output", "level", "--time", "time_s",
+        "--na", "2", "--nb", "2", "--nk", "6",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
+
 #[test]
 fn a_delay_longer_than_the_horizon_is_a_zero_response() {
     let (out, _) = expect_success(&mut run(&[
@@ -539,14 +549,7 @@ fn non_finite_numbers_are_refused_not_written() {
     let json = d.path().join("m.json");
     let (out, json) = (out.to_str().unwrap(), json.to_str().unwrap());
     let data = demo_csv().to_str().unwrap();
-    let ident = |extra: &[&'static str]| {
-        let mut v = vec![
-            "identify", "--data", data, "--input", "gate_cm", "--output", "level", "--time",
-            "time_s", "--na", "2", "--nb", "2", "--nk", "6", "--json", json,
-        ];
-        v.extend_from_slice(extra);
-        v
-    };
+    let ident = |extra: &[&'static str]| demo_identify(data, &[&["--json", json], extra].concat());
     for (args, needles) in [
         (
             vec![
@@ -661,33 +664,21 @@ fn two_outputs_on_one_file_are_refused_before_any_work() {
             "--json",
             dotted.as_str(),
         ],
-        vec![
-            "identify",
-            "--data",
+        demo_identify(
             data,
-            "--input",
-            "gate_cm",
-            "--output",
-            "level",
-            "--time",
-            "time_s",
-            "--structure",
-            "arx",
-            "--na",
-            "2",
-            "--nb",
-            "2",
-            "--nk",
-            "6",
-            "--recursive",
-            "rls",
-            "--forgetting",
-            "0.99",
-            "--json",
-            same,
-            "--out",
-            same,
-        ],
+            &[
+                "--structure",
+                "arx",
+                "--recursive",
+                "rls",
+                "--forgetting",
+                "0.99",
+                "--json",
+                same,
+                "--out",
+                same,
+            ],
+        ),
         vec![
             "canal",
             "simulate",
@@ -718,25 +709,6 @@ fn absurd_physical_values_name_their_flag() {
     let out = d.path().join("c.csv");
     let out = out.to_str().unwrap();
     let data = demo_csv().to_str().unwrap();
-    let ident = [
-        "identify",
-        "--data",
-        data,
-        "--input",
-        "gate_cm",
-        "--output",
-        "level",
-        "--time",
-        "time_s",
-        "--structure",
-        "arx",
-        "--na",
-        "2",
-        "--nb",
-        "2",
-        "--nk",
-        "6",
-    ];
     for (args, needles) in [
         (
             vec![
@@ -769,7 +741,7 @@ fn absurd_physical_values_name_their_flag() {
             vec!["--ts 1e308"],
         ),
         (
-            [&ident[..], &["--u0", "1e308"]].concat(),
+            demo_identify(data, &["--structure", "arx", "--u0", "1e308"]),
             vec!["--u0 1e308", "far outside", "`gate_cm` (-100 to 100)"],
         ),
     ] {

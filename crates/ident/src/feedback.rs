@@ -266,40 +266,21 @@ pub fn feedback_test_with_delay(
     let sw: f64 = w.iter().map(|v| v * v).sum();
     let se: f64 = e.iter().map(|v| v * v).sum();
     let den = (sw * se).sqrt();
-    let mut stat = 0.0;
-    let (mut max_abs, mut max_lag) = (0.0f64, first_lag);
-    for k in first_lag..=lags {
-        let r = if den > 0.0 {
-            (k..nw).map(|s| w[s] * e[s - k]).sum::<f64>() / den
-        } else {
-            0.0
-        };
-        stat += r * r;
-        if r.abs() > max_abs {
-            max_abs = r.abs();
-            max_lag = k;
-        }
-    }
-    stat *= nw as f64;
+    let corr = |sum: f64| if den > 0.0 { sum / den } else { 0.0 };
+    // Residuals leading the input (feedback): w(t) against v(t - k).
+    let (stat, max_abs, max_lag) = correlations(first_lag..=lags, |k| {
+        corr((k..nw).map(|s| w[s] * e[s - k]).sum())
+    });
+    let stat = stat * nw as f64;
     let dof = lags + 1 - first_lag;
     let chi = ChiSquared::new(dof as f64).expect("at least one lag");
     let threshold = chi.inverse_cdf(confidence);
     let last = model_nk.saturating_sub(1).min(nw / 4);
     let input_effect = (last >= 1).then(|| {
-        let mut st = 0.0;
-        let (mut max_abs, mut max_lag) = (0.0f64, 1);
-        for k in 1..=last {
-            let r = if den > 0.0 {
-                (0..nw - k).map(|s| w[s] * e[s + k]).sum::<f64>() / den
-            } else {
-                0.0
-            };
-            st += r * r;
-            if r.abs() > max_abs {
-                max_abs = r.abs();
-                max_lag = k;
-            }
-        }
+        // Residuals following the input inside the delay: w(t) against v(t + k).
+        let (st, max_abs, max_lag) = correlations(1..=last, |k| {
+            corr((0..nw - k).map(|s| w[s] * e[s + k]).sum())
+        });
         let chi = ChiSquared::new(last as f64).expect("at least one lag");
         InputEffect {
             statistic: st * nw as f64,
@@ -327,6 +308,23 @@ pub fn feedback_test_with_delay(
         input_effect,
         delay_overestimated,
     })
+}
+
+/// `(sum rho(k)^2, max |rho(k)|, its lag)` over `lags` (the first lag when all are 0).
+fn correlations(
+    lags: std::ops::RangeInclusive<usize>,
+    rho: impl Fn(usize) -> f64,
+) -> (f64, f64, usize) {
+    let mut out = (0.0, 0.0f64, *lags.start());
+    for k in lags {
+        let r = rho(k);
+        out.0 += r * r;
+        if r.abs() > out.1 {
+            out.1 = r.abs();
+            out.2 = k;
+        }
+    }
+    out
 }
 
 /// Stage 1 of the two-stage method: the input projected on the reference by a causal FIR

@@ -339,6 +339,24 @@ impl ModelReport {
         self
     }
 
+    /// `p` with the output offsets this report removed ([`output_offset_at`]) moved from
+    /// the data into the removed operating point, so a figure drawn from it shows what the
+    /// report scores. `separate`: the validation part is a separate record.
+    pub fn shifted(&self, p: &canalid_data::Prepared, separate: bool) -> canalid_data::Prepared {
+        let (c, c_val) = (
+            self.fitted_output_offset(),
+            self.fit_percent.validation_output_offset,
+        );
+        let mut q = p.clone();
+        let ne = p.n_estimation.min(q.y.len());
+        for k in 0..q.y.len() {
+            let d = output_offset_at(k, ne, separate, c, c_val);
+            q.y[k] -= d;
+            q.y_offset[k] += d;
+        }
+        q
+    }
+
     /// The constant the fit estimated in the output (0 when none): the data the report's
     /// simulations and residuals compare with are the prepared output less this.
     pub fn fitted_output_offset(&self) -> f64 {
@@ -472,14 +490,29 @@ pub fn report_with_offset(rec: &Record<'_>, est: Estimate, opts: &IdentifyOption
         .y
         .iter()
         .enumerate()
-        .map(|(k, v)| match c_val {
-            Some(c) if k >= ne => v - c,
-            _ => v - off.value,
-        })
+        .map(|(k, v)| v - output_offset_at(k, ne, separate, off.value, c_val))
         .collect();
     let mut r = report(&Record { y: &y, ..*rec }, est, opts);
     r.fit_percent.validation_output_offset = c_val;
     r
+}
+
+/// The output offset removed at sample `k` of a record whose first `n_estimation` samples
+/// estimated the model: the fitted offset on the estimation part and on a validation part
+/// that continues it; on a `separate` validation record its own offset (`validation`,
+/// [`FitPercent::validation_output_offset`]), or none when it was not estimated.
+pub fn output_offset_at(
+    k: usize,
+    n_estimation: usize,
+    separate: bool,
+    fitted: f64,
+    validation: Option<f64>,
+) -> f64 {
+    if separate && k >= n_estimation {
+        validation.unwrap_or(0.0)
+    } else {
+        fitted
+    }
 }
 
 /// [`IdentError::ValidationTooShort`] when `rec` has a validation part shorter than

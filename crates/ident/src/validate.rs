@@ -166,11 +166,24 @@ fn simulate_fitted(
     add_free_response(&den, &y[..fit_end], forced, fit_end, den.len() - 1)
 }
 
+/// The free responses of `1/den` over `len` samples: the responses to impulses at
+/// `t = 0..n_free`, which span every initial state when `n_free >= deg(den)` (beyond it,
+/// the inputs still pending in a delay line).
+fn free_response_basis(den: &[f64], n_free: usize, len: usize) -> Vec<Vec<f64>> {
+    (0..n_free)
+        .map(|i| {
+            let mut x = vec![0.0; len];
+            x[i] = 1.0;
+            canalid_lti::filtered(&[1.0], den, &x)
+        })
+        .collect()
+}
+
 /// `forced` plus the free response of `1/den` that fits `y` (the first `fit_len` samples
-/// of `forced`, at most `y.len()`) by least squares, spanned by the responses to impulses
-/// at `t = 0..n_free` (`n_free >= deg(den)`; beyond it, inputs pending in a delay line). Too short a fit window (at most twice
-/// the state dimension) or a singular fit leaves `forced` as it is; a fit that overflows
-/// (a strongly unstable model) gives non-finite values, which score as the worst FIT.
+/// of `forced`, at most `y.len()`) by least squares, spanned by [`free_response_basis`]
+/// with `n_free` impulses. Too short a fit window (at most twice the state dimension) or
+/// a singular fit leaves `forced` as it is; a fit that overflows (a strongly unstable
+/// model) gives non-finite values, which score as the worst FIT.
 fn add_free_response(
     den: &[f64],
     y: &[f64],
@@ -182,15 +195,7 @@ fn add_free_response(
     if n_free == 0 || fit_len <= 2 * n_free {
         return forced;
     }
-    let len = forced.len();
-    // Free responses of 1/(A F): impulses at t = 0..n_free-1 span every initial state.
-    let basis: Vec<Vec<f64>> = (0..n_free)
-        .map(|i| {
-            let mut x = vec![0.0; len];
-            x[i] = 1.0;
-            canalid_lti::filtered(&[1.0], den, &x)
-        })
-        .collect();
+    let basis = free_response_basis(den, n_free, forced.len());
     let mut q = QrLsq::new(n_free);
     let mut row = vec![0.0; n_free];
     for (t, (yt, ft)) in y[..fit_len].iter().zip(&forced).enumerate() {
@@ -238,13 +243,7 @@ pub fn segment_output_offset(model: &PolyModel, y: &[f64], u: &[f64]) -> f64 {
     if n <= 2 * p {
         return mean;
     }
-    let basis: Vec<Vec<f64>> = (0..n_free)
-        .map(|i| {
-            let mut x = vec![0.0; n];
-            x[i] = 1.0;
-            canalid_lti::filtered(&[1.0], &den, &x)
-        })
-        .collect();
+    let basis = free_response_basis(&den, n_free, n);
     let mut q = QrLsq::new(p);
     let mut row = vec![0.0; p];
     for (t, r) in resid.iter().enumerate() {

@@ -580,7 +580,6 @@ fn experiment(
             }
         }
     }
-    let fitted = sr.best.fitted_output_offset();
     sr.best = sr.best.with_preparation(
         study.identify.detrend.name(),
         mean(&p.u_offset[..p.n_estimation.min(p.u_offset.len()).max(1)]),
@@ -640,13 +639,8 @@ fn experiment(
     // The figures of `identify --plot`, on the data less the offset the fit estimated.
     let per = best_per_structure(&rec, &spec.structures, &sr, &opts);
     let shifted_p;
-    let (p, rec) = if fitted != 0.0 {
-        let mut q = p.clone();
-        for (y, o) in q.y.iter_mut().zip(q.y_offset.iter_mut()) {
-            *y -= fitted;
-            *o += fitted;
-        }
-        shifted_p = q;
+    let (p, rec) = if model.fitted_output_offset() != 0.0 {
+        shifted_p = model.shifted(p, false);
         let rec = Record {
             y: &shifted_p.y,
             ..rec
@@ -1007,7 +1001,7 @@ fn gain_diagnosis(p: &Prepared, m: &ModelReport) -> String {
     let duration = ne as f64 * ts;
     let snr = var(&p.y[..ne]) / m.noise_variance.max(f64::MIN_POSITIVE);
     let mut causes = Vec::new();
-    if duration.is_nan() || duration < 10.0 * tau {
+    if duration < 10.0 * tau {
         causes.push(format!(
             "the estimation part ({duration:.0} s) is shorter than 10 times the slowest time constant ({tau:.0} s)"
         ));
