@@ -654,6 +654,8 @@ const CONTOUR_L: f64 = 30.0;
 const CONTOUR_N: usize = 20;
 /// The ratio `t_b/t_a` of a time window.
 const WINDOW: f64 = 2.0;
+/// Steps of the exponentials' recurrence between two exact evaluations.
+const RESEED: usize = 16;
 
 /// The inverse Laplace transform of `F(s) - sum_p R_p/(s - p)` plus the pole terms, on
 /// uniform positive `times`.
@@ -687,6 +689,8 @@ pub(crate) fn inverse_laplace_with(
     let mut zs = vec![Complex64::new(0.0, 0.0); nodes + 1];
     let mut e = vec![Complex64::new(0.0, 0.0); nodes + 1];
     let mut r = vec![Complex64::new(0.0, 0.0); nodes + 1];
+    let mut pole_e = vec![Complex64::new(0.0, 0.0); poles.len()];
+    let mut pole_ratio = vec![Complex64::new(0.0, 0.0); poles.len()];
     while i < times.len() {
         let ta = times[i];
         let mut j = i;
@@ -725,11 +729,21 @@ pub(crate) fn inverse_laplace_with(
         for k in 0..=nodes {
             r[k] = (zs[k] * dt).exp();
         }
+        for (q, (p, _)) in poles.iter().enumerate() {
+            pole_ratio[q] = (p * dt).exp();
+        }
         for (step, idx) in (i..=j).enumerate() {
             let t = times[idx];
-            if step % 16 == 0 {
+            // e^{z t} by the recurrence e^{z (t + dt)} = e^{z t} e^{z dt}, restarted from
+            // the exponential itself every RESEED steps: the recurrence's relative error
+            // grows by about one rounding a step (the 16 steps kept the results of the exact exponentials to 2e-13, 64 steps moved them by 1e-11), and the
+            // complex exponentials (the cost of the rule) are RESEED times fewer.
+            if step % RESEED == 0 {
                 for k in 0..=nodes {
                     e[k] = (zs[k] * t).exp();
+                }
+                for (q, (p, _)) in poles.iter().enumerate() {
+                    pole_e[q] = (p * t).exp();
                 }
             }
             let mut acc = 0.0;
@@ -738,8 +752,9 @@ pub(crate) fn inverse_laplace_with(
                 e[k] *= r[k];
             }
             let mut res = Complex64::new(0.0, 0.0);
-            for (p, rp) in poles {
-                res += rp * (p * t).exp();
+            for (q, (_, rp)) in poles.iter().enumerate() {
+                res += rp * pole_e[q];
+                pole_e[q] *= pole_ratio[q];
             }
             out[idx] = acc + res.re;
         }
@@ -841,38 +856,8 @@ fn contour_kernel(
     Ok(out)
 }
 
-/// Full linear convolution truncated to `a.len()`: direct below 4096 samples, FFT above.
-pub(crate) fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let n = a.len().min(b.len());
-    if n <= 4096 {
-        let mut out = vec![0.0; n];
-        for (i, ai) in a[..n].iter().enumerate() {
-            if *ai == 0.0 {
-                continue;
-            }
-            for (o, bj) in out[i..].iter_mut().zip(b) {
-                *o += ai * bj;
-            }
-        }
-        return out;
-    }
-    use rustfft::FftPlanner;
-    let size = (2 * n).next_power_of_two();
-    let mut planner = FftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(size);
-    let inv = planner.plan_fft_inverse(size);
-    let mut fa: Vec<Complex64> = a[..n].iter().map(|&x| Complex64::new(x, 0.0)).collect();
-    fa.resize(size, Complex64::new(0.0, 0.0));
-    let mut fb: Vec<Complex64> = b[..n].iter().map(|&x| Complex64::new(x, 0.0)).collect();
-    fb.resize(size, Complex64::new(0.0, 0.0));
-    fwd.process(&mut fa);
-    fwd.process(&mut fb);
-    for (x, y) in fa.iter_mut().zip(&fb) {
-        *x *= y;
-    }
-    inv.process(&mut fa);
-    fa[..n].iter().map(|z| z.re / size as f64).collect()
-}
+// Full linear convolution truncated to `a.len()`: direct below 4096 samples, FFT above.
+pub(crate) use crate::numerics::convolution::convolve;
 
 /// The largest degree of the polynomial `P` in `D = s^{p0} P(s^{1/m})` whose roots the exact
 /// fractional simulation computes (beyond it they are not reliable).

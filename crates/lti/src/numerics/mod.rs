@@ -1,6 +1,7 @@
 //! The one-dimensional searches and the least-squares solver shared by every crate of
 //! canalid: bisection on a sign change, golden-section search, the maximum of a sampled
-//! function refined between its neighbours, and Levenberg–Marquardt ([`lm`]).
+//! function refined between its neighbours, Levenberg–Marquardt ([`lm`]), and convolution
+//! of sampled signals, all at once or online inside a loop ([`convolution`]).
 //!
 //! ```
 //! use canalid_lti::numerics::{bisect, golden_section_min, refine_grid_max};
@@ -20,6 +21,7 @@
 //! assert!((peak - 1.0 / (0.2 * (1.0f64 - 0.01).sqrt())).abs() < 1e-10);
 //! ```
 
+pub mod convolution;
 pub mod lm;
 
 pub use lm::{levenberg_marquardt, LmResult, LmStop};
