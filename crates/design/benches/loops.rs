@@ -61,9 +61,12 @@ fn tito_fit_one_simulation_600_samples() -> f64 {
     use canalid_design::tito::{paper_pid, pump_loop_response};
     use std::sync::OnceLock;
     static CACHE: OnceLock<BlockCache> = OnceLock::new();
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let cache = CACHE.get_or_init(BlockCache::new);
     let m = canalid_lti::continuous::builtin("paper001-table2").unwrap();
-    let k = 0.3 + 0.1 * (divan::black_box(1.0f64) * std::f64::consts::PI).fract();
+    // A new K22 at every call, as in a fit: G22's kernel and what it feeds are simulated
+    // again, the rest comes from the cache.
+    let k = 0.3 + 1e-6 * CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) as f64;
     let m = m.with_parameter("K22", k).unwrap();
     let du: Vec<f64> = (0..=600).map(|j| if j >= 50 { 5.0 } else { 0.0 }).collect();
     let y = pump_loop_response(&m, &paper_pid(), &du, 0.2, Some(cache)).unwrap();
@@ -79,4 +82,43 @@ fn pump_loop_diagram_step_table1_60s() -> f64 {
     let s = pump_loop_system(&m, &paper_pid());
     let r = s.step(divan::black_box(60.0), 0.06).unwrap();
     r.y[r.y.len() - 1]
+}
+
+/// One simulation inside `canalid tito fit` on a lab record of 10 050 samples at 0.2 s (the
+/// length of paper 001's records at a fraction of a second over tens of minutes): G22
+/// changed, the rest of the diagram from the cache, stability included.
+#[divan::bench]
+fn tito_fit_one_simulation_10050_samples() -> f64 {
+    use canalid_design::interconnect::BlockCache;
+    use canalid_design::tito::{paper_pid, pump_loop_response};
+    use std::sync::OnceLock;
+    static CACHE: OnceLock<BlockCache> = OnceLock::new();
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let cache = CACHE.get_or_init(BlockCache::new);
+    let m = canalid_lti::continuous::builtin("paper001-table2").unwrap();
+    // A new K22 at every call, as in a fit: G22's kernel and what it feeds are simulated
+    // again, the rest comes from the cache.
+    let k = 0.3 + 1e-6 * CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) as f64;
+    let m = m.with_parameter("K22", k).unwrap();
+    let du: Vec<f64> = (0..10_050)
+        .map(|j| match j {
+            0..50 => 0.0,
+            _ if (j / 1500) % 2 == 0 => 5.0,
+            _ => -5.0,
+        })
+        .collect();
+    let y = pump_loop_response(&m, &paper_pid(), &du, 0.2, Some(cache)).unwrap();
+    y[10_049]
+}
+
+/// The same simulation with nothing cached (every block's kernel, the loop stepped).
+#[divan::bench(sample_count = 10)]
+fn pump_loop_response_10050_samples_uncached() -> f64 {
+    use canalid_design::tito::{paper_pid, pump_loop_response};
+    let m = canalid_lti::continuous::builtin("paper001-table2").unwrap();
+    let du: Vec<f64> = (0..10_050)
+        .map(|j| if j >= 50 { 5.0 } else { 0.0 })
+        .collect();
+    let y = pump_loop_response(&m, &paper_pid(), divan::black_box(&du), 0.2, None).unwrap();
+    y[10_049]
 }

@@ -25,7 +25,8 @@
 //! `M = ceil(tau/h + 1)` on, `w_m = C Phi^(m-M) xi` is the free response of the state the
 //! hat left behind ([`canalid_lti::continuous::HoldTail`]), so each sum is a few head terms
 //! plus `C z_k` with `z_k = Phi z_{k-1} + xi e_{k-M}`, and a run costs `O(n)` steps instead
-//! of `O(n^2)` (fractional `L` keeps the dense sums). Both give the same numbers to rounding
+//! of `O(n^2)`; for a fractional `L` the sums are online convolutions
+//! (`canalid_lti::numerics::convolution`), `O(n log^2 n)`. Both give the same numbers to rounding
 //! (tested).
 //!
 //! **Error.** The only approximation is the hold of `e`: `O(h^2)` where `e` is smooth
@@ -61,6 +62,7 @@ use crate::metrics::{step_metrics, StepMetrics};
 use crate::stability::check_stable;
 use crate::DesignError;
 use canalid_lti::continuous::{simulate, Excitation, Method, SimOptions, Tf};
+use canalid_lti::numerics::convolution::{OnlineConvolution, OnlineKernel};
 use serde::Serialize;
 
 /// A simulated closed-loop step response.
@@ -251,26 +253,6 @@ fn run_split(
     Ok((y, u))
 }
 
-/// `sum_i a_i b_i` with four partial sums (so that the dense convolutions of the hold
-/// scheme, O(n^2) in the steps, run on every lane of the processor; the rounding differs
-/// from one running sum by a few ulp of the largest term).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for i in 0..4 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
-}
-
 /// The held-signal sums `S_k = sum_{j=1}^{k-lo} x_j w_{k-j}` of the scheme, for
 /// `k = 1, 2, ...` in order, as the signal `x` grows.
 ///
@@ -279,7 +261,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// ([`canalid_lti::continuous::HoldTail`]), so `S_k` is the few weights `w_lo..w_{M-1}`
 /// (zero before the delay has passed, skipped) plus `C z_k` with the recursion
 /// `z_k = Phi z_{k-1} + xi x_{k-M}`: `O(n)` over the run. Otherwise (fractional orders,
-/// Oustaloup) the sum is the dense dot product, `O(n^2)`. The tail is checked against the
+/// Oustaloup) the sums are online convolutions over the whole kernel, `O(n log^2 n)`. The tail is checked against the
 /// weights themselves on its first samples and not used if they disagree by more than
 /// `1e-9` of the largest weight (the two compute the same numbers in exact arithmetic).
 struct HeldSum<'a> {
@@ -289,8 +271,8 @@ struct HeldSum<'a> {
 }
 
 enum SumMode {
-    /// The weights reversed, `wr[i] = w[n - i]`, for [`dot`].
-    Dense(Vec<f64>),
+    /// Online sums over the whole kernel (`x_0` entered as 0).
+    Dense(OnlineConvolution),
     /// The head `[head_lo, start)` of nonzero weights and the tail recursion.
     Tail {
         head_lo: usize,
@@ -311,7 +293,7 @@ impl<'a> HeldSum<'a> {
         let dense = |w: &'a [f64]| HeldSum {
             w,
             lo,
-            mode: SumMode::Dense(reversed(w)),
+            mode: SumMode::Dense(dense_sums(w)),
         };
         // Both simulation methods are exact for an integer-order block, and a fractional
         // one has no tail (`None`).
@@ -354,13 +336,18 @@ impl<'a> HeldSum<'a> {
     fn next(&mut self, x: &[f64], k: usize) -> f64 {
         let lo = self.lo;
         match &mut self.mode {
-            SumMode::Dense(wr) => {
+            SumMode::Dense(sums) => {
                 if k <= lo {
                     return 0.0;
                 }
-                let n = wr.len() - 1;
-                // sum_{j=1}^{k-lo} x_j w_{k-j}, wr[n - k + j] = w[k - j].
-                dot(&x[1..=k - lo], &wr[n - k + 1..=n - lo])
+                // sum_{j=1}^{k-lo} x_j w_{k-j}: the history of x_1..x_{k-1} (x_0 as 0),
+                // and x_k w_0 when lo = 0.
+                while sums.len() < k {
+                    let j = sums.len();
+                    sums.push(if j == 0 { 0.0 } else { x[j] });
+                }
+                let head = if lo == 0 { x[k] * self.w[0] } else { 0.0 };
+                sums.history() + head
             }
             SumMode::Tail {
                 head_lo,
@@ -401,10 +388,9 @@ fn matvec(a: &[f64], x: &[f64], n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// `w` reversed: `r[i] = w[n - i]`, so that `sum_j e_j w_{k-j}` is a [`dot`] of two
-/// ascending slices.
-fn reversed(w: &[f64]) -> Vec<f64> {
-    w.iter().rev().copied().collect()
+/// The online sums over the kernel `w` ([`canalid_lti::numerics::convolution`]).
+fn dense_sums(w: &[f64]) -> OnlineConvolution {
+    OnlineConvolution::new(std::sync::Arc::new(OnlineKernel::new(w)))
 }
 
 /// `u = c * e` for the held error `e` (module docs).
@@ -891,7 +877,7 @@ mod tests {
                 let mut dense = HeldSum {
                     w: &w,
                     lo,
-                    mode: SumMode::Dense(reversed(&w)),
+                    mode: SumMode::Dense(dense_sums(&w)),
                 };
                 let (a, b): (Vec<f64>, Vec<f64>) = (1..=n)
                     .map(|k| (tail.next(&x, k), dense.next(&x, k)))

@@ -32,7 +32,9 @@ use crate::interconnect::{BlockCache, System};
 use crate::stability::{check_stable, rhp_zeros};
 use crate::DesignError;
 use canalid_lti::continuous::{Method, Tf, Tito};
+use canalid_lti::numerics::convolution::{convolve, OnlineConvolution, OnlineKernel};
 use serde::Serialize;
+use std::sync::Arc;
 
 /// Paper 001's pump PID `(K_d s^2 + K_p s + K_i)/(s (mu s + 1))` with `K_p = 0.2`,
 /// `K_i = 0.08`, `K_d = 0.02`, `mu = 0.01`.
@@ -85,26 +87,25 @@ fn run(m: &Tito, r: &Tf, h: f64, n: usize) -> Result<Runs, DesignError> {
     let (w0x, wx) = conv(&g21.mul(r))?;
     let mut e = vec![0.0; n + 1];
     let mut y1 = vec![0.0; n + 1];
-    // y1_k = d_k + A_k + e_k w_0, e_k = -y1_k.
+    // y1_k = d_k + A_k + e_k w_0, e_k = -y1_k, with A_k = e_0 w0_k + sum_{j=1}^{k-1} e_j w_{k-j}
+    // by online sums (`e_0` enters through `w0`, so it is pushed as 0).
+    let mut sums = OnlineConvolution::new(Arc::new(OnlineKernel::new(&wl)));
     y1[0] = d[0] / (1.0 + w0l[0]);
     e[0] = -y1[0];
+    sums.push(0.0);
     for k in 1..=n {
-        let mut a = e[0] * w0l[k];
-        for j in 1..k {
-            a += e[j] * wl[k - j];
-        }
+        let a = e[0] * w0l[k] + sums.history();
         y1[k] = (d[k] + a) / (1.0 + wl[0]);
         e[k] = -y1[k];
+        sums.push(e[k]);
     }
+    // The held error through R and G21 R, all at once: e_0 w0_k + sum_{j=1}^{k} e_j w_{k-j}.
+    let rest: Vec<f64> = (0..=n).map(|j| if j == 0 { 0.0 } else { e[j] }).collect();
     let apply = |w0: &[f64], w: &[f64]| -> Vec<f64> {
-        (0..=n)
-            .map(|k| {
-                let mut b = e[0] * w0[k];
-                for j in 1..=k {
-                    b += e[j] * w[k - j];
-                }
-                b
-            })
+        convolve(&rest, w)
+            .iter()
+            .zip(w0)
+            .map(|(c, a)| c + e[0] * a)
             .collect()
     };
     let u1 = apply(&w0r, &wr);

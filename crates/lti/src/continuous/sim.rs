@@ -577,6 +577,34 @@ fn ss_kernel(
     out
 }
 
+/// The roots of the polynomial `c` (highest power first), kept for the polynomials met
+/// last: the step and the ramp response of a block, at a step and at half of it, share the
+/// polynomial `P` of their denominators (`D` and `s D`), and its roots (an eigenvalue
+/// problem of the commensurate degree, up to 400) cost more than the rest of the
+/// simulation. Keyed by the exact bits of the coefficients; at most 64 polynomials kept.
+fn roots_kept(c: &[f64]) -> Vec<Complex64> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Kept = Mutex<HashMap<Vec<u64>, Vec<Complex64>>>;
+    static KEPT: OnceLock<Kept> = OnceLock::new();
+    let key: Vec<u64> = c.iter().map(|v| v.to_bits()).collect();
+    let kept = KEPT.get_or_init(|| Mutex::new(HashMap::new()));
+    // A poisoned lock (a panic elsewhere while holding it) only loses the memo.
+    if let Ok(m) = kept.lock() {
+        if let Some(r) = m.get(&key) {
+            return r.clone();
+        }
+    }
+    let r = crate::poly::roots(c);
+    if let Ok(mut m) = kept.lock() {
+        if m.len() >= 64 {
+            m.clear();
+        }
+        m.insert(key, r.clone());
+    }
+    r
+}
+
 /// Principal-sheet poles of `1/D(s)` (zeros of `D` with `|arg s| < pi`, `s != 0`).
 fn principal_poles(den: &FracPoly) -> Result<Vec<Complex64>, ModelError> {
     let terms = den.terms();
@@ -621,7 +649,7 @@ fn principal_poles(den: &FracPoly) -> Result<Vec<Complex64>, ModelError> {
     }
     let mut out: Vec<Complex64> = Vec::new();
     let limit = std::f64::consts::PI / m as f64;
-    for lam in crate::poly::roots(&c) {
+    for lam in roots_kept(&c) {
         if lam.norm() == 0.0 {
             continue;
         }
