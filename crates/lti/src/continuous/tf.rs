@@ -271,6 +271,11 @@ impl FracPoly {
     }
 }
 
+/// The largest `|q|` of a power `s^q` in a model ([`Tf::new`] refuses more): the roots,
+/// realisations and contour poles downstream work on polynomials of the exponent's degree
+/// (and the exact simulation stops at degree 400 anyway).
+pub const MAX_EXPONENT: f64 = 1000.0;
+
 /// A continuous transfer function `G(s) = N(s)/D(s) e^{-tau s}` with fractional powers and
 /// an exact delay `tau >= 0` (seconds).
 ///
@@ -288,7 +293,7 @@ pub struct Tf {
 
 impl Tf {
     /// `N(s)/D(s) e^{-tau s}`, checked: `D` not zero, coefficients, exponents and the delay
-    /// finite, `tau >= 0`.
+    /// finite, exponents at most [`MAX_EXPONENT`] in size, `tau >= 0`.
     pub fn new(num: FracPoly, den: FracPoly, delay: f64) -> Result<Tf, ModelError> {
         if den.is_zero() {
             return Err(ModelError::InvalidModel {
@@ -299,6 +304,17 @@ impl Tf {
             if !(t.coef.is_finite() && t.power.is_finite()) {
                 return Err(ModelError::InvalidModel {
                     reason: format!("a term {} s^{} is not finite", t.coef, t.power),
+                });
+            }
+            // Every tool downstream (roots, realisations, the contour's poles) works on a
+            // polynomial of the exponent's degree: an exponent of 9.2e18 would allocate
+            // that many coefficients. No model of a canal or a laboratory plant comes near.
+            if t.power.abs() > MAX_EXPONENT {
+                return Err(ModelError::InvalidModel {
+                    reason: format!(
+                        "the exponent of s^{} is beyond {MAX_EXPONENT}: give a model of a reasonable order",
+                        t.power
+                    ),
                 });
             }
         }

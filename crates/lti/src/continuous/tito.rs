@@ -649,6 +649,9 @@ mod tests {
                 "g22",
             ),
             ("[g11]\nexpression = \"2/(1+s\"\n", "g11.expression"),
+            // An order no model has: refused by name, not allocated (it panicked).
+            ("[g11]\nk = 2\nt = 1\nalpha = 9.2e18\n", "g11"),
+            ("[g11]\nexpression = \"1/(1+s^5000)\"\n", "g11.expression"),
         ] {
             let e = from_toml_str(bad, "bad.toml").unwrap_err().to_string();
             assert!(e.contains("bad.toml") && e.contains(key), "{bad}: {e}");
