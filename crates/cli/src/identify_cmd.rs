@@ -144,8 +144,9 @@ pub struct IdentifyArgs {
     /// estimated with the parameters) or `zero` (the record starts at rest).
     #[arg(long, default_value = "estimate", value_parser = ["estimate", "zero"])]
     pub estimation_ic: String,
-    /// Horizon k of the k-step prediction FIT.
-    #[arg(long, default_value_t = 1, value_name = "K")]
+    /// Horizon k of the k-step prediction FIT (1 to 10^6 samples).
+    #[arg(long, default_value_t = 1, value_name = "K",
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1_000_000))]
     pub horizon: usize,
     /// Criterion that ranks a search and picks the best model: validation FIT (`fit`), or
     /// AIC, AICc or MDL on the estimation part (every estimated coefficient counted; the
@@ -156,8 +157,9 @@ pub struct IdentifyArgs {
     /// closest SOPDT, with standard deviations) to the model (to `best` in a search).
     #[arg(long)]
     pub continuous: bool,
-    /// Iteration limit of the prediction-error search.
-    #[arg(long, default_value_t = 100)]
+    /// Iteration limit of the prediction-error search (1 to 100 000).
+    #[arg(long, default_value_t = 100,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub max_iterations: usize,
     /// Track the parameters sample by sample over the estimation part (`--split all` for
     /// the whole record): `rls` (ARX), `rels` (ARMAX, extended least squares) or `rpem`

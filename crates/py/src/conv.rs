@@ -28,6 +28,62 @@ pub fn finite_vec(name: &str, a: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyR
     Ok(v)
 }
 
+/// `v` as numpy sees it (`numpy.asarray`, no copy for an array), refused unless its values
+/// are real numbers: complex values (whose imaginary part a conversion to float would drop),
+/// text, dates or mixed objects are an [`InputError`] naming the argument and the fix. A
+/// 2-D `(N, 1)` array (a one-column DataFrame) is returned as its column when `squeeze`.
+pub fn real_array<'py>(
+    name: &str,
+    v: &Bound<'py, PyAny>,
+    squeeze: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let np = v.py().import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (v,))
+        .map_err(|e| InputError::new_err(format!("{name}: not an array of numbers ({e})")))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    let why = match kind.as_str() {
+        "f" | "i" | "u" | "b" => None,
+        "c" => Some(
+            "complex values; give the real signal (numpy.real when the imaginary part is zero)",
+        ),
+        "U" | "S" => Some(
+            "text; convert the column to numbers first (e.g. pandas.to_numeric, or float())",
+        ),
+        "M" | "m" => Some(
+            "dates or durations; give the samples here, and the sample time in seconds as ts",
+        ),
+        _ => Some(
+            "values that are not all numbers (text, None or objects mixed in); convert the              column to floats first",
+        ),
+    };
+    if let Some(why) = why {
+        return Err(InputError::new_err(format!("{name}: {why}")));
+    }
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if squeeze && ndim == 2 {
+        let shape: (usize, usize) = arr.getattr("shape")?.extract()?;
+        if shape.1 == 1 {
+            return arr.call_method0("ravel");
+        }
+    }
+    Ok(arr)
+}
+
+/// The column names of a pandas DataFrame (or anything with `columns`), as text; `None`
+/// for arrays and lists.
+pub fn column_names(v: &Bound<'_, PyAny>) -> PyResult<Option<Vec<String>>> {
+    if !v.hasattr("columns")? || v.hasattr("ndim").is_ok_and(|h| !h) {
+        return Ok(None);
+    }
+    let cols = v.getattr("columns")?;
+    let mut out = Vec::new();
+    for c in cols.try_iter()? {
+        out.push(c?.str()?.to_string());
+    }
+    Ok(Some(out))
+}
+
 /// Two arrays of the same length, or an [`InputError`] that gives both lengths.
 pub fn same_length(a: (&str, &[f64]), b: (&str, &[f64])) -> PyResult<()> {
     if a.1.len() != b.1.len() {

@@ -25,7 +25,8 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 }
 
 /// A plant argument: a `Tf`, a `Model` (its exact continuous equivalent, as
-/// `canalid tune pi --model`), or the text of a model.
+/// `canalid tune pi --model`), a python-control `TransferFunction` (continuous, or discrete
+/// through its exact continuous equivalent: [`crate::control`]), or the text of a model.
 pub(crate) fn plant_of(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Inner> {
     if let Ok(t) = v.cast::<PyTf>() {
         return Ok(t.get().inner.clone());
@@ -36,8 +37,12 @@ pub(crate) fn plant_of(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Inner> {
     if let Ok(s) = v.cast::<PyString>() {
         return crate::lti::PyTf::parse(&s.to_cow()?).map(|t| t.inner);
     }
+    if let Some(g) = crate::control::from_control(name, v)? {
+        return Ok(Inner::Tf(g));
+    }
     Err(InputError::new_err(format!(
-        "{name}: give a canalid.Tf, a canalid.Model or a model expression"
+        "{name}: give a canalid.Tf, a canalid.Model, a control.TransferFunction or a model \
+         expression"
     )))
 }
 

@@ -456,6 +456,7 @@ fn reference_args<'py>(
         }
         return Ok(None);
     };
+    let r = crate::conv::real_array("reference", r, true)?;
     let r: PyArrayLike1<'py, f64, AllowTypeChange> = r.extract().map_err(|_| {
         InputError::new_err("reference: a 1-D array of the recorded reference (set point)")
     })?;
@@ -546,6 +547,14 @@ fn py_identify<'py>(
     reference_inputs: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
+    bounded_counts(horizon, max_iterations)?;
+    // Real numbers only (complex, text, dates refused by name), a one-column y (DataFrame
+    // or (N, 1) array) as its column, and a DataFrame's column names as the input names.
+    let frame_names = crate::conv::column_names(u)?;
+    let u_arr = crate::conv::real_array("u", u, false)?;
+    let y_arr = crate::conv::real_array("y", y, true)?;
+    let (u, y) = (&u_arr, &y_arr);
+    let inputs = inputs.or(frame_names);
     let reference = reference_args(
         reference,
         reference_taps,
@@ -718,8 +727,27 @@ fn py_identify<'py>(
     Ok(Bound::new(py, Model::from_report(report))?.into_any())
 }
 
+/// The prediction horizon and the iteration limit in their ranges (as the command line's
+/// `--horizon` and `--max-iterations`).
+fn bounded_counts(horizon: usize, max_iterations: usize) -> PyResult<()> {
+    if !(1..=1_000_000).contains(&horizon) {
+        return Err(InputError::new_err(format!(
+            "horizon={horizon}: the k of the k-step prediction FIT, 1 to 10^6 samples (1: \
+             one step ahead)"
+        )));
+    }
+    if !(1..=100_000).contains(&max_iterations) {
+        return Err(InputError::new_err(format!(
+            "max_iterations={max_iterations}: the iteration limit of the prediction-error \
+             method, 1 to 100000"
+        )));
+    }
+    Ok(())
+}
+
 /// The columns of a 1-D `(N,)` or 2-D `(N, k)` array, finite.
 fn columns(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+    let a = &crate::conv::real_array(name, a, false)?;
     let cols: Vec<Vec<f64>> = if let Ok(a2) = a.extract::<PyArrayLike2<'_, f64, AllowTypeChange>>()
     {
         let v = a2.as_array();
@@ -1019,6 +1047,14 @@ fn py_search<'py>(
     allow_free_response: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
+    bounded_counts(horizon, max_iterations)?;
+    // Real numbers only (complex, text, dates refused by name), a one-column y (DataFrame
+    // or (N, 1) array) as its column, and a DataFrame's column names as the input names.
+    let frame_names = crate::conv::column_names(u)?;
+    let u_arr = crate::conv::real_array("u", u, false)?;
+    let y_arr = crate::conv::real_array("y", y, true)?;
+    let (u, y) = (&u_arr, &y_arr);
+    let inputs = inputs.or(frame_names);
     let default_structures = PyString::new(py, "arx,oe,armax").into_any();
     let reference = reference_args(
         reference,
@@ -1411,6 +1447,13 @@ impl Model {
     /// The exact continuous equivalent as a `Tf` (for `step`, `freq`, `tune_pi`).
     fn tf(&self) -> PyResult<crate::lti::PyTf> {
         Ok(crate::lti::PyTf::from_tf(self.plant_tf()?))
+    }
+    /// The identified plant `q^{-nk} B/(A F)` as a discrete `control.TransferFunction` in
+    /// `z` with `dt` the sample time (python-control; the delay exact, as powers of `z`).
+    /// `tf().to_control(pade=N)` gives the continuous equivalent instead.
+    fn to_control<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let m = &self.model;
+        crate::control::discrete_to_control(py, &m.b, m.orders.nk, &m.a, &m.f, m.sample_time_s)
     }
     /// The noise-free output for the input `u` from rest.
     fn simulate<'py>(

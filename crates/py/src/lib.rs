@@ -20,6 +20,7 @@
 use pyo3::prelude::*;
 
 pub mod canal;
+pub mod control;
 pub mod conv;
 pub mod design;
 pub mod ident;

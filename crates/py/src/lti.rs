@@ -256,6 +256,19 @@ impl PyTf {
     }
 
     /// `{"expression", "static_gain", "delay_s"}`.
+    /// This model as a continuous `control.TransferFunction` (python-control). Integer
+    /// orders only; a delay needs `pade=N`, its `(N, N)` Padé approximant (python-control
+    /// has no delays), and is refused without it.
+    #[pyo3(signature = (pade=None))]
+    fn to_control<'py>(&self, py: Python<'py>, pade: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+        match &self.inner {
+            Inner::Tf(g) => crate::control::tf_to_control(py, g, pade),
+            Inner::Quasi(_) => Err(InputError::new_err(
+                "an interconnection of delayed blocks has no control.TransferFunction;                  convert one N(s)/D(s) e^(-tau s) at a time",
+            )),
+        }
+    }
+
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(
             py,
@@ -286,6 +299,9 @@ fn as_tf(v: &Bound<'_, PyAny>) -> PyResult<PyTf> {
     }
     if let Ok(k) = v.extract::<f64>() {
         return tf(&format!("{k:?}"));
+    }
+    if let Some(g) = crate::control::from_control("operand", v)? {
+        return Ok(PyTf::from_tf(g));
     }
     Err(InputError::new_err(format!(
         "{v}: give a canalid.Tf or a number"

@@ -1,7 +1,7 @@
 """Type stubs of the extension module canalid._canalid (the Rust side of the package)."""
 
 from os import PathLike
-from typing import Any, Callable, Literal, Mapping, Sequence, Union, overload
+from typing import Any, Callable, Literal, Mapping, Sequence, Union, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -9,11 +9,13 @@ import numpy.typing as npt
 __version__: str
 
 ArrayLike = npt.ArrayLike
-FloatArray = npt.FloatArray
+FloatArray = npt.NDArray[np.float64]
 Path = Union[str, PathLike[str]]
 Order = Union[int, tuple[int, int], str]
 Split = Union[float, int, str]
-Plant = Union["Tf", "Model", str]
+# A python-control TransferFunction is accepted too (typed as Any: python-control ships
+# no stubs).
+Plant = Union["Tf", "Model", str, Any]
 CANAL_SCENARIOS: list[str]
 
 class InputError(ValueError):
@@ -23,6 +25,7 @@ class InputError(ValueError):
 class AnalysisError(RuntimeError):
     """An analysis that failed on valid input (a diverged estimate, an unstable loop)."""
 
+@final
 class Dataset:
     """An experiment record read from CSV: named channels at a uniform sample time."""
     @property
@@ -33,9 +36,9 @@ class Dataset:
     def start_time_s(self) -> float: ...
     @property
     def time_s(self) -> FloatArray: ...
-    def __getitem__(self, name: str) -> FloatArray: ...
+    def __getitem__(self, name: str, /) -> FloatArray: ...
     def __len__(self) -> int: ...
-    def __contains__(self, name: str) -> bool: ...
+    def __contains__(self, name: str, /) -> bool: ...
     def to_dict(self) -> dict[str, FloatArray]: ...
 
 def read_csv(
@@ -49,6 +52,7 @@ def read_csv(
 ) -> Dataset:
     """Reads an experiment CSV with the checks of `canalid identify --data`."""
 
+@final
 class Model:
     """An identified model A y = B/F u(t - nk) + C/D e (Ljung's convention)."""
     @property
@@ -105,12 +109,15 @@ class Model:
         """The continuous-time reading (identify --continuous's `continuous` object)."""
     def tf(self) -> Tf:
         """The exact zero-order-hold continuous equivalent, zeros and delay kept."""
+    def to_control(self) -> Any:
+        """The plant q^-nk B/(A F) as a discrete control.TransferFunction, dt = Ts."""
     def simulate(self, u: ArrayLike) -> FloatArray: ...
     def predict(self, y: ArrayLike, u: ArrayLike, k: int = 1) -> FloatArray: ...
     def to_dict(self) -> dict[str, Any]:
         """The JSON of `canalid identify --json`."""
     def to_json(self) -> str: ...
 
+@final
 class MisoModel:
     """A model with several inputs, A y = sum_i B_i/F_i u_i(t - nk_i) + C/D e (Ljung's MISO
     form): `identify(u, y, ...)` with u of shape (N, m), m >= 2."""
@@ -175,6 +182,7 @@ class MisoModel:
         """The JSON of `canalid identify --input a,b --json`."""
     def to_json(self) -> str: ...
 
+@final
 class SearchResult:
     """The ranked candidates of a search and the chosen model."""
     @property
@@ -191,6 +199,7 @@ class SearchResult:
     def to_dict(self) -> dict[str, Any]:
         """The JSON of `canalid identify --search --json`."""
 
+@final
 class MisoSearchResult:
     """The ranked candidates of a search with several inputs and the chosen model."""
     @property
@@ -203,6 +212,7 @@ class MisoSearchResult:
     def to_dict(self) -> dict[str, Any]:
         """The JSON of `canalid identify --input a,b --search --json`."""
 
+@final
 class StateSpaceModel:
     """x+ = A x + B u + K e, y = C x + D u + e by N4SID (`identify(..., structure="ss")`)."""
     @property
@@ -233,9 +243,9 @@ def identify(
     ts: float,
     *,
     structure: Literal["ss"],
-    nx: Order,
+    nx: Order | None = None,
     nk: int | Sequence[int] | None = None,
-    split: Split | None = 0.7,
+    split: Split | None = None,
     detrend: Literal["offset", "mean", "none"] = "offset",
     block_rows: int | None = None,
     weighting: Literal["n4sid", "moesp", "cva"] | None = None,
@@ -258,7 +268,7 @@ def identify(
     nd: int | None = None,
     nf: int | None = None,
     nk: int | None = None,
-    split: Split | None = 0.7,
+    split: Split | None = None,
     detrend: Literal["offset", "initial", "mean", "linear", "none"] = "offset",
     initial_samples: int | None = None,
     u0: float | None = None,
@@ -271,7 +281,7 @@ def identify(
     continuous: bool = False,
     validation: tuple[ArrayLike, ArrayLike] | None = None,
     reference: ArrayLike | None = None,
-    reference_taps: int | None = 50,
+    reference_taps: int | None = None,
 ) -> Model:
     """Identifies one model (`canalid identify`); keywords are its flags. With u of shape
     (N, m), m >= 2, a MisoModel (see the overload with per-input lists)."""
@@ -289,14 +299,14 @@ def identify(
     nd: int | None = None,
     nf: int | Sequence[int] | None = None,
     nk: Sequence[int],
-    split: Split | None = 0.7,
+    split: Split | None = None,
     detrend: Literal["offset", "mean", "none"] = "offset",
     y0: float | None = None,
     max_iterations: int = 100,
     continuous: bool = False,
     inputs: Sequence[str] | None = None,
     reference: ArrayLike | None = None,
-    reference_taps: int | None = 50,
+    reference_taps: int | None = None,
     reference_inputs: Sequence[str] | None = None,
 ) -> MisoModel:
     """Several inputs (`canalid identify --input a,b`): u of shape (N, m), nb, nf, nk an
@@ -309,14 +319,14 @@ def search(
     y: ArrayLike,
     ts: float,
     *,
-    structure: str | Sequence[str] | None = "arx,oe,armax",
+    structure: str | Sequence[str] | None = None,
     na: Order | None = None,
     nb: Order | None = None,
     nc: Order | None = None,
     nd: Order | None = None,
     nf: Order | None = None,
     nk: Order | None = None,
-    split: Split | None = 0.7,
+    split: Split | None = None,
     detrend: Literal["offset", "initial", "mean", "linear", "none"] = "offset",
     initial_samples: int | None = None,
     u0: float | None = None,
@@ -331,7 +341,7 @@ def search(
     validation: tuple[ArrayLike, ArrayLike] | None = None,
     inputs: Sequence[str] | None = None,
     reference: ArrayLike | None = None,
-    reference_taps: int | None = 50,
+    reference_taps: int | None = None,
     reference_inputs: Sequence[str] | None = None,
     allow_free_response: bool = False,
 ) -> SearchResult | MisoSearchResult:
@@ -356,6 +366,7 @@ def prbs(
 def demo_experiment(seed: int = 1) -> tuple[FloatArray, FloatArray]:
     """(u, y) of `canalid demo`: eq. (17) of paper 000 under its PRBS, 420 samples at 60 s."""
 
+@final
 class Tf:
     """A continuous model N(s)/D(s) e^{-tau s} (fractional powers allowed), or an
     interconnection of such blocks with exact delays."""
@@ -365,19 +376,22 @@ class Tf:
     def freq(self, w: ArrayLike) -> dict[str, FloatArray]:
         """{"w", "magnitude", "magnitude_db", "phase_deg"}."""
     def __call__(self, s: complex) -> complex: ...
-    def __mul__(self, other: Tf | float) -> Tf: ...
-    def __rmul__(self, other: Tf | float) -> Tf: ...
+    def __mul__(self, other: Tf | float | Any, /) -> Tf: ...
+    def __rmul__(self, other: Tf | float | Any, /) -> Tf: ...
     @property
     def static_gain(self) -> float: ...
     @property
     def delay_s(self) -> float: ...
     @property
     def expression(self) -> str: ...
+    def to_control(self, pade: int | None = None) -> Any:
+        """A continuous control.TransferFunction (python-control); a delay needs pade=N."""
     def to_dict(self) -> dict[str, Any]: ...
 
 def tf(expr: str) -> Tf:
     """A model from text, e.g. "2.056/(1+4*s^0.91)*exp(-1.05*s)"."""
 
+@final
 class PiTuning:
     """The PI of `tune_pi`."""
     @property
@@ -422,6 +436,7 @@ def tune_pi(
 ) -> PiTuning:
     """PI by phase margin at the crossover, swept for the least settling time (`canalid tune pi`)."""
 
+@final
 class PidTuning:
     """The PID of `tune_pid`: Kp + Ki/s + Kd s/(Tf s + 1)."""
     @property
@@ -478,6 +493,7 @@ def loop_step(
 ) -> dict[str, Any]:
     """The closed-loop unit step with exact delays and its metrics (`canalid step`)."""
 
+@final
 class StudyReport:
     """A study's result; `to_dict()` is report.json."""
     @property
@@ -490,6 +506,7 @@ class StudyReport:
     def figure_svg(self, path: str) -> str | None: ...
     def write(self, dir: Path | None = None) -> None: ...
 
+@final
 class Study:
     """A study file (`canalid run`)."""
     @staticmethod

@@ -152,6 +152,52 @@ def test_bad_keywords_are_input_errors(demo, kwargs, match):
         canalid.identify(*demo, 60.0, **args)
 
 
+@pytest.mark.parametrize("kind,make,match", [
+    ("complex", lambda y: y + 1e-3j, "complex"),
+    ("text", lambda y: y.astype(str), "text"),
+    ("objects", lambda y: np.array([*y[:-1], None], dtype=object), "not all numbers"),
+    ("dates", lambda y: np.arange(len(y)).astype("datetime64[s]"), "dates"),
+])
+def test_arrays_that_are_not_real_numbers_are_refused(demo, kind, make, match):
+    # Converting these to floats would drop the imaginary part or guess at the text: each
+    # is an InputError naming the argument, for identify and search alike.
+    u, y = demo
+    bad = make(y.copy())
+    with pytest.raises(canalid.InputError, match=rf"y: .*{match}"):
+        canalid.identify(u, bad, 60.0, **ARMAX)
+    with pytest.raises(canalid.InputError, match=rf"u: .*{match}"):
+        canalid.search(make(u.copy()), y, 60.0, structure="arx", na=2, nb=2, nk=6)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(horizon=0), "horizon=0"),
+    (dict(max_iterations=0), "max_iterations=0"),
+])
+def test_counts_of_zero_are_refused(demo, kwargs, match):
+    with pytest.raises(canalid.InputError, match=match):
+        canalid.identify(*demo, 60.0, **{**ARMAX, **kwargs})
+    with pytest.raises(canalid.InputError, match=match):
+        canalid.search(*demo, 60.0, structure="arx", na=2, nb=2, nk=6, **kwargs)
+
+
+def test_dataframes_give_their_columns_and_names(demo):
+    pd = pytest.importorskip("pandas")
+    u, y = demo
+    # One-column DataFrames for u and y: the same model as the arrays.
+    a = canalid.identify(u, y, 60.0, **ARMAX)
+    b = canalid.identify(pd.DataFrame({"gate_cm": u}), pd.DataFrame({"level_m": y}), 60.0,
+                         **ARMAX)
+    assert b.to_dict()["parameters"] == a.to_dict()["parameters"]
+    # Two input columns: the DataFrame's names are the input names of the MISO model.
+    rng = np.random.default_rng(3)
+    u2 = np.repeat(rng.choice([-1.0, 1.0], size=70), 6)
+    y2 = y + 0.01 * np.convolve(u2, [0, 0, 0.5, 0.3], mode="full")[: len(y)]
+    frame = pd.DataFrame({"gate_cm": u, "pump_hz": u2})
+    m = canalid.identify(frame, y2, 60.0, structure="arx", na=2, nb=2, nk=[6, 2],
+                         split=300, detrend="none")
+    assert m.to_dict()["inputs"] == ["gate_cm", "pump_hz"]
+
+
 def test_errors_are_value_and_runtime_errors():
     assert issubclass(canalid.InputError, ValueError)
     assert issubclass(canalid.AnalysisError, RuntimeError)
