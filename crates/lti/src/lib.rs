@@ -44,18 +44,88 @@ pub fn filter(b: &[f64], a: &[f64], x: &[f64], y: &mut [f64]) {
     );
     assert_eq!(x.len(), y.len(), "filter: input and output lengths differ");
     let inv_a0 = 1.0 / a[0];
+    let monic = a[0] == 1.0;
     let n = x.len();
-    for t in 0..n {
+    let (nb, na) = (b.len(), a.len());
+    // The first samples, where some taps reach before t = 0.
+    let warm = nb.max(na).saturating_sub(1).min(n);
+    for t in 0..warm {
         let mut acc = 0.0;
-        let jb = b.len().min(t + 1);
+        let jb = nb.min(t + 1);
         for (j, bj) in b[..jb].iter().enumerate() {
             acc += bj * x[t - j];
         }
-        let ia = a.len().min(t + 1);
-        for (i, ai) in a[..ia].iter().enumerate().skip(1) {
-            acc -= ai * y[t - i];
+        let ia = na.min(t + 1);
+        for i in (1..ia).rev() {
+            acc -= a[i] * y[t - i];
         }
-        y[t] = acc * inv_a0;
+        y[t] = if monic { acc } else { acc * inv_a0 };
+    }
+    // Every tap in range: no bounds to take, and the feedback taps summed from the oldest
+    // output to `y(t-1)`, so that the chain from one output to the next (the recursion's
+    // latency, which bounds its speed) is one multiply and one subtract (and no scaling by
+    // `1/a_0` for a monic `A`, the usual case). Short monic filters (the estimators' own)
+    // keep their taps and past outputs in registers.
+    if monic && warm < n {
+        macro_rules! fixed {
+            ($($nb:literal, $na:literal);*) => {
+                match (nb, na) {
+                    $(($nb, $na) => {
+                        let bb: [f64; $nb] = b.try_into().expect("nb taps");
+                        let aa: [f64; $na] = a.try_into().expect("na taps");
+                        return filter_fixed(&bb, &aa, x, y, warm);
+                    })*
+                    _ => {}
+                }
+            };
+        }
+        fixed!(1, 1; 1, 2; 1, 3; 1, 4; 2, 1; 2, 2; 2, 3; 2, 4;
+               3, 1; 3, 2; 3, 3; 3, 4; 4, 1; 4, 2; 4, 3; 4, 4);
+    }
+    for t in warm..n {
+        let mut acc = 0.0;
+        for (bj, xv) in b.iter().zip(x[t + 1 - nb..=t].iter().rev()) {
+            acc += bj * xv;
+        }
+        let (done, rest) = y.split_at_mut(t);
+        // past[k] = y(t - (na - 1) + k), so y(t - i) = past[na - 1 - i].
+        let past = &done[t + 1 - na..];
+        for (ai, yv) in a[1..].iter().rev().zip(past) {
+            acc -= ai * yv;
+        }
+        rest[0] = if monic { acc } else { acc * inv_a0 };
+    }
+}
+
+/// The steady part of [`filter`] (`t >= warm`, every tap in range) for a monic `A` of `NA`
+/// coefficients and `NB` numerator taps known at compile time: the same sums in the same
+/// order, with the last `NA - 1` outputs carried in a small array (registers).
+fn filter_fixed<const NB: usize, const NA: usize>(
+    b: &[f64; NB],
+    a: &[f64; NA],
+    x: &[f64],
+    y: &mut [f64],
+    warm: usize,
+) {
+    // past[k] = y(t - (NA - 1) + k), k = 0..NA-1 (oldest first), as in the general loop.
+    let mut past = [0.0; NA];
+    for k in 0..NA.saturating_sub(1) {
+        past[k] = y[warm + k + 1 - NA];
+    }
+    for t in warm..x.len() {
+        let xs = &x[t + 1 - NB..=t];
+        let mut acc = 0.0;
+        for j in 0..NB {
+            acc += b[j] * xs[NB - 1 - j];
+        }
+        for k in 0..NA - 1 {
+            acc -= a[NA - 1 - k] * past[k];
+        }
+        y[t] = acc;
+        if NA > 1 {
+            past.copy_within(1..NA - 1, 0);
+            past[NA - 2] = acc;
+        }
     }
 }
 
@@ -103,6 +173,47 @@ mod tests {
     fn filter_fir_and_non_monic() {
         let y = filtered(&[2.0, 4.0], &[2.0], &[1.0, 1.0, 1.0]);
         assert_eq!(y, vec![1.0, 3.0, 3.0]);
+    }
+
+    #[test]
+    fn filter_equals_the_difference_equation_for_every_shape() {
+        // The steady-state loop (taps in range) and the warm-up against the difference
+        // equation written out, for B and A longer and shorter than each other and than the
+        // signal, monic or not. A stable A (poles 0.9, -0.5, 0.3 scaled): the sums stay
+        // bounded, and the two differ only by the order of the additions (1e-13).
+        let x: Vec<f64> = (0..50).map(|k| ((k * 7919) % 13) as f64 - 6.0).collect();
+        let a3 = [1.0, -0.7, -0.42, 0.135];
+        for b in [
+            &[0.5][..],
+            &[0.0, 1.0, -0.3],
+            &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        ] {
+            for (a, a0) in [
+                (&a3[..1], 1.0),
+                (&a3[..2], 1.0),
+                (&a3[..], 1.0),
+                (&a3[..], 2.5),
+            ] {
+                let a: Vec<f64> = a.iter().map(|v| v * a0).collect();
+                for n in [0usize, 1, 2, 5, 50] {
+                    let y = filtered(b, &a, &x[..n]);
+                    let mut r = vec![0.0; n];
+                    for t in 0..n {
+                        let mut acc = 0.0;
+                        for (j, bj) in b.iter().enumerate().filter(|(j, _)| *j <= t) {
+                            acc += bj * x[t - j];
+                        }
+                        for (i, ai) in a.iter().enumerate().skip(1).filter(|(i, _)| *i <= t) {
+                            acc -= ai * r[t - i];
+                        }
+                        r[t] = acc / a[0];
+                    }
+                    for t in 0..n {
+                        assert!((y[t] - r[t]).abs() <= 1e-13 * (1.0 + r[t].abs()), "{t}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
