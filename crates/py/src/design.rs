@@ -6,6 +6,7 @@ use crate::lti::{Inner, PyTf};
 use crate::InputError;
 use canalid_design::closed_loop::LoopPlant;
 use canalid_design::margins::{margins as tf_margins, quasi_margins, Margins};
+use canalid_design::reports::tune::PlantRef;
 use canalid_design::tune::{
     refine_tune_pi, tune_pi as lib_tune_pi, RefineOptions, Refinement, Tuning,
 };
@@ -177,6 +178,8 @@ fn tune_pi(
     let best = refinement.as_ref().map(|r| r.best).unwrap_or(tuning.best);
     let margins = loop_margins(&best.tf(), &g);
     Ok(PiTuning {
+        plant: g,
+        refine_tol: ropts.as_ref().map(|o| o.relative_tolerance),
         tuning,
         refinement,
         margins,
@@ -188,6 +191,8 @@ fn tune_pi(
 /// The result of `tune_pi`.
 #[pyclass(module = "canalid", frozen)]
 pub struct PiTuning {
+    plant: Inner,
+    refine_tol: Option<f64>,
     tuning: Tuning,
     refinement: Option<Refinement>,
     margins: Option<Margins>,
@@ -286,33 +291,31 @@ impl PiTuning {
     fn refinement<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(py, &self.refinement)
     }
-    /// Everything as Python objects: the top-level keys of `canalid tune pi --json` (`kp`,
-    /// `ki`, `wc`, `settling_time_s`, `peak`, `overshoot_percent`, `control_peak`,
-    /// `error_estimate`, `phase_margin_deg`, `band`, `controller`, `margins`, `sweep`), plus
-    /// `grid` (the library's tuning record) and `refinement`.
+    /// Everything as Python objects: exactly the JSON of `canalid tune pi --json` on the same
+    /// plant (`schema_version`, `kp`, `ki`, `wc`, `settling_time_s`, `peak`,
+    /// `overshoot_percent`, `control_peak`, `error_estimate`, `phase_margin_deg`, `band`,
+    /// `controller`, `margins`, `sweep`, and with `refine=True` `grid_optimum` and
+    /// `refinement`), by the same report.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let m = self.step_metrics();
-        let d = to_py(
-            py,
-            &serde_json::json!({
-                "kp": self.kp(),
-                "ki": self.ki(),
-                "wc": self.wc(),
-                "settling_time_s": m.settling_time_s,
-                "peak": m.peak,
-                "overshoot_percent": m.overshoot_percent,
-                "control_peak": m.control_peak,
-                "error_estimate": self.error_estimate(),
-                "phase_margin_deg": self.phase_margin_deg,
-                "band": self.band,
-                "controller": self.best().tf().to_expression(),
-                "margins": self.margins,
-                "sweep": self.tuning.sweep,
-                "grid": self.tuning,
-                "refinement": self.refinement,
-            }),
-        )?;
-        Ok(d)
+        let plant = match &self.plant {
+            Inner::Tf(t) => PlantRef::Tf(t),
+            Inner::Quasi(q) => PlantRef::Quasi(q),
+        };
+        let r = canalid_design::reports::tune::tune_pi_report(
+            plant,
+            self.phase_margin_deg,
+            self.band,
+            &self.tuning,
+            self.refinement.as_ref().zip(self.refine_tol),
+        );
+        to_py(py, &r)
+    }
+    /// The tuned PI as an HTML table (Jupyter's rich display).
+    fn _repr_html_(&self, py: Python<'_>) -> PyResult<String> {
+        let d = self.to_dict(py)?;
+        py.import("canalid._html")?
+            .call_method1("pi_tuning", (d,))?
+            .extract()
     }
     fn __repr__(&self) -> String {
         format!(

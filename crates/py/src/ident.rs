@@ -1186,11 +1186,17 @@ fn read_model(path: std::path::PathBuf) -> PyResult<Model> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(&path)
         .map_err(|e| InputError::new_err(format!("cannot read `{name}`: {e}; check the path")))?;
-    let file = canalid_ident::model_file::read_model_json(&text, &name)
+    model_from_text(&text, &name)
+}
+
+/// A model from the JSON of `canalid identify --json` (or a search's, its best), or a model
+/// file; `name` names the source in errors.
+fn model_from_text(text: &str, name: &str) -> PyResult<Model> {
+    let file = canalid_ident::model_file::read_model_json(text, name)
         .map_err(|e| InputError::new_err(e.to_string()))?;
     // The full report when the file is one (identify --json, or a search's best).
-    let report = serde_json::from_str::<ModelReport>(&text).ok().or_else(|| {
-        serde_json::from_str::<SearchReport>(&text)
+    let report = serde_json::from_str::<ModelReport>(text).ok().or_else(|| {
+        serde_json::from_str::<SearchReport>(text)
             .ok()
             .map(|s| s.best)
     });
@@ -1487,6 +1493,38 @@ impl Model {
         serde_json::to_string_pretty(self.report()?)
             .map_err(|e| crate::conv::analysis_err("to_json", e))
     }
+    /// The model of a `to_json()` text (the JSON of `canalid identify --json`, exactly the
+    /// same model back: floats are written to round trip).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Model> {
+        model_from_text(text, "from_json")
+    }
+    /// The model of a `to_dict()` (the parsed JSON of `canalid identify --json`).
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<Model> {
+        let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
+        model_from_text(&text, "from_dict")
+    }
+    /// Pickling (multiprocessing, joblib): the model travels as its JSON.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = slf.get().to_json()?;
+        Ok((slf.get_type().getattr("from_json")?, (text,)))
+    }
+    /// The model as an HTML table (Jupyter's rich display).
+    fn _repr_html_(&self, py: Python<'_>) -> PyResult<String> {
+        let d = self.to_dict(py)?;
+        py.import("canalid._html")?
+            .call_method1("model", (d,))?
+            .extract()
+    }
+    /// A model is immutable: its copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// A model is immutable: its deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
     fn __repr__(&self) -> String {
         let m = &self.model;
         let fit = self
@@ -1536,6 +1574,44 @@ impl SearchResult {
     #[getter]
     fn warnings(&self) -> Vec<String> {
         self.report.warnings.clone()
+    }
+    /// The search of a `to_dict()` (the parsed JSON of `canalid identify --search --json`).
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<SearchResult> {
+        let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
+        Self::from_json(&text)
+    }
+    /// The search of its JSON text.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<SearchResult> {
+        serde_json::from_str::<SearchReport>(text)
+            .map(|report| SearchResult { report })
+            .map_err(|e| {
+                InputError::new_err(format!(
+                    "from_json: not the JSON of a search (canalid identify --search --json): {e}"
+                ))
+            })
+    }
+    /// Pickling (multiprocessing, joblib): the search travels as its JSON.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = serde_json::to_string(&slf.get().report)
+            .map_err(|e| crate::conv::analysis_err("pickle", e))?;
+        Ok((slf.get_type().getattr("from_json")?, (text,)))
+    }
+    /// The ranked candidates as an HTML table (Jupyter's rich display).
+    fn _repr_html_(&self, py: Python<'_>) -> PyResult<String> {
+        let d = self.to_dict(py)?;
+        py.import("canalid._html")?
+            .call_method1("search", (d,))?
+            .extract()
+    }
+    /// Immutable: the copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// Immutable: the deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
     }
     fn __len__(&self) -> usize {
         self.report.candidates.len()

@@ -269,6 +269,23 @@ impl PyTf {
         }
     }
 
+    /// Pickling (multiprocessing, joblib): the model travels as its expression, which reads
+    /// back to the same coefficients (shortest round-trip decimals).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        Ok((
+            py.import("canalid._canalid")?.getattr("tf")?,
+            (self.expression(),),
+        ))
+    }
+    /// Immutable: the copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// Immutable: the deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
+
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py(
             py,

@@ -29,6 +29,8 @@ def test_tune_pi_equals_cli(cli):
     # A plant given as text is the same plant.
     r2 = canalid.tune_pi(PLANT, phase_margin=60, band=0.05, wc="0.2..1.2", wc_step=0.01)
     assert r2.to_dict() == d
+    # to_dict() is the command line's JSON itself, key for key.
+    assert d == ref
 
 
 def test_tune_pid_equals_cli_and_python_control(cli):
@@ -69,6 +71,7 @@ def test_refined_tuning_equals_cli(cli):
                                                       ref["settling_time_s"])
     # README: refined to 0.56691 rad/s, 4.405 s.
     assert round(r.wc, 5) == 0.56691 and round(r.settling_time_s, 3) == 4.405
+    assert r.to_dict() == ref
 
 
 def pade_plant(order=10):
