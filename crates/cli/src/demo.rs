@@ -2,13 +2,11 @@
 
 use crate::bad_input;
 use crate::identify_cmd::{figures, render_search};
-use crate::output::{check_writable, emit_json, write_atomic};
+use crate::output::{check_writable, emit_json};
 use anyhow::{Context, Result};
+use canalid_data::write_csv;
 use canalid_data::Prepared;
-use canalid_data::{write_csv, Dataset};
-use canalid_ident::synthetic::{
-    bocal_experiment, paper000_eq17, paper000_operating_point, paper000_prbs, simulate_with_noise,
-};
+use canalid_ident::synthetic::{bocal_experiment, paper000_eq17};
 use canalid_ident::{search, IdentifyOptions, Record, SearchSpace, Structure};
 use canalid_study::figures::best_per_structure;
 use std::path::PathBuf;
@@ -70,12 +68,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         exp.u.len(),
         a.seed
     );
-    let ds = Dataset::new(
-        60.0,
-        vec!["gate_cm".into(), "level".into()],
-        vec![exp.u.clone(), exp.y.clone()],
-    )
-    .context("cannot build the data set")?;
+    let ds = canalid_study::demo::nominal_dataset(a.seed)?;
     write_csv(&data_path, &ds, Some("time_s")).context("cannot write the data")?;
     say!("Data written to {}", data_path.display());
     say!(
@@ -170,60 +163,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
         canalid_report::folder::write_folder(&a.out, &[], &DEMO_FILES[..6], 0)?;
         return Ok(());
     }
-    study(&a, &ds)
+    study(&a)
 }
 
-/// The operating points of the embedded study besides the nominal one: eq. (17) with its
-/// time constants, gain and delay changed ([`paper000_operating_point`]), as stand-ins for
-/// other flow regimes.
-const OPERATING_POINTS: [(&str, f64, f64, usize); 2] =
-    [("slower", 1.3, 1.25, 7), ("faster", 0.8, 0.8, 5)];
-
 /// The embedded study: the demo's experiment and two synthetic operating points, eq. (17)'s
-/// structure with its delay searched, the model set and a PI checked on it; `canalid run` on
-/// it.
-fn study(a: &DemoArgs, nominal: &Dataset) -> Result<()> {
-    let mut experiments = vec![format!(
-        "[[experiment]]\nname = \"nominal\"\ndata = \"bocal-prbs.csv\"\ninput = \"gate_cm\"\noutput = \"level\"\ntime = \"time_s\"\noperating_point = \"paper 000, eq. (17)\"\n"
-    )];
-    for (k, (name, time_scale, gain_scale, nk)) in OPERATING_POINTS.iter().enumerate() {
-        let model = paper000_operating_point(*time_scale, *gain_scale, *nk);
-        let seed = a.seed.wrapping_add(k as u64 + 1);
-        let u = paper000_prbs(seed)
-            .generate()
-            .context("cannot generate the PRBS")?;
-        let exp = simulate_with_noise(&model, &u, 0.05, seed ^ 0x5EED_0000_0000_0001);
-        let ds = Dataset::new(
-            nominal.sample_time_s,
-            vec!["gate_cm".into(), "level".into()],
-            vec![exp.u, exp.y],
-        )
-        .context("cannot build the data set")?;
-        let file = format!("bocal-{name}.csv");
-        write_csv(&a.out.join(&file), &ds, Some("time_s")).context("cannot write the data")?;
-        experiments.push(format!(
-            "[[experiment]]\nname = \"{name}\"\ndata = \"{file}\"\ninput = \"gate_cm\"\noutput = \"level\"\ntime = \"time_s\"\noperating_point = \"synthetic: eq. (17) with time constants x{time_scale}, gain x{gain_scale}, nk = {nk}\"\n"
-        ));
-    }
-    let text = format!(
-        "# The embedded study of `canalid demo` (format: crates/cli/STUDY.md).\n\
-         name = \"Bocal pool, paper 000 (synthetic)\"\n\
-         description = \"eq. (17) driven by the paper's PRBS, and two synthetic operating points\"\n\n\
-         {}\n\
-         # The structure of eq. (17), ARMAX with na = 2, its delay and B, C orders searched: the\n\
-         # wider grid of the search above picks spare orders on some records, whose plant has no\n\
-         # continuous equivalent (a pole on the negative real axis), and the model set needs a\n\
-         # continuous model for every operating point.\n\
-         [identify]\nstructures = [\"armax\"]\nna = 2\nnb = \"1..2\"\nnc = \"1..2\"\nnk = \"3..12\"\nsplit = 300\ndetrend = \"none\"\n\n\
-         [uncertainty]\nconfidence = 0.95\n\n\
-         # PM 45 deg on the nominal SOPDT; the robust PI keeps PM >= 45 deg and GM >= 1.5 on every\n\
-         # member of the model set, which asks the nominal plant for a margin of 65 to 85 deg.\n\
-         # (Coarse grids keep the demo fast; `canalid tune pi --help` for the method.)\n\
-         [controller]\nphase_margin_deg = 45\nband = 0.05\nwc = [0.0004, 0.004]\nwc_step = 0.0004\nrobust = true\ngain_margin = 1.5\ndesign_pm = [65, 85]\ndesign_pm_step = 10\n",
-        experiments.join("\n"),
-    );
-    let study_file = a.out.join("study.toml");
-    write_atomic(&study_file, text.as_bytes())?;
+/// structure with its delay searched, the model set and a PI checked on it
+/// ([`canalid_study::demo`]); `canalid run` on it.
+fn study(a: &DemoArgs) -> Result<()> {
+    let study_file = canalid_study::demo::write_operating_points_and_study(&a.out, a.seed)?;
     say!(
         "\nThe embedded study ({}): the nominal experiment and two synthetic operating points,\neq. (17)'s structure with its delay searched on each, the model set (eq. 20), a PI tuned on the\nnominal SOPDT and a robust PI checked on the set. The same from the command line:\n  canalid run {} --out {}\n",
         study_file.display(),
@@ -240,11 +187,8 @@ mod tests {
 
     #[test]
     fn the_manifest_names_every_data_file_of_the_study() {
-        for (name, ..) in OPERATING_POINTS {
-            assert!(
-                DEMO_FILES.contains(&format!("bocal-{name}.csv").as_str()),
-                "{name}"
-            );
+        for f in canalid_study::demo::FILES {
+            assert!(DEMO_FILES.contains(&f), "{f}");
         }
     }
 }

@@ -9,7 +9,21 @@ use std::path::PathBuf;
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStudy>()?;
     m.add_class::<PyStudyReport>()?;
+    m.add_function(wrap_pyfunction!(demo_study, m)?)?;
     Ok(())
+}
+
+/// Writes the embedded study of `canalid demo` into `folder` (created if needed): paper
+/// 000's eq. (17) under its PRBS (`bocal-prbs.csv`, columns `time_s`, `gate_cm`,
+/// `level`), two synthetic operating points (`bocal-slower.csv`, `bocal-faster.csv`) and
+/// `study.toml`; returns the study file's path, for `Study.from_toml`. Files of those names
+/// are replaced.
+#[pyfunction]
+#[pyo3(signature = (folder, *, seed=1))]
+fn demo_study(folder: PathBuf, seed: u64) -> PyResult<String> {
+    canalid_study::demo::write_demo_study(&folder, seed)
+        .map(|p| p.display().to_string())
+        .map_err(study_err)
 }
 
 /// Study errors: the file and its data are the user's ([`InputError`]); writing the report

@@ -377,6 +377,9 @@ def prbs(
 ) -> FloatArray:
     """Paper 000's PRBS (`canalid design prbs`)."""
 
+def demo_study(folder: Path, *, seed: int = 1) -> str:
+    """Writes the data and study.toml of `canalid demo` into folder; returns the study file."""
+
 def demo_experiment(seed: int = 1) -> tuple[FloatArray, FloatArray]:
     """(u, y) of `canalid demo`: eq. (17) of paper 000 under its PRBS, 420 samples at 60 s."""
 
