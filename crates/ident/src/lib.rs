@@ -116,5 +116,5 @@ pub use error::IdentError;
 pub use estimate::{estimate, Estimate, OutputOffset, PemOptions, StopReason};
 pub use identify::{identify, IdentifyOptions, ModelReport, Record};
 pub use model::{Orders, PolyModel, Structure};
-pub use search::{search, search_ranked, RankBy, SearchReport, SearchSpace};
+pub use search::{search, search_observed, search_ranked, RankBy, SearchReport, SearchSpace};
 pub use validate::InitialCondition;

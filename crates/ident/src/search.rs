@@ -276,6 +276,18 @@ pub fn search_ranked(
     opts: &IdentifyOptions,
     rank_by: RankBy,
 ) -> Result<SearchReport, IdentError> {
+    search_observed(rec, space, opts, rank_by, &|_, _| {})
+}
+
+/// [`search_ranked`], calling `progress(done, total)` after each candidate is estimated
+/// (from the worker threads, in completion order; `done` counts up to `total`).
+pub fn search_observed(
+    rec: &Record<'_>,
+    space: &SearchSpace,
+    opts: &IdentifyOptions,
+    rank_by: RankBy,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<SearchReport, IdentError> {
     let bound = space.size_bound();
     if bound > MAX_CANDIDATES as u128 {
         return Err(IdentError::InvalidOrders {
@@ -302,9 +314,18 @@ pub fn search_ranked(
     {
         check_validation_length(rec, max_params)?;
     }
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let total = cands.len();
     let results: Vec<((Structure, Orders), Result<ModelReport, IdentError>)> = cands
         .par_iter()
-        .map(|&(s, o)| ((s, o), identify(rec, s, o, opts)))
+        .map(|&(s, o)| {
+            let r = identify(rec, s, o, opts);
+            progress(
+                done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1,
+                total,
+            );
+            ((s, o), r)
+        })
         .collect();
     let has_val = rec.n_estimation < rec.y.len();
     let rank_by = if rank_by == RankBy::FitValidation && !has_val {

@@ -11,8 +11,8 @@ use canalid_ident::grid::{search_space, GivenOrders};
 use canalid_ident::model::MAX_ORDER;
 use canalid_ident::subspace::{identify_ss, SsRecord, SsReport, SubspaceOptions};
 use canalid_ident::{
-    identify, search_ranked, IdentifyOptions, InitialCondition, ModelReport, Orders, PemOptions,
-    PolyModel, RankBy, Record, SearchReport, Structure,
+    identify, IdentifyOptions, InitialCondition, ModelReport, Orders, PemOptions, PolyModel,
+    RankBy, Record, SearchReport, Structure,
 };
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
@@ -999,7 +999,9 @@ impl StateSpaceModel {
 /// Orders are ints, `(lo, hi)` pairs or "lo..hi" texts; `structure` is a list or a
 /// comma-separated text ("arx,oe,armax"). Other keywords as `identify`. Returns a
 /// `SearchResult` (`best`, `candidates`, `to_dict()` = the JSON of
-/// `canalid identify --search --json`). The GIL is released during the search.
+/// `canalid identify --search --json`). The GIL is released during the search;
+/// `progress(done, total)`, if given, is called after each candidate (from the worker
+/// threads, with the GIL), and an exception it raises is raised when the search ends.
 ///
 /// Several inputs: `u` of shape `(N, m)`, `m >= 2`, searches the MISO structures over
 /// per-input orders and delays (`canalid identify --input a,b --search`): `nb`, `nf`, `nk`
@@ -1013,7 +1015,7 @@ impl StateSpaceModel {
     split=None, detrend="offset", initial_samples=None, u0=None, y0=None, ic="carry", estimation_ic="estimate", horizon=1,
     allow_unstable=false, max_iterations=100, continuous=false, rank_by="fit", validation=None,
     inputs=None, reference=None, reference_taps=None, reference_inputs=None,
-    allow_free_response=false))]
+    allow_free_response=false, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn py_search<'py>(
     py: Python<'py>,
@@ -1045,6 +1047,7 @@ fn py_search<'py>(
     reference_taps: Option<usize>,
     reference_inputs: Option<Vec<String>>,
     allow_free_response: bool,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let default_split = PyString::new(py, "0.7").into_any();
     bounded_counts(horizon, max_iterations)?;
@@ -1075,6 +1078,7 @@ fn py_search<'py>(
                 ("allow_unstable", allow_unstable),
                 ("rank_by", rank_by != "fit"),
                 ("allow_free_response", allow_free_response),
+                ("progress", progress.is_some()),
             ] {
                 if given {
                     return Err(InputError::new_err(format!(
@@ -1165,9 +1169,28 @@ fn py_search<'py>(
             )))
         }
     };
-    let mut report = py
-        .detach(|| search_ranked(&record(&s.prepared), &space, &s.options, rank))
-        .map_err(ident_err)?;
+    // The progress callback runs on the search's worker threads, each call taking the GIL
+    // back; its first exception is raised when the search is over.
+    let callback_error: std::sync::Mutex<Option<PyErr>> = std::sync::Mutex::new(None);
+    let observe = |done: usize, total: usize| {
+        if let Some(cb) = &progress {
+            let failed = callback_error.lock().map(|e| e.is_some()).unwrap_or(true);
+            if !failed {
+                if let Err(e) = Python::attach(|py| cb.call1(py, (done, total)).map(|_| ())) {
+                    if let Ok(mut slot) = callback_error.lock() {
+                        slot.get_or_insert(e);
+                    }
+                }
+            }
+        }
+    };
+    let result = py.detach(|| {
+        canalid_ident::search_observed(&record(&s.prepared), &space, &s.options, rank, &observe)
+    });
+    if let Some(e) = callback_error.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    let mut report = result.map_err(ident_err)?;
     // As `canalid identify --search --reference`: the note first among the warnings.
     if let Some(w) = s.warning.clone() {
         report.warnings.insert(0, w);

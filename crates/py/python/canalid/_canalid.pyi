@@ -358,6 +358,7 @@ def search(
     reference_taps: int | None = None,
     reference_inputs: Sequence[str] | None = None,
     allow_free_response: bool = False,
+    progress: Callable[[int, int], object] | None = None,
 ) -> SearchResult | MisoSearchResult:
     """Searches structures, orders and delays (`canalid identify --search`). With u of
     shape (N, m), m >= 2, a MisoSearchResult: nb, nf, nk one order or range for all

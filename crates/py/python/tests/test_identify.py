@@ -256,3 +256,20 @@ def test_example_script_runs(tmp_path, monkeypatch):
     assert ns["m"].orders["nk"] == 6
     # README's PI on this model: (22.14 s + 0.1011)/s.
     assert (round(ns["pi"].kp, 2), round(ns["pi"].ki, 4)) == (22.14, 0.1011)
+
+
+def test_search_reports_its_progress(demo):
+    calls = []
+    s = canalid.search(*demo, 60.0, structure="arx,oe", na=(1, 2), nb=(1, 2), nf=(1, 2),
+                       nk=(5, 6), split=300, detrend="none",
+                       progress=lambda done, total: calls.append((done, total)))
+    total = len(s)
+    assert sorted(d for d, _ in calls) == list(range(1, total + 1))
+    assert {t for _, t in calls} == {total}
+
+    def fail(done, total):
+        raise KeyError("stop")
+
+    with pytest.raises(KeyError, match="stop"):
+        canalid.search(*demo, 60.0, structure="arx", na=(1, 2), nb=(1, 2), nk=(5, 6),
+                       split=300, detrend="none", progress=fail)
