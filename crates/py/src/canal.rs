@@ -1,10 +1,10 @@
 //! The virtual canal: `canalid.canal.simulate(...)`.
 
-use crate::conv::{finite_vec, positive, to_py};
+use crate::conv::{positive, to_py};
 use crate::{AnalysisError, InputError};
 use canalid_canal::experiment::{self, ExperimentSpec, OfftakeChange};
 use canalid_canal::{scenario, CanalError};
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1};
+use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::Path;
@@ -49,7 +49,7 @@ const NOISE_SEED_MIX: u64 = 0x5EED_0000_0000_0002;
 fn canal_simulate<'py>(
     py: Python<'py>,
     scenario: &str,
-    input: PyArrayLike1<'_, f64, AllowTypeChange>,
+    input: &Bound<'_, PyAny>,
     ts: f64,
     flow: Option<f64>,
     offtake_change: Option<Vec<(f64, usize, f64)>>,
@@ -60,7 +60,7 @@ fn canal_simulate<'py>(
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let ts = positive("ts", ts)?;
-    let input = finite_vec("input", &input)?;
+    let input = crate::conv::real_vec("input", input)?;
     if let Some(f) = flow.filter(|f| !(f.is_finite() && *f > 0.0)) {
         return Err(InputError::new_err(format!("flow={f}: give a flow > 0")));
     }

@@ -70,6 +70,17 @@ pub fn real_array<'py>(
     Ok(arr)
 }
 
+/// A one-dimensional array of real numbers (an array, a list, a Series, a one-column
+/// DataFrame), copied out, every value finite: [`real_array`]'s check of the kind, then
+/// [`finite_vec`]'s of the values.
+pub fn real_vec(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let a = real_array(name, v, true)?;
+    let a: PyArrayLike1<'_, f64, AllowTypeChange> = a
+        .extract()
+        .map_err(|_| InputError::new_err(format!("{name}: give a 1-D array of numbers")))?;
+    finite_vec(name, &a)
+}
+
 /// The column names of a pandas DataFrame (or anything with `columns`), as text; `None`
 /// for arrays and lists.
 pub fn column_names(v: &Bound<'_, PyAny>) -> PyResult<Option<Vec<String>>> {

@@ -317,14 +317,11 @@ fn setup(
     let vds = match validation.filter(|v| !v.is_none()) {
         None => None,
         Some(v) => {
-            let (vu, vy): (
-                PyArrayLike1<'_, f64, AllowTypeChange>,
-                PyArrayLike1<'_, f64, AllowTypeChange>,
-            ) = v
+            let (vu, vy): (Bound<'_, PyAny>, Bound<'_, PyAny>) = v
                 .extract()
                 .map_err(|_| InputError::new_err("validation: give a pair (u, y) of arrays"))?;
-            let vu = finite_vec("validation u", &vu)?;
-            let vy = finite_vec("validation y", &vy)?;
+            let vu = crate::conv::real_vec("validation u", &vu)?;
+            let vy = crate::conv::real_vec("validation y", &vy)?;
             same_length(("validation u", &vu), ("validation y", &vy))?;
             Some(
                 Dataset::new(ts, vec!["u".into(), "y".into()], vec![vu, vy])
@@ -957,9 +954,9 @@ impl StateSpaceModel {
     fn frequency_response<'py>(
         &self,
         py: Python<'py>,
-        w: PyArrayLike1<'_, f64, AllowTypeChange>,
+        w: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<num_complex::Complex64>>> {
-        let w = finite_vec("w", &w)?;
+        let w = crate::conv::real_vec("w", w)?;
         let m = self.report.model();
         let (l, mi) = (m.n_outputs(), m.n_inputs());
         let mut out = Vec::with_capacity(w.len() * l * mi);
@@ -1488,9 +1485,9 @@ impl Model {
     fn simulate<'py>(
         &self,
         py: Python<'py>,
-        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+        u: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let u = finite_vec("u", &u)?;
+        let u = crate::conv::real_vec("u", u)?;
         Ok(self.model.simulate(&u).into_pyarray(py))
     }
     /// The k-step-ahead prediction of `y` from `y` and `u` (zero initial conditions).
@@ -1498,12 +1495,12 @@ impl Model {
     fn predict<'py>(
         &self,
         py: Python<'py>,
-        y: PyArrayLike1<'_, f64, AllowTypeChange>,
-        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+        y: &Bound<'_, PyAny>,
+        u: &Bound<'_, PyAny>,
         k: usize,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let y = finite_vec("y", &y)?;
-        let u = finite_vec("u", &u)?;
+        let y = crate::conv::real_vec("y", y)?;
+        let u = crate::conv::real_vec("u", u)?;
         same_length(("u", &u), ("y", &y))?;
         Ok(self.model.predict(&y, &u, k.max(1)).into_pyarray(py))
     }

@@ -1,6 +1,6 @@
 //! Continuous and fractional models with exact delays: `tf(...)` and its responses.
 
-use crate::conv::{design_err, finite_vec, input_err, positive, to_py};
+use crate::conv::{design_err, input_err, positive, to_py};
 use crate::InputError;
 use canalid_design::interconnect::System;
 use canalid_lti::continuous::{
@@ -8,7 +8,7 @@ use canalid_lti::continuous::{
     Method, QuasiTf, SimOptions, Tf,
 };
 use num_complex::Complex64;
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1};
+use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -158,10 +158,10 @@ impl PyTf {
     fn response<'py>(
         &self,
         py: Python<'py>,
-        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+        u: &Bound<'_, PyAny>,
         dt: f64,
     ) -> PyResult<Bound<'py, PyTuple>> {
-        let u = finite_vec("u", &u)?;
+        let u = crate::conv::real_vec("u", u)?;
         if u.is_empty() {
             return Err(InputError::new_err("u: give at least one sample"));
         }
@@ -190,12 +190,8 @@ impl PyTf {
     /// Frequency response at the angular frequencies `w` (rad/s, positive, increasing):
     /// `{"w", "magnitude", "magnitude_db", "phase_deg"}` as numpy arrays, the phase
     /// unwrapped with the delay's `-w tau` exact (as `canalid freq`).
-    fn freq<'py>(
-        &self,
-        py: Python<'py>,
-        w: PyArrayLike1<'_, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let w = finite_vec("w", &w)?;
+    fn freq<'py>(&self, py: Python<'py>, w: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let w = crate::conv::real_vec("w", w)?;
         let f = match &self.inner {
             Inner::Tf(g) => freq_response(g, &w),
             Inner::Quasi(q) => quasi_freq_response(q, &w),

@@ -273,3 +273,19 @@ def test_search_reports_its_progress(demo):
     with pytest.raises(KeyError, match="stop"):
         canalid.search(*demo, 60.0, structure="arx", na=(1, 2), nb=(1, 2), nk=(5, 6),
                        split=300, detrend="none", progress=fail)
+
+
+def test_every_array_argument_refuses_complex_and_text(demo):
+    # Not only identify and search: the methods and the loop tools too.
+    u, y = demo
+    m = canalid.identify(u, y, 60.0, **ARMAX)
+    g = canalid.tf("1/(1+10*s)")
+    for call in [
+        lambda: m.simulate(u + 0j + 1e-9j),
+        lambda: m.predict(y.astype(str), u),
+        lambda: g.response(u + 1e-9j, 60.0),
+        lambda: g.freq(np.array([0.1, 1.0]) + 0.5j),
+        lambda: canalid.identify(u, y, 60.0, validation=(u.astype(str), y), **ARMAX),
+    ]:
+        with pytest.raises(canalid.InputError, match="complex|text"):
+            call()
