@@ -42,6 +42,10 @@ use std::process::ExitCode;
 pub(crate) struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Multiply every work and memory limit of the command (counts, sizes, durations
+    /// checked before any allocation) by FACTOR, 1 to 1024 (default 1: about 1 GiB).
+    #[arg(long, global = true, value_name = "FACTOR", default_value_t = 1.0)]
+    budget: f64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -206,6 +210,10 @@ fn main() -> ExitCode {
         Err(e) => e.exit(),
     };
     if let Err(e) = check_outputs_are_not_inputs(&matches) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
+    if let Err(e) = limits::set_factor(cli.budget) {
         eprintln!("error: {e}");
         return ExitCode::from(2);
     }

@@ -781,3 +781,49 @@ fn a_horizon_too_long_for_the_loop_names_the_time_step_not_a_longer_horizon() {
     assert!(out.contains("settling 12.7"), "{out}");
     assert!(fig.exists());
 }
+
+#[test]
+fn the_budget_flag_raises_every_limit_and_is_offered() {
+    // Just over the 10^7-sample limit of a written signal: the message offers the factor;
+    // `--budget 2` admits the count (the command then fails on a later, cheap check:
+    // nothing is written here because the output folder does not exist).
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("no-such-folder").join("x.csv");
+    let out = out.to_str().unwrap();
+    let mls = |extra: &[&str]| {
+        let mut a = vec![
+            "design",
+            "mls",
+            "--bits",
+            "7",
+            "--clock",
+            "1",
+            "--amplitude",
+            "1",
+            "--samples",
+            "15000000",
+            "--ts",
+            "60",
+            "--out",
+            out,
+        ];
+        a.extend_from_slice(extra);
+        common::canalid().args(&a).output().unwrap()
+    };
+    let r = mls(&[]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--samples") && err.contains("--budget 2"),
+        "{err}"
+    );
+    let r = mls(&["--budget", "2"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!err.contains("over the limit"), "{err}");
+    for bad in ["0.5", "2000", "nan"] {
+        let r = mls(&["--budget", bad]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--budget"), "{bad}: {err}");
+    }
+}
