@@ -397,7 +397,7 @@ impl ControlCanal {
 
     /// The offtake opening (fraction) that delivers `demand_m3s` in pool `p` (0-based) at
     /// the target depth.
-    fn opening_for_demand(&self, p: usize, demand_m3s: f64) -> f64 {
+    pub(crate) fn opening_for_demand(&self, p: usize, demand_m3s: f64) -> f64 {
         demand_m3s / self.offtake_capacity_m3s[p]
     }
 }
@@ -751,7 +751,7 @@ pub struct LoopResult {
 }
 
 /// The gate flow of pool `p`'s gate (structure `p`) at the levels of `sim` and `opening`.
-fn gate_flow(sim: &Simulation, p: usize, opening: f64) -> f64 {
+pub(crate) fn gate_flow(sim: &Simulation, p: usize, opening: f64) -> f64 {
     let (s, _) = sim.canal().structures()[p];
     let zu = if p == 0 {
         sim.controls().upstream
@@ -1002,7 +1002,7 @@ pub fn run_closed_loop(
 }
 
 /// The flow of pool `p`'s offtake at the current level (the orifice law of the solver).
-fn offtake_flow(sim: &Simulation, p: usize) -> f64 {
+pub(crate) fn offtake_flow(sim: &Simulation, p: usize) -> f64 {
     let offtakes = sim.canal().offtakes();
     let f = sim.controls().offtakes[p];
     match offtakes[p].1.kind {

@@ -102,6 +102,7 @@ pub mod error;
 pub mod figures;
 pub mod html;
 pub mod observe;
+pub mod plant;
 pub mod report;
 pub mod run;
 pub mod spec;
