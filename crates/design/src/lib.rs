@@ -30,6 +30,9 @@
 //!   time with phase and gain margins on every member), refined inside the grid cell.
 //! * [`digital`]: the PI as it runs in a PLC: sampled, velocity form, gate and rate limits
 //!   with anti-windup, the margins and step of the sampled loop, tuning on it.
+//! * [`plc`]: the sampled PI as PLC code: one description of the block (parameters, inputs,
+//!   outputs, state), its reference step, and C99, IEC 61131-3 Structured Text and JSON
+//!   generated from it.
 //! * [`reports`]: the results as serialisable reports (what the command line prints).
 //! * [`pade`]: the `(m, n)` Padé approximation of `e^{-T s}`, an explicit option only.
 //!
@@ -52,6 +55,7 @@ pub mod margins;
 pub mod metrics;
 pub mod pade;
 pub mod pid;
+pub mod plc;
 pub mod reports;
 pub mod robust;
 pub mod stability;
