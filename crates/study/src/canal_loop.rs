@@ -69,6 +69,7 @@ use canalid_design::digital::{
     digital_margins, digital_pi_at_crossover, digital_stable, pi_coefficients, DiscretePlant,
     Discretization,
 };
+use canalid_design::plc::{limit_move, velocity_increment, MoveLimits};
 use canalid_ident::{identify, IdentifyOptions, Orders, Record, Structure as ModelStructure};
 use serde::{Deserialize, Serialize};
 
@@ -178,17 +179,42 @@ pub fn controllers_from_toml(
     file: &str,
     n_pools: usize,
 ) -> Result<Vec<PoolController>, LoopError> {
+    read_controllers(text, file, Some(n_pools))
+}
+
+/// Reads controllers from TOML as [`controllers_from_toml`], for a canal of any number of
+/// pools (at least one `[[pool]]`): what `canalid controller export` reads.
+///
+/// Errors: [`LoopError::File`] as [`controllers_from_toml`], and for a file without
+/// `[[pool]]` tables.
+pub fn controllers_from_toml_any(text: &str, file: &str) -> Result<Vec<PoolController>, LoopError> {
+    read_controllers(text, file, None)
+}
+
+fn read_controllers(
+    text: &str,
+    file: &str,
+    n_pools: Option<usize>,
+) -> Result<Vec<PoolController>, LoopError> {
     let bad = |message: String| LoopError::File {
         file: file.to_string(),
         message,
     };
     let f: FileControllers =
         toml::from_str(text).map_err(|e| bad(e.to_string().trim_end().replace('\n', " ")))?;
-    if f.pool.len() != n_pools {
-        return Err(bad(format!(
-            "{} [[pool]] tables for a canal of {n_pools} pools: give one per pool, upstream first",
-            f.pool.len()
-        )));
+    match n_pools {
+        Some(n_pools) if f.pool.len() != n_pools => {
+            return Err(bad(format!(
+                "{} [[pool]] tables for a canal of {n_pools} pools: give one per pool, upstream first",
+                f.pool.len()
+            )));
+        }
+        None if f.pool.is_empty() => {
+            return Err(bad(
+                "no [[pool]] table: give one per pool, upstream first".to_string()
+            ));
+        }
+        _ => {}
     }
     f.pool
         .iter()
@@ -930,25 +956,25 @@ pub fn run_closed_loop(
             let mut q = q_applied[p] + ff_now[p];
             if k % every[p] == 0 {
                 let e = cc.target_level_m[p] - sim.downstream_level_m(p);
-                q += c.kp * (e - e_prev[p]) + c.ki * c.ts_s * e_prev[p];
+                q += velocity_increment(c.kp, c.ki, c.ts_s, false, e, e_prev[p]);
                 e_prev[p] = e;
             }
             if options.decouple && p + 1 < np {
                 q += cmd_change[p + 1];
             }
             let height = c.opening_max_m.or(cc.gate_height_m[p]);
-            let (mut w, mut held) = opening_for(&sim, p, q, height);
+            let (w, mut held) = opening_for(&sim, p, q, height);
             let old = controls.structures[p];
-            if let Some(r) = c.rate_max_m_per_s {
-                let most = r * c.ts_s;
-                if (w - old).abs() > most {
-                    w = old + most * (w - old).signum();
-                    held = true;
-                }
-            }
-            if (w - old).abs() < c.min_move_m {
-                w = old;
-            }
+            // The block's limiter on the opening (already in [0, height]: the range holds
+            // nothing here): the speed, then the minimum movement.
+            let limits = MoveLimits {
+                lo: 0.0,
+                hi: height.unwrap_or(f64::INFINITY),
+                step_max: c.rate_max_m_per_s.map(|r| r * c.ts_s),
+                min_move: c.min_move_m,
+            };
+            let (w, moved) = limit_move(old, w, &limits);
+            held |= moved.rate;
             if held {
                 saturation[p] += base * every[p] as f64;
             }

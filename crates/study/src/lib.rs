@@ -97,6 +97,7 @@
 
 pub mod canal_loop;
 pub mod closed_loop_step;
+pub mod controller_file;
 pub mod error;
 pub mod figures;
 pub mod html;
