@@ -11,6 +11,7 @@ macro_rules! say {
 
 mod canal_cmd;
 mod canal_control_cmd;
+mod controller_cmd;
 mod convert_cmd;
 mod demo;
 mod design_cmd;
@@ -83,6 +84,9 @@ enum Command {
     /// Controller tuning: `tune pi`, the phase-margin condition swept over the crossover for
     /// the least settling time (paper 001, sec. 5).
     Tune(Box<design_loop_cmd::TuneArgs>),
+    /// A tuned controller for the field: `controller export` writes the digital PI canalid
+    /// simulates as C99, IEC 61131-3 Structured Text or JSON.
+    Controller(Box<controller_cmd::ControllerArgs>),
     /// A controller over a model set (plants, a parameter box, or `canalid modelset`'s
     /// ranges): margins, Ms, settling time and peak per member and in the worst case.
     Robust(Box<robust_cmd::RobustArgs>),
@@ -226,6 +230,7 @@ fn main() -> ExitCode {
         Command::Loop(a) => loop_cmd::run_loop(*a),
         Command::Tune(a) => design_loop_cmd::run_tune(*a),
         Command::Robust(a) => robust_cmd::run(*a),
+        Command::Controller(a) => controller_cmd::run(*a),
         Command::Tito(a) => tito_cmd::run_tito(*a),
         Command::Init(a) => shell_cmd::run_init(a),
         Command::Completions(a) => shell_cmd::run_completions(a),

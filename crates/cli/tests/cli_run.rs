@@ -259,6 +259,20 @@ fn a_study_runs_end_to_end_and_agrees_with_its_subcommands() {
     let key = ctrl["recommended"].as_str().expect("a recommendation");
     assert!(ctrl[key]["kp"].is_number() && ctrl[key]["ki"].is_number());
     assert_eq!(robust_on_set["result"]["worst"]["all_stable"], true);
+    // The recommended PI exports as the PLC block with the report's gains.
+    let plc = d.path().join("plc");
+    expect_success(
+        canalid()
+            .args(["controller", "export", "--controller"])
+            .arg(out.join("report.json"))
+            .args(["--ts-s", "60", "--format", "json", "--out"])
+            .arg(&plc),
+    );
+    let x = read_json(&plc.join("canalid_pi.json"));
+    assert_eq!(x["source_kind"], "study report");
+    assert_eq!(x["controllers"][0]["params"]["kp"], ctrl[key]["kp"]);
+    assert_eq!(x["controllers"][0]["params"]["ki"], ctrl[key]["ki"]);
+    assert_eq!(x["controllers"][0]["params"]["ts_s"], 60.0);
 
     // The subcommand lines of the report give the report's numbers.
     let commands = r["commands"].as_array().unwrap();

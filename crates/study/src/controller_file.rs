@@ -123,7 +123,8 @@ pub fn read_controllers(
             reason: format!("not valid JSON ({e}); expected {KINDS}"),
         })?;
         let j = Json { v: &v, file };
-        if v.get("controller").is_some() {
+        // A tune result's `controller` is the expression of the PI; a report's an object.
+        if v.get("controller").is_some_and(Value::is_object) {
             j.report(overrides)?
         } else if v.get("kp").is_some() || v.get("ki").is_some() {
             j.tune(overrides)?
