@@ -745,8 +745,8 @@ pub fn generate_c(x: &Export) -> (String, String) {
          /* One sample: call every params.ts_s seconds. */\n\
          void canalid_pi_step(canalid_pi_t *pi, const canalid_pi_inputs_t *in, canalid_pi_outputs_t *out);\n\n\
          /* The limiter of the block: target held in [lo, hi], the move from prev held to step_max\n\
-          * (<= 0: none), a move below min_move not made; sets out->u and the four flags. Also for\n\
-          * a gate opening computed from the block's flow (height, speed * ts_s, minimum movement). */\n\
+         \x20* (<= 0: none), a move below min_move not made; sets out->u and the four flags. Also for\n\
+         \x20* a gate opening computed from the block's flow (height, speed * ts_s, minimum movement). */\n\
          void canalid_pi_limit(double prev, double target, double lo, double hi, double step_max,\n\
          \x20                     double min_move, canalid_pi_outputs_t *out);\n\n\
          #endif /* CANALID_PI_H */\n",

@@ -323,6 +323,12 @@ impl Json<'_> {
     fn tune(&self, o: &Overrides) -> Result<ReadControllers, ControllerFileError> {
         let kp = self.gain("kp")?;
         let ki = self.gain("ki")?;
+        if let Some(kd) = self.num("kd")?.filter(|kd| *kd != 0.0) {
+            return Err(self.key(
+                "kd",
+                format!("{kd}: a PID (`tune pid`); the exported block is the PI canalid simulates: export a `tune pi` result"),
+            ));
+        }
         let discrete = self.at("discrete").is_some();
         let file_ts = match self.num("discrete.ts_s")? {
             Some(t) if !(t.is_finite() && t > 0.0) => {
@@ -479,6 +485,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`kp`"), "{e}");
+        let e = read_controllers("{\"kp\": 1, \"ki\": 0.1, \"kd\": 2}", "pid.json", &o)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("pid.json") && e.contains("`kd`"), "{e}");
         let rep = "{\"controller\": {\"status\": \"ok\", \"recommended\": null}}";
         let e = read_controllers(rep, "r.json", &o).unwrap_err().to_string();
         assert!(e.contains("controller.recommended"), "{e}");
