@@ -27,6 +27,9 @@ pub enum CanalCommand {
     /// Closed loop: a digital PI on every pool (distant downstream control), an offtake test
     /// (the ASCE canals' or a TOML file) and its indicators MAE, IAE, StE, IAW, IAQ.
     Control(Box<crate::canal_control_cmd::ControlArgs>),
+    /// The virtual canal as a PLC: Saint-Venant in accelerated time behind a Modbus TCP
+    /// server, levels in input registers, gate set points in holding registers.
+    Serve(Box<crate::canal_serve_cmd::ServeArgs>),
 }
 
 /// Pool geometry and operating point.
@@ -222,6 +225,7 @@ pub fn run(a: CanalArgs) -> Result<()> {
         CanalCommand::Steady(a) => run_steady(a),
         CanalCommand::Simulate(a) => run_simulate(*a),
         CanalCommand::Control(a) => crate::canal_control_cmd::run(*a),
+        CanalCommand::Serve(a) => crate::canal_serve_cmd::run(*a),
     }
 }
 

@@ -71,7 +71,7 @@ pub struct ControlArgs {
 }
 
 /// Loads the scenario and the gate heights of the ASCE canals.
-fn load(name: &str) -> Result<(scenario::Scenario, Option<Vec<f64>>)> {
+pub(crate) fn load(name: &str) -> Result<(scenario::Scenario, Option<Vec<f64>>)> {
     let heights = match name {
         "asce1" => Some(canal_loop::asce_gate_heights(&canalid_canal::asce::WM)),
         "asce2" => Some(canal_loop::asce_gate_heights(&canalid_canal::asce::CORNING)),
@@ -93,7 +93,7 @@ fn load(name: &str) -> Result<(scenario::Scenario, Option<Vec<f64>>)> {
     Ok((s, None))
 }
 
-fn loop_error(e: LoopError, flag: &str) -> anyhow::Error {
+pub(crate) fn loop_error(e: LoopError, flag: &str) -> anyhow::Error {
     match e {
         LoopError::Canal(c) => match c {
             canalid_canal::CanalError::Dry { .. }
@@ -203,26 +203,29 @@ impl Drop for Bar {
 }
 
 fn load_test(a: &ControlArgs, cc: &ControlCanal) -> Result<TestSpec> {
-    if let Some(t) = canal_loop::builtin_test(&a.test, &cc.initial_demand_m3s) {
-        if !matches!(a.scenario.as_str(), "asce1" | "asce2") {
+    test_named(&a.test, &a.scenario, cc)
+}
+
+/// The test `test` (built-in or a TOML file) on the scenario `scenario`.
+pub(crate) fn test_named(test: &str, scenario: &str, cc: &ControlCanal) -> Result<TestSpec> {
+    if let Some(t) = canal_loop::builtin_test(test, &cc.initial_demand_m3s) {
+        if !matches!(scenario, "asce1" | "asce2") {
             return Err(bad_input(format!(
-                "--test {}: the built-in tests run on the asce1 and asce2 scenarios; give a TOML test file for `{}`",
-                a.test, a.scenario
+                "--test {test}: the built-in tests run on the asce1 and asce2 scenarios; give a TOML test file for `{scenario}`"
             )));
         }
         return Ok(t);
     }
-    let path = Path::new(&a.test);
+    let path = Path::new(test);
     if !path.is_file() {
         return Err(bad_input(format!(
-            "--test {}: not a built-in test ({}) nor a readable file",
-            a.test,
+            "--test {test}: not a built-in test ({}) nor a readable file",
             canal_loop::BUILTIN_TESTS.join(", ")
         )));
     }
     let text = std::fs::read_to_string(path)
-        .map_err(|e| bad_input(format!("--test {}: cannot read ({e})", a.test)))?;
-    canal_loop::test_from_toml(&text, &a.test, cc.pools()).map_err(|e| loop_error(e, "--test"))
+        .map_err(|e| bad_input(format!("--test {test}: cannot read ({e})")))?;
+    canal_loop::test_from_toml(&text, test, cc.pools()).map_err(|e| loop_error(e, "--test"))
 }
 
 pub fn run(a: ControlArgs) -> Result<()> {

@@ -11,6 +11,7 @@ macro_rules! say {
 
 mod canal_cmd;
 mod canal_control_cmd;
+mod canal_serve_cmd;
 mod controller_cmd;
 mod convert_cmd;
 mod demo;

@@ -297,15 +297,21 @@ impl VirtualPlc {
             .unwrap_or_default()
     }
 
-    /// Advances the canal by `dt_s` simulated seconds and refreshes the input registers.
-    pub fn advance(&self, dt_s: f64) -> Result<(), ServeError> {
+    /// Advances the canal by `dt_s` simulated seconds (in whole solver steps, the rest kept
+    /// for the next call; exactly to `until_s` when that comes first) and refreshes the
+    /// input registers.
+    pub fn advance(&self, dt_s: f64, until_s: Option<f64>) -> Result<(), ServeError> {
         let mut s = self.state.lock().map_err(|_| {
             ServeError::Io(std::io::Error::other(
                 "a connection panicked holding the state",
             ))
         })?;
         let t = s.plant.time_s();
-        s.plant.advance(dt_s).map_err(|e| ServeError::Plant {
+        let r = match until_s {
+            Some(end) if t + s.plant.pending_s() + dt_s >= end - 1e-9 => s.plant.advance_to(end),
+            _ => s.plant.advance(dt_s),
+        };
+        r.map_err(|e| ServeError::Plant {
             time_s: t,
             source: Box::new(e),
         })?;
@@ -348,13 +354,7 @@ impl VirtualPlc {
                     let now = Instant::now();
                     let wall = now.duration_since(last).as_secs_f64();
                     last = now;
-                    let mut dt = wall * options.speed;
-                    if let Some(end) = options.until_s {
-                        dt = dt.min((end - self.time_s()).max(0.0));
-                    }
-                    if dt > 0.0 {
-                        self.advance(dt)?;
-                    }
+                    self.advance(wall * options.speed, options.until_s)?;
                     let log = self.take_log();
                     if !log.is_empty() {
                         on_log(&log);

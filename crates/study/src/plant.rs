@@ -32,7 +32,12 @@ pub struct CanalPlant {
     schedule: Vec<crate::canal_loop::Change>,
     next_change: usize,
     time_s: f64,
+    step_s: f64,
+    pending_s: f64,
 }
+
+/// The solver's time step of a plant unless [`CanalPlant::with_step`] says otherwise, s.
+pub const DEFAULT_STEP_S: f64 = 10.0;
 
 impl CanalPlant {
     /// The canal at its steady state (the initial demands at the targets), with the offtake
@@ -56,7 +61,26 @@ impl CanalPlant {
             schedule,
             next_change: 0,
             time_s: 0.0,
+            step_s: DEFAULT_STEP_S,
+            pending_s: 0.0,
         })
+    }
+
+    /// The same plant with the solver stepping `step_s` seconds at a time (the implicit
+    /// scheme takes any step; its accuracy in time is that of the step, so the step is fixed
+    /// and does not follow how often the caller advances).
+    ///
+    /// Errors: [`LoopError::Tuning`] for a step that is not a positive finite number of
+    /// seconds at most 3600.
+    pub fn with_step(mut self, step_s: f64) -> Result<CanalPlant, LoopError> {
+        if !(step_s.is_finite() && step_s > 0.0 && step_s <= 3600.0) {
+            return Err(LoopError::Tuning {
+                pool: 1,
+                reason: format!("solver step {step_s} s: give 0 < step <= 3600 s"),
+            });
+        }
+        self.step_s = step_s;
+        Ok(self)
     }
 
     /// The canal as set up for control.
@@ -67,6 +91,11 @@ impl CanalPlant {
     /// The number of pools (and gates).
     pub fn pools(&self) -> usize {
         self.cc.pools()
+    }
+
+    /// Time asked for by [`CanalPlant::advance`] and not yet simulated (less than a step), s.
+    pub fn pending_s(&self) -> f64 {
+        self.pending_s
     }
 
     /// Simulated time since the start, seconds.
@@ -127,14 +156,44 @@ impl CanalPlant {
         Ok(())
     }
 
-    /// Advances the canal by `dt_s` seconds with the present openings; the test's offtake
-    /// changes due by the end of the interval take effect at their times (the interval is
-    /// split there).
+    /// Advances the canal to exactly `t_end_s` (whole steps, then one shorter step for the
+    /// rest); nothing kept for later. A time already passed does nothing.
+    pub fn advance_to(&mut self, t_end_s: f64) -> Result<(), LoopError> {
+        let rest = t_end_s - self.time_s;
+        if rest <= 1e-9 {
+            return Ok(());
+        }
+        self.pending_s = 0.0;
+        self.advance(rest)?;
+        let left = t_end_s - self.time_s;
+        if left > 1e-9 {
+            let step = self.step_s;
+            self.step_s = left;
+            self.pending_s = 0.0;
+            let r = self.advance(left);
+            self.step_s = step;
+            self.pending_s = 0.0;
+            r?;
+        }
+        Ok(())
+    }
+
+    /// Advances the canal by `dt_s` seconds with the present openings, in whole solver
+    /// steps ([`CanalPlant::with_step`]): time asked for beyond the last whole step is kept
+    /// for the next call, so [`CanalPlant::time_s`] moves by steps. The test's offtake
+    /// changes take effect at their times (a step is split there).
     ///
     /// Errors: [`LoopError::Canal`] when the solver stops (a dry section, supercritical
     /// flow): the plant then stays where it stopped.
     pub fn advance(&mut self, dt_s: f64) -> Result<(), LoopError> {
-        let end = self.time_s + dt_s;
+        self.pending_s += dt_s.max(0.0);
+        let whole = (self.pending_s / self.step_s + 1e-9).floor();
+        if whole < 1.0 {
+            return Ok(());
+        }
+        let span = whole * self.step_s;
+        self.pending_s = (self.pending_s - span).max(0.0);
+        let end = self.time_s + span;
         while self.time_s < end - 1e-9 {
             // The next change, if it falls inside the interval.
             let mut stop = end;
@@ -148,10 +207,55 @@ impl CanalPlant {
                 }
                 stop = stop.min(c.time_s);
             }
-            let h = stop - self.time_s;
+            let h = (stop - self.time_s).min(self.step_s);
             self.sim.step(h, &self.controls)?;
-            self.time_s = stop;
+            self.time_s += h;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::canal_loop::{builtin_test, control_canal};
+
+    fn plant() -> CanalPlant {
+        let sc = canalid_canal::scenario::builtin("asce2").unwrap();
+        let cc = control_canal(&sc, None).unwrap();
+        let test = builtin_test("unscheduled", &cc.initial_demand_m3s).unwrap();
+        CanalPlant::new(cc, Some(&test)).unwrap()
+    }
+
+    #[test]
+    fn time_moves_by_whole_steps_and_lands_on_the_end_asked() {
+        let mut p = plant();
+        p.advance(25.0).unwrap();
+        assert_eq!((p.time_s(), p.pending_s()), (20.0, 5.0));
+        p.advance(4.0).unwrap();
+        assert_eq!(p.time_s(), 20.0);
+        p.advance_to(37.0).unwrap();
+        assert!((p.time_s() - 37.0).abs() < 1e-9 && p.pending_s() == 0.0);
+        // A time already passed does nothing.
+        p.advance_to(30.0).unwrap();
+        assert!((p.time_s() - 37.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn offtake_changes_happen_at_their_times_and_gates_stay_in_range() {
+        // The unscheduled test raises pools 1, 3, 5, 7 at 2 h: the demand changes exactly
+        // then, and not before.
+        let mut p = plant();
+        let d0 = p.demand_m3s(0);
+        p.advance_to(7195.0).unwrap();
+        assert_eq!(p.demand_m3s(0), d0);
+        p.advance_to(7205.0).unwrap();
+        assert!((p.demand_m3s(0) - 1.25 * d0).abs() < 1e-12 * d0);
+        // An opening the gate cannot take is refused and changes nothing.
+        let w = p.gate_opening_m(2);
+        assert!(p.set_gate_opening(2, -0.1).is_err());
+        assert!(p.set_gate_opening(2, f64::NAN).is_err());
+        assert_eq!(p.gate_opening_m(2), w);
+        assert!(p.with_step(0.0).is_err());
     }
 }
