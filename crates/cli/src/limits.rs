@@ -186,7 +186,8 @@ mod tests {
             "{e}"
         );
         assert!(
-            e.contains("1.342e8") && e.ends_with("lower --samples, --horizon"),
+            e.contains("1.342e8")
+                && e.ends_with("lower --samples, --horizon (or raise the limits with --budget 15)"),
             "{e}"
         );
         let e = check(
