@@ -827,3 +827,48 @@ fn the_budget_flag_raises_every_limit_and_is_offered() {
         assert!(err.contains("--budget"), "{bad}: {err}");
     }
 }
+
+#[test]
+fn data_of_1e300_is_a_unit_error_for_every_estimator() {
+    // Issue 22: subspace identification on an output of 1e300 did not return (its sums of
+    // squares overflow); ARX and PEM met the same overflow. The reader now refuses a cell
+    // beyond 1e100 by file, line and column, before any estimator runs.
+    let d = tempfile::tempdir().unwrap();
+    let huge = d.path().join("huge.csv");
+    let text = std::fs::read_to_string(demo_csv()).unwrap();
+    let mut rows = text.lines();
+    let mut out = format!("{}\n", rows.next().unwrap());
+    for r in rows {
+        let c: Vec<&str> = r.split(',').collect();
+        let y: f64 = c[2].parse().unwrap();
+        out.push_str(&format!("{},{},{:e}\n", c[0], c[1], y * 1e300));
+    }
+    std::fs::write(&huge, out).unwrap();
+    let data = huge.to_str().unwrap();
+    let ss = vec![
+        "identify",
+        "--data",
+        data,
+        "--input",
+        "gate_cm",
+        "--output",
+        "level",
+        "--time",
+        "time_s",
+        "--structure",
+        "ss",
+        "--nx",
+        "2",
+    ];
+    for args in [
+        ss,
+        demo_identify(data, &["--structure", "arx"]),
+        demo_identify(data, &["--structure", "oe", "--nf", "2"]),
+    ] {
+        expect_failure(
+            &mut run(&args),
+            2,
+            &["huge.csv", "line 2", "`level`", "beyond +-1e100", "units"],
+        );
+    }
+}

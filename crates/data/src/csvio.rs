@@ -161,6 +161,11 @@ impl CsvOptions {
     }
 }
 
+/// The largest magnitude of a data cell: squares of 1e100 (1e200), summed over 10^7 samples,
+/// stay far below the overflow of double precision (1.8e308); a cell beyond it is a unit error
+/// ([`DataError::OutOfScale`]), not data.
+pub const MAX_DATA_MAGNITUDE: f64 = 1e100;
+
 /// Reads and validates an experiment CSV file (format in the module docs).
 ///
 /// Errors: [`DataError::Read`] when the file cannot be read, and every
@@ -294,6 +299,14 @@ pub fn parse_csv(bytes: &[u8], source: &str, opts: &CsvOptions) -> Result<Datase
                     line,
                     column: names[idx].clone(),
                     text: text.to_string(),
+                });
+            }
+            if value.abs() > MAX_DATA_MAGNITUDE {
+                return Err(DataError::OutOfScale {
+                    file,
+                    line,
+                    column: names[idx].clone(),
+                    value,
                 });
             }
             col.push(value);

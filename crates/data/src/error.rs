@@ -186,6 +186,23 @@ pub enum DataError {
         text: String,
     },
 
+    /// A data cell so large that the estimators' sums of squares would overflow.
+    #[error(
+        "`{file}` line {line}, column `{column}`: {value:e} is beyond +-1e100, where the \
+         estimators' sums of squares overflow; give the column in units where its values are \
+         ordinary numbers (m, cm, m3/s)"
+    )]
+    OutOfScale {
+        /// The file.
+        file: String,
+        /// Line of the row.
+        line: usize,
+        /// Name of the column.
+        column: String,
+        /// The value.
+        value: f64,
+    },
+
     /// A time cell is neither seconds nor an ISO 8601 timestamp.
     #[error(
         "`{file}` line {line}, time column `{column}`: cannot read {found} as a time ({reason}); \

@@ -25,6 +25,13 @@ pub fn finite_vec(name: &str, a: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyR
              the missing samples first"
         )));
     }
+    let limit = canalid_data::csvio::MAX_DATA_MAGNITUDE;
+    if let Some((k, x)) = v.iter().enumerate().find(|(_, x)| x.abs() > limit) {
+        return Err(InputError::new_err(format!(
+            "{name}[{k}] is {x:e}: beyond +-1e100, where the estimators' sums of squares \
+             overflow; give the signal in units where its values are ordinary numbers"
+        )));
+    }
     Ok(v)
 }
 

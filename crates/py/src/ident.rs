@@ -760,6 +760,14 @@ fn columns(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
         return Err(InputError::new_err(format!("{name}: the array is empty")));
     }
     for (j, c) in cols.iter().enumerate() {
+        let limit = canalid_data::csvio::MAX_DATA_MAGNITUDE;
+        if let Some(t) = c.iter().position(|v| v.is_finite() && v.abs() > limit) {
+            return Err(InputError::new_err(format!(
+                "{name}[{t}, {j}] = {:e}: beyond +-1e100, where the estimators' sums of squares \
+                 overflow; give the signal in units where its values are ordinary numbers",
+                c[t]
+            )));
+        }
         if let Some(t) = c.iter().position(|v| !v.is_finite()) {
             return Err(InputError::new_err(format!(
                 "{name}[{t}, {j}] = {}: the data must be finite numbers",

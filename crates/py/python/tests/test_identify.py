@@ -289,3 +289,11 @@ def test_every_array_argument_refuses_complex_and_text(demo):
     ]:
         with pytest.raises(canalid.InputError, match="complex|text"):
             call()
+
+
+def test_samples_beyond_1e100_are_a_unit_error(demo):
+    u, y = demo
+    with pytest.raises(canalid.InputError, match=r"y\[0\].*1e\+?100|beyond"):
+        canalid.identify(u, y * 1e300, 60.0, **ARMAX)
+    with pytest.raises(canalid.InputError, match="beyond"):
+        canalid.identify(u, y * 1e300, 60.0, structure="ss", nx=2)
