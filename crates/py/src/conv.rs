@@ -170,3 +170,20 @@ pub fn design_err(what: &str, e: canalid_design::DesignError) -> PyErr {
         other => analysis_err(what, other),
     }
 }
+
+/// A result rebuilt from its JSON `text` (what `to_json()` or the command line's `--json`
+/// writes); an [`InputError`] naming `what` for text that is not one.
+pub fn from_json_text<T: serde::de::DeserializeOwned>(text: &str, what: &str) -> PyResult<T> {
+    serde_json::from_str(text)
+        .map_err(|e| InputError::new_err(format!("from_json: not the JSON of {what}: {e}")))
+}
+
+/// The JSON text of a `to_dict()` value (Python's `json.dumps`, floats round-trip).
+pub fn dict_text(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<String> {
+    py.import("json")?.call_method1("dumps", (d,))?.extract()
+}
+
+/// The compact JSON of a result, for pickling.
+pub fn json_text<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value).map_err(|e| analysis_err("pickle", e))
+}

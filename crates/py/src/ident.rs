@@ -914,6 +914,33 @@ fn matrix<'py>(
 
 #[pymethods]
 impl StateSpaceModel {
+    /// The result of its JSON text (`to_json()`, or the command line's `--json`).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<StateSpaceModel> {
+        crate::conv::from_json_text(
+            text,
+            "a state-space model (canalid identify --structure ss --json)",
+        )
+        .map(|report| StateSpaceModel { report })
+    }
+    /// The result of its `to_dict()`.
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<StateSpaceModel> {
+        Self::from_json(&crate::conv::dict_text(py, d)?)
+    }
+    /// Pickling (multiprocessing, joblib): the result travels as its JSON.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = crate::conv::json_text(&slf.get().report)?;
+        Ok((slf.get_type().getattr("from_json")?, (text,)))
+    }
+    /// Immutable: the copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// Immutable: the deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
     /// State matrix (nx, nx).
     #[getter(A)]
     fn a<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -1606,24 +1633,17 @@ impl SearchResult {
     /// The search of a `to_dict()` (the parsed JSON of `canalid identify --search --json`).
     #[staticmethod]
     fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<SearchResult> {
-        let text: String = py.import("json")?.call_method1("dumps", (d,))?.extract()?;
-        Self::from_json(&text)
+        Self::from_json(&crate::conv::dict_text(py, d)?)
     }
     /// The search of its JSON text.
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<SearchResult> {
-        serde_json::from_str::<SearchReport>(text)
+        crate::conv::from_json_text(text, "a search (canalid identify --search --json)")
             .map(|report| SearchResult { report })
-            .map_err(|e| {
-                InputError::new_err(format!(
-                    "from_json: not the JSON of a search (canalid identify --search --json): {e}"
-                ))
-            })
     }
     /// Pickling (multiprocessing, joblib): the search travels as its JSON.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let text = serde_json::to_string(&slf.get().report)
-            .map_err(|e| crate::conv::analysis_err("pickle", e))?;
+        let text = crate::conv::json_text(&slf.get().report)?;
         Ok((slf.get_type().getattr("from_json")?, (text,)))
     }
     /// The ranked candidates as an HTML table (Jupyter's rich display).

@@ -30,6 +30,33 @@ pub struct MisoSearchResult {
 
 #[pymethods]
 impl MisoSearchResult {
+    /// The result of its JSON text (`to_json()`, or the command line's `--json`).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<MisoSearchResult> {
+        crate::conv::from_json_text(
+            text,
+            "a MISO search (canalid identify --search --json with several inputs)",
+        )
+        .map(|report| MisoSearchResult { report })
+    }
+    /// The result of its `to_dict()`.
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<MisoSearchResult> {
+        Self::from_json(&crate::conv::dict_text(py, d)?)
+    }
+    /// Pickling (multiprocessing, joblib): the result travels as its JSON.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = crate::conv::json_text(&slf.get().report)?;
+        Ok((slf.get_type().getattr("from_json")?, (text,)))
+    }
+    /// Immutable: the copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// Immutable: the deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
     /// The best admissible candidate, estimated.
     #[getter]
     fn best(&self) -> MisoModel {
@@ -520,6 +547,33 @@ fn arr<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 #[pymethods]
 #[allow(non_snake_case)]
 impl MisoModel {
+    /// The result of its JSON text (`to_json()`, or the command line's `--json`).
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<MisoModel> {
+        crate::conv::from_json_text(
+            text,
+            "a MISO model (canalid identify --json with several inputs)",
+        )
+        .map(|report| MisoModel { report })
+    }
+    /// The result of its `to_dict()`.
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<MisoModel> {
+        Self::from_json(&crate::conv::dict_text(py, d)?)
+    }
+    /// Pickling (multiprocessing, joblib): the result travels as its JSON.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = crate::conv::json_text(&slf.get().report)?;
+        Ok((slf.get_type().getattr("from_json")?, (text,)))
+    }
+    /// Immutable: the copy is itself.
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+    /// Immutable: the deep copy is itself.
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
     /// "arx", "oe", "armax" or "bj".
     #[getter]
     fn structure(&self) -> &'static str {

@@ -82,3 +82,24 @@ def test_rich_display_in_jupyter(demo):
         text = " ".join(c.text)
         for piece in must:
             assert piece in text, (piece, text)
+
+
+def test_miso_and_state_space_results_pickle(demo):
+    u, y = demo
+    rng = np.random.default_rng(3)
+    u2 = np.repeat(rng.choice([-1.0, 1.0], size=70), 6)
+    y2 = y + 0.01 * np.convolve(u2, [0, 0, 0.5, 0.3], mode="full")[: len(y)]
+    uu = np.column_stack([u, u2])
+    miso = canalid.identify(uu, y2, 60.0, structure="arx", na=2, nb=2, nk=[6, 2], split=300,
+                            detrend="none")
+    ms = canalid.search(uu, y2, 60.0, structure="arx", na=2, nb=2, nk=[(5, 6), (1, 2)],
+                        split=300, detrend="none")
+    ss = canalid.identify(u, y, 60.0, structure="ss", nx=2, split=300, detrend="none")
+    for obj, cls in [(miso, canalid.MisoModel), (ms, canalid.MisoSearchResult),
+                     (ss, canalid.StateSpaceModel)]:
+        back = pickle.loads(pickle.dumps(obj))
+        assert type(back) is cls and back.to_dict() == obj.to_dict()
+        assert cls.from_dict(obj.to_dict()).to_dict() == obj.to_dict()
+        assert copy.deepcopy(obj) is obj
+    with pytest.raises(canalid.InputError, match="state-space"):
+        canalid.StateSpaceModel.from_json("[]")
