@@ -164,18 +164,7 @@ impl CanalPlant {
             return Ok(());
         }
         self.pending_s = 0.0;
-        self.advance(rest)?;
-        let left = t_end_s - self.time_s;
-        if left > 1e-9 {
-            let step = self.step_s;
-            self.step_s = left;
-            self.pending_s = 0.0;
-            let r = self.advance(left);
-            self.step_s = step;
-            self.pending_s = 0.0;
-            r?;
-        }
-        Ok(())
+        self.run(rest)
     }
 
     /// Advances the canal by `dt_s` seconds with the present openings, in whole solver
@@ -193,6 +182,12 @@ impl CanalPlant {
         }
         let span = whole * self.step_s;
         self.pending_s = (self.pending_s - span).max(0.0);
+        self.run(span)
+    }
+
+    /// Simulates exactly `span` seconds in steps of at most the solver step, split at the
+    /// test's offtake changes (which take effect there).
+    fn run(&mut self, span: f64) -> Result<(), LoopError> {
         let end = self.time_s + span;
         while self.time_s < end - 1e-9 {
             // The next change, if it falls inside the interval.

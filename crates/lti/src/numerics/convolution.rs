@@ -287,10 +287,17 @@ impl OnlineConvolution {
 
     /// Appends the next sample `x_k` and adds the blocks it completes to the future sums.
     pub fn push(&mut self, value: f64) {
-        self.x.push(value);
-        let len = self.x.len();
-        let limit = self.acc.len();
-        let kernel = self.kernel.clone();
+        // The fields apart: the kernel is read while the sums and buffers are written.
+        let OnlineConvolution {
+            kernel,
+            x,
+            acc,
+            buffer,
+            scratch,
+        } = self;
+        x.push(value);
+        let len = x.len();
+        let limit = acc.len();
         for level in &kernel.levels {
             let b = level.block;
             if len % b != 0 {
@@ -300,9 +307,9 @@ impl OnlineConvolution {
             if len >= limit {
                 break;
             }
-            let block = &self.x[len - b..len];
+            let block = &x[len - b..len];
             // c_{a+i} += x_{len-B+a} w_{B+i} lands on the output index len + a + i.
-            let out = &mut self.acc[len..];
+            let out = &mut acc[len..];
             let span = out.len().min(2 * b - 1);
             match &level.spectrum {
                 None => {
@@ -317,26 +324,25 @@ impl OnlineConvolution {
                     }
                 }
                 Some(sp) => {
-                    self.buffer.clear();
-                    self.buffer
-                        .extend(block.iter().map(|&v| Complex64::new(v, 0.0)));
-                    self.buffer.resize(2 * b, Complex64::new(0.0, 0.0));
+                    buffer.clear();
+                    buffer.extend(block.iter().map(|&v| Complex64::new(v, 0.0)));
+                    buffer.resize(2 * b, Complex64::new(0.0, 0.0));
                     let need = sp.forward.get_inplace_scratch_len();
-                    if self.scratch.len() < need {
-                        self.scratch.resize(need, Complex64::new(0.0, 0.0));
+                    if scratch.len() < need {
+                        scratch.resize(need, Complex64::new(0.0, 0.0));
                     }
                     sp.forward
-                        .process_with_scratch(&mut self.buffer, &mut self.scratch[..need]);
-                    for (v, s) in self.buffer.iter_mut().zip(&sp.values) {
+                        .process_with_scratch(buffer, &mut scratch[..need]);
+                    for (v, s) in buffer.iter_mut().zip(&sp.values) {
                         *v *= s;
                     }
                     let need = sp.inverse.get_inplace_scratch_len();
-                    if self.scratch.len() < need {
-                        self.scratch.resize(need, Complex64::new(0.0, 0.0));
+                    if scratch.len() < need {
+                        scratch.resize(need, Complex64::new(0.0, 0.0));
                     }
                     sp.inverse
-                        .process_with_scratch(&mut self.buffer, &mut self.scratch[..need]);
-                    for (o, v) in out[..span].iter_mut().zip(&self.buffer) {
+                        .process_with_scratch(buffer, &mut scratch[..need]);
+                    for (o, v) in out[..span].iter_mut().zip(buffer.iter()) {
                         *o += v.re;
                     }
                 }
